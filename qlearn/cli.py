@@ -1,0 +1,150 @@
+"""``python -m qlearn``: train, evaluate, plot and play from the shell.
+
+    python -m qlearn train tabular --env qlearn/RobotArm-v0 --episodes 500 --seed 0
+    python -m qlearn train tabular --env CartPole-v1
+
+Every hyperparameter is a flag named after its config field (``--alpha``, ``--gamma``,
+``--epsilon``, ...), or comes from ``--config FILE.json``; flags win over the file, and the
+settings used are written to ``RUN_DIR/config.json`` so that ``--config RUN_DIR/config.json``
+repeats the run. Bad input prints one line naming the bad value and exits with code 2.
+"""
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+
+import numpy as np
+
+from qlearn import checkpoint, runs, tabular
+from qlearn.config import from_dict, to_dict
+from qlearn.envs import make
+from qlearn.plots import plot_learning_curve
+
+ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config)}
+
+
+class Progress:
+    """Prints ``episode | mean return of the last 100 | epsilon | steps/s`` every
+    ``every`` episodes."""
+
+    def __init__(self, every, stream=sys.stdout):
+        self.every, self.stream = every, stream
+        self.returns, self.t0, self.steps0 = [], time.perf_counter(), 0
+
+    def __call__(self, info):
+        self.returns.append(info["return"])
+        if info["episode"] % self.every:
+            return
+        now = time.perf_counter()
+        rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
+        self.t0, self.steps0 = now, info["env_steps"]
+        print(f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
+              f" | epsilon {info['epsilon']:.3f} | steps {info['env_steps']:8d}"
+              f" | {rate:8.0f} steps/s", file=self.stream, flush=True)
+
+
+def _parse_field(f):
+    """An argparse ``type`` for a config field."""
+    if f.type is int:
+        return int
+    if f.type is float:
+        return float
+    if f.type in (list, dict):
+        def parse(text):
+            try:
+                value = json.loads(text if f.type is dict or text.startswith("[")
+                                   else f"[{text}]")
+            except json.JSONDecodeError as e:
+                raise argparse.ArgumentTypeError(f"{text!r} is not valid JSON: {e}")
+            return value
+        return parse
+    return str
+
+
+def _add_config_flags(parser, cls):
+    for f in dataclasses.fields(cls):
+        hint = {list: " (comma-separated, e.g. 1,1,6,3)", dict: " (JSON)"}.get(f.type, "")
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=_parse_field(f),
+                            default=argparse.SUPPRESS,
+                            help=f"{f.metadata['help']}{hint} [default: {f.default!s}]"
+                            if f.default is not dataclasses.MISSING else
+                            f"{f.metadata['help']}{hint}")
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="python -m qlearn", description=__doc__.split("\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    train = sub.add_parser("train", help="train an agent and write a run folder",
+                           description="Train an agent. Algorithms: " + ", ".join(ALGOS))
+    train_algos = train.add_subparsers(dest="algo", required=True, metavar="ALGO")
+    for name, (cls, _) in ALGOS.items():
+        p = train_algos.add_parser(name, help=f"{name} Q-learning",
+                                   description=cls.__doc__)
+        p.add_argument("--config", help="JSON file of settings (flags win over it)")
+        p.add_argument("--out", help="run folder (default: a new folder under runs/)")
+        p.add_argument("--overwrite", action="store_true",
+                       help="allow --out to replace an existing run")
+        p.add_argument("--log-every", type=int, default=100, help="episodes between progress lines")
+        _add_config_flags(p, cls)
+        p.set_defaults(func=cmd_train)
+    return parser
+
+
+def resolve_config(algo, args):
+    """Defaults for the env, then the config file, then the flags."""
+    cls, default_config = ALGOS[algo]
+    names = [f.name for f in dataclasses.fields(cls)]
+    values = {}
+    if getattr(args, "config", None):
+        try:
+            values = runs.read_json(args.config)
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"--config {args.config}: {e}") from None
+    values |= {n: getattr(args, n) for n in names if hasattr(args, n)}
+    config = from_dict(cls, values, base=default_config(values.get("env", cls().env)))
+    config.validate()
+    return config
+
+
+def cmd_train(args):
+    config = resolve_config(args.algo, args)
+    env = make(config.env, config.env_kwargs, bins=config.bins, low=config.low,
+               high=config.high)
+    out = runs.new_run_dir(args.out, algo=args.algo, env=config.env, seed=config.seed,
+                           overwrite=args.overwrite)
+    print(f"training {args.algo} on {config.env} (seed {config.seed}) -> {out}")
+    runs.write_json(out / "config.json", {"algo": args.algo, **to_dict(config)})
+    t0 = time.perf_counter()
+    result = tabular.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
+                           epsilon=config.epsilon, seed=config.seed,
+                           terminal_penalty=config.terminal_penalty,
+                           progress=Progress(args.log_every))
+    wall = time.perf_counter() - t0
+    returns = tabular.evaluate(tabular.greedy_policy(result.q), env, config.eval_episodes,
+                               seed=config.seed + 10_000)
+    metrics = {"eval_mean_return": float(returns.mean()), "eval_std_return": float(returns.std()),
+               "eval_episodes": config.eval_episodes, "episodes": len(result.returns),
+               "env_steps": result.env_steps, "wall_seconds": round(wall, 3)}
+    checkpoint.save(out / "checkpoint.npz", {"q": result.q, "visits": result.visits},
+                    algo=args.algo, env=config.env, config=to_dict(config))
+    runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
+    runs.write_json(out / "metrics.json", metrics)
+    plot_learning_curve(result.returns, title=f"{args.algo} on {config.env}").savefig(
+        out / "learning_curve.png", dpi=100)
+    print(f"greedy evaluation over {config.eval_episodes} episodes: "
+          f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
+    print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
+          "checkpoint.npz)")
+    return 0
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as e:                     # includes CheckpointError, RunExistsError
+        print(f"qlearn: error: {e}", file=sys.stderr)
+        return 2

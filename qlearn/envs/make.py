@@ -1,0 +1,24 @@
+"""``make``: ``gymnasium.make`` with errors a learner can act on."""
+
+import gymnasium as gym
+
+from qlearn.envs.wrappers import DiscretizeObservation
+
+
+def make(env_id, env_kwargs=None, *, render_mode=None, bins=(), low=(), high=()):
+    """Create ``env_id``; with ``bins`` wrap it in :class:`DiscretizeObservation`.
+    Unknown ids and bad keyword arguments raise ``ValueError`` naming them."""
+    import qlearn  # noqa: F401  registers qlearn/RobotArm-v0 even if only qlearn.envs was imported
+    kwargs = dict(env_kwargs or {})
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    try:
+        env = gym.make(env_id, **kwargs)
+    except gym.error.Error as e:
+        raise ValueError(f"unknown env id {env_id!r}: {str(e).rstrip('.')}. Examples: CartPole-v1, "
+                         "Acrobot-v1, qlearn/RobotArm-v0") from None
+    except TypeError as e:
+        raise ValueError(f"env {env_id!r} does not take env_kwargs={kwargs}: {e}") from None
+    if len(bins):
+        env = DiscretizeObservation(env, bins, low, high)
+    return env

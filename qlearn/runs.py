@@ -1,0 +1,70 @@
+"""Run folders: where a training run leaves everything a person needs to trust it.
+
+    DIR/config.json         every setting used (``train --config DIR/config.json`` repeats it)
+    DIR/metrics.json        eval_mean_return, eval_std_return, eval_episodes, episodes,
+                            env_steps, wall_seconds
+    DIR/returns.csv         one row per training episode
+    DIR/learning_curve.png  returns and their 100-episode moving mean
+    DIR/checkpoint.npz      the agent (see :mod:`qlearn.checkpoint`)
+
+Every file is written atomically, and an existing non-empty folder is never reused unless
+the caller says ``overwrite=True``.
+"""
+
+import csv
+import io
+import json
+import time
+from pathlib import Path
+
+from qlearn.checkpoint import atomic_write
+
+
+class RunExistsError(ValueError):
+    """The output folder already holds a run."""
+
+
+def new_run_dir(out=None, *, algo, env, seed, overwrite=False, root="runs"):
+    """The folder for a new run: ``out`` if given (refused when it already holds files and
+    ``overwrite`` is False), else a fresh ``runs/ALGO-ENV-seedS-YYYYmmdd-HHMMSS[-k]``."""
+    if out is not None:
+        out = Path(out)
+        if out.exists() and not out.is_dir():
+            raise RunExistsError(f"--out {out} is a file, not a folder")
+        if out.is_dir() and any(out.iterdir()) and not overwrite:
+            raise RunExistsError(f"--out {out} already holds a run; choose another folder "
+                                 "or pass --overwrite to replace it")
+        out.mkdir(parents=True, exist_ok=True)
+        return out
+    stem = f"{algo}-{env.replace('/', '_')}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+    for k in range(1000):
+        path = Path(root) / (stem if k == 0 else f"{stem}-{k}")
+        try:
+            path.mkdir(parents=True)
+            return path
+        except FileExistsError:
+            continue
+    raise RunExistsError(f"could not find a free run folder under {root}/")
+
+
+def write_json(path, obj):
+    atomic_write(path, lambda f: f.write((json.dumps(obj, indent=2) + "\n").encode()))
+
+
+def read_json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def write_returns_csv(path, returns, lengths):
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["episode", "return", "length"])
+    for i, (ret, n) in enumerate(zip(returns, lengths), start=1):
+        w.writerow([i, repr(float(ret)), int(n)])
+    atomic_write(path, lambda f: f.write(buf.getvalue().encode()))
+
+
+def read_returns_csv(path):
+    with open(path) as f:
+        return [float(row["return"]) for row in csv.DictReader(f)]

@@ -1,0 +1,114 @@
+"""qlearn/envs/robot_arm.py: dynamics, episode ends, the model, gymnasium's checks."""
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
+from qlearn.envs import RobotArmEnv
+
+
+def test_actions_move_as_documented_and_walls_block():
+    env = RobotArmEnv(width=3, height=3, target=(2, 2), start=(0, 0))
+    env.reset(seed=0)
+    moves = {0: [0, 1], 1: [1, 1], 2: [1, 0], 3: [0, 0]}        # up, right, down, left
+    for action, expected in moves.items():
+        obs, *_ = env.step(action)
+        np.testing.assert_array_equal(obs, expected)
+    obs, *_ = env.step(3)                                      # into the left wall
+    np.testing.assert_array_equal(obs, [0, 0])
+    obs, *_ = env.step(2)                                      # into the bottom wall
+    np.testing.assert_array_equal(obs, [0, 0])
+
+
+def test_reward_is_minus_distance_and_target_terminates():
+    env = RobotArmEnv(width=3, height=3, target=(2, 2), start=(0, 2))
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, _ = env.step(1)          # to (1, 2)
+    assert reward == pytest.approx(-1.0) and not terminated and not truncated
+    obs, reward, terminated, truncated, _ = env.step(1)          # to (2, 2) = target
+    assert reward == 0.0 and terminated and not truncated
+
+
+def test_time_limit_truncates_and_does_not_terminate():
+    env = RobotArmEnv(width=4, height=4, target=(3, 3), start=(0, 0), max_steps=5)
+    env.reset(seed=0)
+    flags = [env.step(3)[2:4] for _ in range(5)]                 # bump the wall 5 times
+    assert flags[:4] == [(False, False)] * 4
+    assert flags[4] == (False, True)
+
+
+def test_random_start_is_uniform_over_non_target_cells_and_seeded():
+    env = RobotArmEnv(width=3, height=2, target=(1, 1), start=None)
+    env.reset(seed=5)
+    starts = [tuple(env.reset()[0]) for _ in range(5000)]
+    counts = {c: starts.count(c) for c in set(starts)}
+    assert (1, 1) not in counts and len(counts) == 5
+    assert all(abs(n / 5000 - 0.2) < 0.03 for n in counts.values()), counts
+    a = [tuple(env.reset(seed=9)[0]) for _ in range(3)]
+    b = [tuple(env.reset(seed=9)[0]) for _ in range(3)]
+    assert a == b
+
+
+def test_reset_option_start():
+    env = RobotArmEnv(start=None)
+    obs, _ = env.reset(seed=0, options={"start": (7, 2)})
+    np.testing.assert_array_equal(obs, [7, 2])
+    assert obs.dtype == np.int64 and env.observation_space.contains(obs)
+
+
+def test_model_matches_step():
+    env = RobotArmEnv(width=4, height=3, target=(1, 2), start=None)
+    next_state, reward, terminated = env.model()
+    for x, y, a in np.ndindex(4, 3, 4):
+        if (x, y) == (1, 2):
+            continue
+        env.reset(options={"start": (x, y)})
+        obs, r, term, _, _ = env.step(a)
+        np.testing.assert_array_equal(obs, next_state[x, y, a])
+        assert r == pytest.approx(reward[x, y, a]) and term == terminated[x, y, a]
+
+
+@pytest.mark.parametrize("render_mode", [None, "ansi", "rgb_array"])
+def test_passes_gymnasium_env_checker(render_mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # "no spec" note for a bare instance
+        check_env(RobotArmEnv(start=None, render_mode=render_mode))
+
+
+def test_registered_with_gymnasium_make():
+    env = gymnasium.make("qlearn/RobotArm-v0", width=5, height=4, target=(4, 3),
+                         render_mode="rgb_array")
+    check_env(env.unwrapped)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space == gymnasium.spaces.MultiDiscrete([5, 4])
+    assert env.render().shape == (4 * 24, 5 * 24, 3)
+
+
+def test_ansi_render_draws_arm_and_target():
+    env = RobotArmEnv(width=3, height=2, target=(2, 1), start=(0, 0), render_mode="ansi")
+    env.reset(seed=0)
+    assert env.render() == ". . T\nA . ."
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid"),
+    ({"target": (-1, 3)}, "target=(-1, 3) is off"),
+    ({"width": 0}, "width=0 must be a positive integer"),
+    ({"start": (5, 5)}, "start=(5, 5) is the target"),
+    ({"width": 1, "height": 1, "target": (0, 0)}, "no room"),
+    ({"render_mode": "human"}, "render_mode='human'"),
+])
+def test_bad_arguments_name_the_value(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(")", r"\)")):
+        RobotArmEnv(**kwargs)
+
+
+def test_bad_action_names_valid_actions():
+    env = RobotArmEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action=4"):
+        env.step(4)

@@ -1,0 +1,143 @@
+"""qlearn/tabular.py: value iteration against hand-worked values, Q-learning against Q*."""
+
+import numpy as np
+import pytest
+
+from qlearn.envs import RobotArmEnv
+from qlearn.tabular import (epsilon_greedy, evaluate, greedy_action, greedy_policy, train,
+                            value_iteration)
+
+
+def discounted_return_from(env, policy, start, gamma):
+    """Roll the policy out from ``start``: sum_t gamma^t r_t (the thing V* measures)."""
+    obs, _ = env.reset(options={"start": start})
+    g, discount, done = 0.0, 1.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(policy(obs))
+        g += discount * reward
+        discount *= gamma
+        done = terminated or truncated
+    return g
+
+
+def test_value_iteration_hand_worked_2x2():
+    # 2x2 grid, target (1, 1), gamma 0.5. From (0, 1) "right" reaches the target: Q = 0.
+    # From (0, 0): "up" to (0, 1): -1 + 0.5 * V*(0, 1) = -1 + 0.5 * 0 = -1.
+    # "left" bumps the wall: -sqrt(2) + 0.5 * V*(0, 0) = -sqrt(2) + 0.5 * -1.
+    env = RobotArmEnv(width=2, height=2, target=(1, 1), start=(0, 0))
+    q = value_iteration(env, gamma=0.5)
+    assert q[0, 1, 1] == pytest.approx(0.0)
+    assert q[0, 0, 0] == pytest.approx(-1.0)
+    assert q[0, 0, 1] == pytest.approx(-1.0)
+    assert q[0, 0, 3] == pytest.approx(-np.sqrt(2) - 0.5)
+    assert q[0, 0].max() == pytest.approx(-1.0)                    # V*(0, 0)
+
+
+def test_value_iteration_satisfies_bellman_optimality_equation():
+    env = RobotArmEnv(width=5, height=4, target=(3, 1))
+    q = value_iteration(env, gamma=0.95)
+    nxt, reward, term = env.model()
+    rhs = reward + 0.95 * (1 - term) * q[nxt[..., 0], nxt[..., 1]].max(-1)
+    np.testing.assert_allclose(q, rhs, atol=1e-9)
+
+
+def test_greedy_policy_is_optimal_from_every_start_state():
+    env = RobotArmEnv(start=None)                                  # 10x10, random starts
+    gamma = 0.9
+    q_star = value_iteration(env, gamma)
+    result = train(env, 2000, alpha=0.5, gamma=gamma, epsilon=0.3, seed=0)
+    policy = greedy_policy(result.q)
+    for x, y in np.ndindex(10, 10):
+        if (x, y) == (5, 5):
+            continue
+        mine = discounted_return_from(env, policy, (x, y), gamma)
+        assert mine == pytest.approx(q_star[x, y].max(), abs=1e-9), \
+            f"start {(x, y)}: greedy return {mine:.6f} vs V* {q_star[x, y].max():.6f}"
+
+
+def test_q_converges_to_q_star_on_visited_state_actions():
+    # Q-learning is off-policy: even a uniformly random behaviour policy learns Q*.
+    env = RobotArmEnv(start=None)
+    q_star = value_iteration(env, gamma=0.9)
+    errors = []
+    for episodes in (50, 100, 300):
+        r = train(env, episodes, alpha=0.5, gamma=0.9, epsilon=1.0, seed=1)
+        visited = r.visits > 0
+        errors.append(np.abs(r.q - q_star)[visited].max())
+    assert errors[0] > errors[1] > errors[2], errors
+    assert errors[2] < 1e-3, f"max |Q - Q*| over visited after 300 episodes: {errors[2]}"
+
+
+def test_same_seed_same_numbers():
+    env = RobotArmEnv(start=None)
+    a = train(env, 30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=7)
+    b = train(env, 30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=7)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.returns == b.returns
+    c = train(env, 30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=8)
+    assert a.returns != c.returns
+
+
+def test_schedules_are_called_with_the_episode_index():
+    seen = []
+    env = RobotArmEnv(width=3, height=1, target=(2, 0))
+    train(env, 4, alpha=0.5, gamma=0.9, epsilon=lambda ep: seen.append(ep) or 0.1, seed=0)
+    assert seen[-4:] == [0, 1, 2, 3]        # (earlier calls: the up-front range check)
+
+
+def test_terminal_penalty_applies_to_terminated_steps_only():
+    # 2 cells, target at x=1; one step right terminates. With alpha=1 the learned value is
+    # exactly the (penalised) reward 0 + penalty; the recorded return stays unpenalised.
+    env = RobotArmEnv(width=2, height=1, target=(1, 0), max_steps=3)
+    r = train(env, 1, alpha=1.0, gamma=0.9, epsilon=0.0, seed=0, terminal_penalty=-10.0)
+    assert r.q[0, 0, 1] == pytest.approx(-10.0)
+    # Every step before the last bumped a wall at distance 1 (reward -1); the last scored 0.
+    assert r.returns[-1] == -(r.lengths[-1] - 1)
+    # A truncated episode (always bump the wall) is never penalised.
+    env = RobotArmEnv(width=3, height=1, target=(2, 0), max_steps=2)
+    q = train(env, 1, alpha=1.0, gamma=0.0, epsilon=0.0, seed=0, terminal_penalty=-10.0).q
+    assert q.min() >= -2.0
+
+
+def test_greedy_action_breaks_ties_at_random():
+    rng = np.random.default_rng(0)
+    picks = [greedy_action(np.zeros(4), rng) for _ in range(400)]
+    assert set(picks) == {0, 1, 2, 3}
+    assert greedy_action(np.array([0.0, 1.0, 1.0 - 1e-9]), rng) == 1
+
+
+def test_epsilon_greedy_explores_at_rate_epsilon():
+    rng = np.random.default_rng(0)
+    q_s = np.array([0.0, 1.0, 0.0, 0.0])
+    picks = np.array([epsilon_greedy(q_s, 0.4, rng) for _ in range(20000)])
+    # greedy w.p. 1 - eps + eps / 4 = 0.7
+    assert abs(np.mean(picks == 1) - 0.7) < 0.015
+
+
+def test_evaluate_is_greedy_and_seeded():
+    env = RobotArmEnv(start=None)
+    q_star = value_iteration(env, 0.9)
+    a = evaluate(greedy_policy(q_star), env, 20, seed=3)
+    b = evaluate(greedy_policy(q_star), env, 20, seed=3)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (20,)
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"gamma": 1.5}, "gamma=1.5 must be in \\[0, 1\\]"),
+    ({"alpha": 0.0}, "alpha=0.0 gives 0.0"),
+    ({"alpha": -0.1}, "alpha="),
+    ({"epsilon": 1.2}, "epsilon=1.2"),
+    ({"epsilon": "bogus(1)"}, "schedule 'bogus\\(1\\)' is not valid"),
+    ({"episodes": 0}, "episodes=0 must be a positive integer"),
+])
+def test_bad_hyperparameters_raise_value_error_naming_them(kwargs, fragment):
+    args = dict(episodes=5, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0) | kwargs
+    with pytest.raises(ValueError, match=fragment):
+        train(RobotArmEnv(), args.pop("episodes"), **args)
+
+
+def test_box_observation_is_refused_with_a_hint():
+    import gymnasium
+    with pytest.raises(ValueError, match="DiscretizeObservation"):
+        train(gymnasium.make("CartPole-v1"), 1, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)

@@ -1,0 +1,213 @@
+"""A neural network from scratch: dense layers, ReLU, and the dueling head, with the
+backward pass written out beside each forward pass.
+
+Every layer speaks one small protocol:
+
+- ``forward(x) -> y`` computes the output and caches what backward needs;
+- ``backward(dy) -> dx`` takes dL/dy, **sets** (does not add to) the layer's gradients
+  and returns dL/dx;
+- ``params`` and ``grads`` are lists of arrays of the same shapes; optimizers update
+  ``params`` in place, so a network's weights are always plain arrays you can look at.
+
+Shapes use ``B`` for the batch and ``D``, ``H``, ``A`` for input, hidden and action sizes.
+References: He et al. 2015 (init for ReLU), Glorot & Bengio 2010, Wang et al. 2016
+(dueling architecture, eq. 9).
+
+>>> rng = np.random.default_rng(0)
+>>> net = MLP([4, 8, 2], rng=rng)
+>>> q = net.forward(np.ones((3, 4), np.float32))
+>>> q.shape, q.dtype
+((3, 2), dtype('float32'))
+>>> dx = net.backward(np.ones_like(q))
+>>> [g.shape for g in net.grads]
+[(4, 8), (8,), (8, 2), (2,)]
+"""
+
+import numpy as np
+
+from qlearn import checkpoint
+from qlearn.checkpoint import CheckpointError
+
+
+class Dense:
+    """``y = x @ W + b``.
+
+    Backward, with ``dy = dL/dy`` of shape ``(B, out)``::
+
+        dW = x.T @ dy        # (in, out)
+        db = dy.sum(0)       # (out,)
+        dx = dy @ W.T        # (B, in)
+
+    ``init="he"`` draws ``W ~ N(0, 2 / in_features)`` (He et al. 2015, for ReLU nets);
+    ``init="glorot"`` draws ``W ~ U(-l, l)`` with ``l = sqrt(6 / (in + out))``. ``b = 0``.
+    """
+
+    param_names = ("W", "b")
+
+    def __init__(self, in_features, out_features, *, rng, init="he", dtype=np.float32):
+        if init == "he":
+            w = rng.normal(0.0, np.sqrt(2.0 / in_features), (in_features, out_features))
+        elif init == "glorot":
+            limit = np.sqrt(6.0 / (in_features + out_features))
+            w = rng.uniform(-limit, limit, (in_features, out_features))
+        else:
+            raise ValueError(f"init={init!r}; valid: 'he', 'glorot'")
+        self.W = w.astype(dtype)                                 # (in, out)
+        self.b = np.zeros(out_features, dtype)                   # (out,)
+        self.dW, self.db = np.zeros_like(self.W), np.zeros_like(self.b)
+        self.params, self.grads = [self.W, self.b], [self.dW, self.db]
+
+    def forward(self, x):
+        self.x = x                                               # (B, in), kept for dW
+        y = x @ self.W                                           # (B, out)
+        y += self.b
+        return y
+
+    def backward(self, dy):
+        np.matmul(self.x.T, dy, out=self.dW)                     # (in, out)
+        np.sum(dy, axis=0, out=self.db)                          # (out,)
+        return dy @ self.W.T                                     # (B, in)
+
+
+class ReLU:
+    """``y = max(x, 0)``; backward ``dx = dy * (y > 0)`` (0 at the kink)."""
+
+    param_names = ()
+
+    def __init__(self):
+        self.params, self.grads = [], []
+
+    def forward(self, x):
+        self.y = np.maximum(x, 0)                               # (B, H)
+        return self.y
+
+    def backward(self, dy):
+        return dy * (self.y > 0)
+
+
+class DuelingHead:
+    """Two linear streams over shared features ``h``: a state value ``V(s)`` and
+    advantages ``A(s, a)``, combined as (Wang et al. 2016, eq. 9)
+
+        Q(s, a) = V(s) + A(s, a) - mean_a' A(s, a')
+
+    with the mean taken **per state, over actions** (axis 1), never over the batch.
+    Backward, with ``dq = dL/dQ`` of shape ``(B, A)``::
+
+        dV = dq.sum(1, keepdims=True)                   # (B, 1): V feeds every action
+        dA = dq - dq.mean(1, keepdims=True)             # (B, A): the mean's share removed
+        dh = value.backward(dV) + advantage.backward(dA)
+    """
+
+    param_names = ("value.W", "value.b", "advantage.W", "advantage.b")
+
+    def __init__(self, in_features, n_actions, *, rng, init="he", dtype=np.float32):
+        self.value = Dense(in_features, 1, rng=rng, init=init, dtype=dtype)
+        self.advantage = Dense(in_features, n_actions, rng=rng, init=init, dtype=dtype)
+        self.params = self.value.params + self.advantage.params
+        self.grads = self.value.grads + self.advantage.grads
+
+    def forward(self, h):
+        self.v = self.value.forward(h)                           # (B, 1)
+        self.a = self.advantage.forward(h)                       # (B, A)
+        return self.v + self.a - self.a.mean(axis=-1, keepdims=True)   # (B, A)
+
+    def backward(self, dq):
+        dv = dq.sum(axis=1, keepdims=True)                       # (B, 1)
+        da = dq - dq.mean(axis=1, keepdims=True)                 # (B, A)
+        return self.value.backward(dv) + self.advantage.backward(da)   # (B, H)
+
+
+class Sequential:
+    """Layers applied in order; backward runs them in reverse (the chain rule)."""
+
+    def __init__(self, *layers):
+        self.layers = list(layers)
+        self.params = [p for layer in self.layers for p in layer.params]
+        self.grads = [g for layer in self.layers for g in layer.grads]
+
+    def forward(self, x):
+        for layer in self.layers:
+            x = layer.forward(x)
+        return x
+
+    def backward(self, dy):
+        for layer in reversed(self.layers):
+            dy = layer.backward(dy)
+        return dy
+
+    __call__ = forward
+
+    def param_names(self):
+        """``"0.W", "0.b", "2.W", ...``: layer index and parameter, in ``params`` order."""
+        return [f"{i}.{name}" for i, layer in enumerate(self.layers)
+                for name in layer.param_names]
+
+
+def MLP(sizes, *, rng, init="he", dtype=np.float32, dueling=False):
+    """``Dense -> ReLU -> ... -> Dense`` through ``sizes``, e.g. ``MLP([4, 64, 64, 2])``:
+    4 inputs, two hidden layers of 64, 2 outputs. With ``dueling=True`` the last Dense is
+    replaced by a :class:`DuelingHead` of ``sizes[-1]`` actions."""
+    sizes = [int(s) for s in sizes]
+    if len(sizes) < 2 or min(sizes) < 1:
+        raise ValueError(f"sizes={sizes} needs at least an input and an output size, all >= 1")
+    layers = []
+    for n_in, n_out in zip(sizes[:-2], sizes[1:-1]):
+        layers += [Dense(n_in, n_out, rng=rng, init=init, dtype=dtype), ReLU()]
+    head = DuelingHead if dueling else Dense
+    layers.append(head(sizes[-2], sizes[-1], rng=rng, init=init, dtype=dtype))
+    return Sequential(*layers)
+
+
+def hard_update(target_params, params):
+    """``target <- online``, in place (DQN's periodic target-network sync)."""
+    for t, p in zip(target_params, params):
+        t[...] = p
+
+
+def soft_update(target_params, params, tau):
+    """Polyak averaging ``target <- (1 - tau) * target + tau * online``, in place."""
+    if not 0.0 < tau <= 1.0:
+        raise ValueError(f"tau={tau!r} must be in (0, 1]")
+    for t, p in zip(target_params, params):
+        t *= 1.0 - tau
+        t += tau * p
+
+
+def state_dict(net, prefix=""):
+    """``{name: array}`` of the network's parameters (copies)."""
+    return {prefix + n: p.copy() for n, p in zip(net.param_names(), net.params)}
+
+
+def load_state_dict(net, arrays, prefix=""):
+    """Copy ``arrays`` into the network's parameters, after checking that every name is
+    there with the right shape; the error lists what does not match."""
+    problems = []
+    for name, p in zip(net.param_names(), net.params):
+        a = arrays.get(prefix + name)
+        if a is None:
+            problems.append(f"missing {prefix + name} (shape {p.shape})")
+        elif a.shape != p.shape:
+            problems.append(f"{prefix + name} has shape {a.shape}, the network needs {p.shape}")
+    expected = {prefix + n for n in net.param_names()}
+    extra = sorted(k for k in arrays if k.startswith(prefix) and k not in expected)
+    problems += [f"unexpected {k}" for k in extra]
+    if problems:
+        raise CheckpointError("the saved parameters do not fit this network: "
+                              + "; ".join(problems))
+    for name, p in zip(net.param_names(), net.params):
+        p[...] = arrays[prefix + name]
+
+
+def save_params(path, net, **header):
+    """Write the network's parameters to ``path`` (``.npz``, atomically, no pickle)."""
+    checkpoint.save(path, state_dict(net), algo=header.pop("algo", "params"),
+                    env=header.pop("env", None), config=header.pop("config", {}), **header)
+
+
+def load_params(path, net):
+    """Load parameters saved by :func:`save_params` into ``net``; names and shapes are
+    checked first and nothing is changed if they do not fit."""
+    arrays, header = checkpoint.load(path)
+    load_state_dict(net, arrays)
+    return header

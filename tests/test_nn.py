@@ -1,0 +1,180 @@
+"""qlearn/nn.py: every backward pass against centred finite differences in float64."""
+
+import numpy as np
+import pytest
+
+from qlearn.checkpoint import CheckpointError
+from qlearn.gradcheck import check_layer, numerical_gradient, relative_error
+from qlearn.losses import mse_loss
+from qlearn.nn import (MLP, Dense, DuelingHead, ReLU, Sequential, hard_update, load_params,
+                       save_params, soft_update)
+
+TOL = 1e-6
+
+
+def off_kink(rng, shape, margin=0.1):
+    """Inputs at least ``margin`` away from 0, where ReLU has no derivative."""
+    x = rng.normal(size=shape)
+    return np.where(np.abs(x) < margin, np.sign(x + 1e-12) * margin, x)
+
+
+def assert_gradients_match(errors):
+    bad = {k: v for k, v in errors.items() if not v < TOL}
+    assert not bad, f"relative error (mine vs finite differences) above {TOL}: {bad}"
+
+
+def test_dense_gradients():
+    rng = np.random.default_rng(0)
+    layer = Dense(5, 3, rng=rng, dtype=np.float64)
+    layer.b[:] = rng.normal(size=3)
+    assert_gradients_match(check_layer(layer, rng.normal(size=(4, 5)), rng))
+
+
+def test_relu_gradient_off_the_kink():
+    rng = np.random.default_rng(1)
+    assert_gradients_match(check_layer(ReLU(), off_kink(rng, (6, 7)), rng))
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_whole_mlp_gradients_of_every_parameter_and_the_input(dueling):
+    rng = np.random.default_rng(2)
+    net = MLP([3, 16, 8, 4], rng=rng, dtype=np.float64, dueling=dueling)
+    for p in net.params:                       # non-zero biases move hidden units off 0
+        p += 0.1 * rng.normal(size=p.shape)
+    x = rng.normal(size=(5, 3))
+    errors = check_layer(net, x, rng)
+    assert len(errors) == 1 + len(net.params)
+    assert_gradients_match(errors)
+
+
+def test_mlp_gradients_through_a_loss_on_chosen_actions():
+    # The exact computation a DQN update does: Q(s, a) for the taken a, MSE to a target.
+    rng = np.random.default_rng(3)
+    net = MLP([4, 10, 2], rng=rng, dtype=np.float64)
+    x, actions, target = rng.normal(size=(6, 4)), rng.integers(2, size=6), rng.normal(size=6)
+    rows = np.arange(6)
+
+    def loss():
+        return mse_loss(net.forward(x)[rows, actions], target)[0]
+
+    _, dpred = mse_loss(net.forward(x)[rows, actions], target)
+    dq = np.zeros((6, 2))
+    dq[rows, actions] = dpred
+    net.backward(dq)
+    for i, (p, g) in enumerate(zip(net.params, [g.copy() for g in net.grads])):
+        err = relative_error(g, numerical_gradient(loss, p))
+        assert err < TOL, f"param {i}: relative error {err:.2e}"
+
+
+def test_dueling_head_equals_v_plus_a_minus_per_state_mean():
+    rng = np.random.default_rng(4)
+    head = DuelingHead(6, 3, rng=rng, dtype=np.float64)
+    h = rng.normal(size=(5, 6))
+    v = h @ head.value.W + head.value.b                          # (5, 1)
+    a = h @ head.advantage.W + head.advantage.b                  # (5, 3)
+    np.testing.assert_allclose(head.forward(h), v + a - a.mean(axis=1, keepdims=True))
+
+
+def test_dueling_head_is_invariant_to_a_constant_added_to_the_advantages():
+    rng = np.random.default_rng(5)
+    head = DuelingHead(4, 3, rng=rng, dtype=np.float64)
+    h = rng.normal(size=(2, 4))
+    before = head.forward(h)
+    head.advantage.b += 7.5                                      # A(s, a) + 7.5 for all a
+    np.testing.assert_allclose(head.forward(h), before, atol=1e-12)
+
+
+def test_dueling_head_differs_from_the_wrong_batch_mean_version():
+    rng = np.random.default_rng(6)
+    head = DuelingHead(4, 3, rng=rng, dtype=np.float64)
+    h = rng.normal(size=(2, 4))                                  # two different states
+    q = head.forward(h)
+    a = h @ head.advantage.W + head.advantage.b
+    v = h @ head.value.W + head.value.b
+    batch_mean_version = v + a - a.mean()                        # mean over batch and actions
+    assert np.abs(q - batch_mean_version).max() > 1e-3
+    np.testing.assert_allclose(q.mean(axis=1, keepdims=True), v)  # per-state mean of Q is V
+
+
+def test_dense_inits_have_the_documented_scale():
+    rng = np.random.default_rng(7)
+    he = Dense(400, 300, rng=rng, init="he").W
+    glorot = Dense(400, 300, rng=rng, init="glorot").W
+    assert he.std() == pytest.approx(np.sqrt(2 / 400), rel=0.02)
+    assert glorot.std() == pytest.approx(np.sqrt(6 / 700) / np.sqrt(3), rel=0.02)
+    assert np.abs(glorot).max() <= np.sqrt(6 / 700)
+    with pytest.raises(ValueError, match="init='xavier'"):
+        Dense(2, 2, rng=rng, init="xavier")
+
+
+def test_float32_by_default_and_dtype_option():
+    rng = np.random.default_rng(8)
+    assert all(p.dtype == np.float32 for p in MLP([4, 8, 2], rng=rng).params)
+    assert all(p.dtype == np.float64 for p in MLP([4, 8, 2], rng=rng, dtype=np.float64).params)
+    x = np.ones((1, 4), np.float32)
+    assert MLP([4, 8, 2], rng=rng).forward(x).dtype == np.float32
+
+
+def test_same_seed_same_network():
+    a = MLP([4, 8, 2], rng=np.random.default_rng(9))
+    b = MLP([4, 8, 2], rng=np.random.default_rng(9))
+    for p, q in zip(a.params, b.params):
+        np.testing.assert_array_equal(p, q)
+
+
+def test_single_observation_forward_equals_batched_row():
+    rng = np.random.default_rng(10)
+    net = MLP([4, 16, 2], rng=rng)
+    x = rng.normal(size=(3, 4)).astype(np.float32)
+    np.testing.assert_allclose(net.forward(x[1]), net.forward(x)[1], rtol=1e-6)
+
+
+def test_hard_and_soft_update():
+    rng = np.random.default_rng(11)
+    online, target = MLP([3, 5, 2], rng=rng), MLP([3, 5, 2], rng=rng)
+    before = [t.copy() for t in target.params]
+    soft_update(target.params, online.params, tau=0.25)
+    for t, b, p in zip(target.params, before, online.params):
+        np.testing.assert_allclose(t, 0.75 * b + 0.25 * p, rtol=1e-6)
+    hard_update(target.params, online.params)
+    for t, p in zip(target.params, online.params):
+        np.testing.assert_array_equal(t, p)
+    assert target.params[0] is not online.params[0]
+    with pytest.raises(ValueError, match="tau=0"):
+        soft_update(target.params, online.params, tau=0)
+
+
+def test_save_load_bit_for_bit(tmp_path):
+    rng = np.random.default_rng(12)
+    net, other = MLP([4, 8, 2], rng=rng, dueling=True), MLP([4, 8, 2], rng=rng, dueling=True)
+    save_params(tmp_path / "net.npz", net)
+    load_params(tmp_path / "net.npz", other)
+    for p, q in zip(net.params, other.params):
+        np.testing.assert_array_equal(p, q)
+        assert p.dtype == q.dtype
+
+
+def test_load_refuses_wrong_shape_and_missing_array(tmp_path):
+    rng = np.random.default_rng(13)
+    save_params(tmp_path / "small.npz", MLP([4, 8, 2], rng=rng))
+    bigger = MLP([4, 16, 2], rng=rng)
+    before = [p.copy() for p in bigger.params]
+    with pytest.raises(CheckpointError, match=r"0\.W has shape \(4, 8\), the network needs \(4, 16\)"):
+        load_params(tmp_path / "small.npz", bigger)
+    for p, b in zip(bigger.params, before):                   # nothing half-loaded
+        np.testing.assert_array_equal(p, b)
+    deeper = MLP([4, 8, 8, 2], rng=rng)
+    with pytest.raises(CheckpointError, match=r"missing 4\.W"):
+        load_params(tmp_path / "small.npz", deeper)
+
+
+def test_sequential_param_names_follow_layers():
+    rng = np.random.default_rng(14)
+    net = Sequential(Dense(2, 3, rng=rng), ReLU(), DuelingHead(3, 2, rng=rng))
+    assert net.param_names() == ["0.W", "0.b", "2.value.W", "2.value.b",
+                                 "2.advantage.W", "2.advantage.b"]
+
+
+def test_bad_sizes_are_refused():
+    with pytest.raises(ValueError, match=r"sizes=\[4\]"):
+        MLP([4], rng=np.random.default_rng(0))

@@ -1,7 +1,8 @@
 """``python -m qlearn``: train, evaluate, plot and play from the shell.
 
+    python -m qlearn train dqn --env CartPole-v1 --seed 0
     python -m qlearn train tabular --env qlearn/RobotArm-v0 --episodes 500 --seed 0
-    python -m qlearn train tabular --env CartPole-v1
+    python -m qlearn evaluate RUN_DIR --episodes 100 --seed 1
 
 Every hyperparameter is a flag named after its config field (``--alpha``, ``--gamma``,
 ``--epsilon``, ...), or comes from ``--config FILE.json``; flags win over the file, and the
@@ -17,12 +18,16 @@ import time
 
 import numpy as np
 
-from qlearn import checkpoint, runs, tabular
+from pathlib import Path
+
+from qlearn import checkpoint, dqn, runs, tabular
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
 from qlearn.plots import plot_learning_curve
 
-ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config)}
+ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config),
+         "dqn": (dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id))}
+EVAL_SEED_OFFSET = 10_000         # evaluation seeds are never the training seeds
 
 
 class Progress:
@@ -47,6 +52,8 @@ class Progress:
 
 def _parse_field(f):
     """An argparse ``type`` for a config field."""
+    if f.type is bool:
+        return lambda text: {"true": True, "1": True, "false": False, "0": False}[text.lower()]
     if f.type is int:
         return int
     if f.type is float:
@@ -65,7 +72,13 @@ def _parse_field(f):
 
 def _add_config_flags(parser, cls):
     for f in dataclasses.fields(cls):
-        hint = {list: " (comma-separated, e.g. 1,1,6,3)", dict: " (JSON)"}.get(f.type, "")
+        hint = {list: " (comma-separated, e.g. 64,64)", dict: " (JSON)"}.get(f.type, "")
+        if f.type is bool:                                  # --double, --no-double
+            parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name,
+                                action=argparse.BooleanOptionalAction,
+                                default=argparse.SUPPRESS,
+                                help=f"{f.metadata['help']} [default: {f.default}]")
+            continue
         parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=_parse_field(f),
                             default=argparse.SUPPRESS,
                             help=f"{f.metadata['help']}{hint} [default: {f.default!s}]"
@@ -87,9 +100,19 @@ def build_parser():
         p.add_argument("--out", help="run folder (default: a new folder under runs/)")
         p.add_argument("--overwrite", action="store_true",
                        help="allow --out to replace an existing run")
-        p.add_argument("--log-every", type=int, default=100, help="episodes between progress lines")
+        p.add_argument("--log-every", type=int, default=100 if name == "tabular" else 20,
+                       help="episodes between progress lines")
         _add_config_flags(p, cls)
         p.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser("evaluate", help="greedy episodes of a trained agent",
+                        description="Load a run folder or checkpoint.npz and run greedy "
+                        "episodes (no exploration); prints mean, std, min, max.")
+    ev.add_argument("run", help="a run folder or its checkpoint.npz")
+    ev.add_argument("--episodes", type=int, default=100, help="episodes to run [default: 100]")
+    ev.add_argument("--seed", type=int, default=None,
+                    help="seed of the first reset [default: the run's seed + 10000]")
+    ev.set_defaults(func=cmd_evaluate)
     return parser
 
 
@@ -109,26 +132,51 @@ def resolve_config(algo, args):
     return config
 
 
+def make_env(algo, config, render_mode=None):
+    """The env an algorithm trains on, its spaces checked (ValueError if unsuitable)."""
+    if algo == "tabular":
+        env = make(config.env, config.env_kwargs, render_mode=render_mode, bins=config.bins,
+                   low=config.low, high=config.high)
+        tabular.q_table_shape(env)
+    else:
+        env = make(config.env, config.env_kwargs, render_mode=render_mode)
+        dqn.check_spaces(env)
+    return env
+
+
+def fit(algo, env, config, progress):
+    """Train; returns the result and the greedy policy ``obs -> action``."""
+    if algo == "tabular":
+        result = tabular.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
+                               epsilon=config.epsilon, seed=config.seed,
+                               terminal_penalty=config.terminal_penalty, progress=progress)
+        return result, tabular.greedy_policy(result.q)
+    result = dqn.train(env, config, progress=progress)
+    return result, lambda obs: result.agent.act(obs, 0.0)
+
+
+def agent_checkpoint_arrays(algo, result):
+    if algo == "tabular":
+        return {"q": result.q, "visits": result.visits}
+    return dqn.agent_arrays(result.agent)
+
+
 def cmd_train(args):
     config = resolve_config(args.algo, args)
-    env = make(config.env, config.env_kwargs, bins=config.bins, low=config.low,
-               high=config.high)
+    env = make_env(args.algo, config)                     # fail on a bad env before any file
     out = runs.new_run_dir(args.out, algo=args.algo, env=config.env, seed=config.seed,
                            overwrite=args.overwrite)
     print(f"training {args.algo} on {config.env} (seed {config.seed}) -> {out}")
     runs.write_json(out / "config.json", {"algo": args.algo, **to_dict(config)})
     t0 = time.perf_counter()
-    result = tabular.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
-                           epsilon=config.epsilon, seed=config.seed,
-                           terminal_penalty=config.terminal_penalty,
-                           progress=Progress(args.log_every))
+    result, policy = fit(args.algo, env, config, Progress(args.log_every))
     wall = time.perf_counter() - t0
-    returns = tabular.evaluate(tabular.greedy_policy(result.q), env, config.eval_episodes,
-                               seed=config.seed + 10_000)
+    returns = tabular.evaluate(policy, env, config.eval_episodes,
+                               seed=config.seed + EVAL_SEED_OFFSET)
     metrics = {"eval_mean_return": float(returns.mean()), "eval_std_return": float(returns.std()),
                "eval_episodes": config.eval_episodes, "episodes": len(result.returns),
                "env_steps": result.env_steps, "wall_seconds": round(wall, 3)}
-    checkpoint.save(out / "checkpoint.npz", {"q": result.q, "visits": result.visits},
+    checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(args.algo, result),
                     algo=args.algo, env=config.env, config=to_dict(config))
     runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
     runs.write_json(out / "metrics.json", metrics)
@@ -138,6 +186,43 @@ def cmd_train(args):
           f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
     print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
           "checkpoint.npz)")
+    return 0
+
+
+def load_agent(path, render_mode=None):
+    """``(policy, env, header, q_values)`` from a run folder or a checkpoint file;
+    ``q_values(obs)`` gives the agent's Q(s, .) for pictures."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.npz"
+    arrays, header = checkpoint.load(path)
+    algo = header.get("algo")
+    if algo not in ALGOS:
+        raise checkpoint.CheckpointError(f"{path} holds algo={algo!r}; qlearn can load "
+                                         f"{', '.join(ALGOS)}")
+    config = from_dict(ALGOS[algo][0], header["config"])
+    env = make_env(algo, config, render_mode)
+    if algo == "tabular":
+        shape = tabular.q_table_shape(env)
+        if arrays.get("q") is None or arrays["q"].shape != shape:
+            raise checkpoint.CheckpointError(f"{path}: the Q-table does not fit {config.env} "
+                                             f"(needs shape {shape})")
+        q = arrays["q"]
+        return tabular.greedy_policy(q), env, header, lambda obs: q[tuple(obs)]
+    obs_dim, n_actions = dqn.check_spaces(env)
+    agent = dqn.agent_from_arrays(arrays, config, obs_dim, n_actions)
+    return (lambda obs: agent.act(obs, 0.0)), env, header, lambda obs: agent.q_values(obs[None])[0]
+
+
+def cmd_evaluate(args):
+    if args.episodes < 1:
+        raise ValueError(f"--episodes {args.episodes} must be a positive integer")
+    policy, env, header, _ = load_agent(args.run)
+    seed = header["config"]["seed"] + EVAL_SEED_OFFSET if args.seed is None else args.seed
+    returns = tabular.evaluate(policy, env, args.episodes, seed=seed)
+    print(f"{header['algo']} on {header['env']}: {args.episodes} greedy episodes from seed {seed}")
+    print(f"mean {returns.mean():.2f}  std {returns.std():.2f}  min {returns.min():.2f}  "
+          f"max {returns.max():.2f}")
     return 0
 
 

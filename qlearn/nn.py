@@ -39,7 +39,9 @@ class Dense:
         dx = dy @ W.T        # (B, in)
 
     ``init="he"`` draws ``W ~ N(0, 2 / in_features)`` (He et al. 2015, for ReLU nets);
-    ``init="glorot"`` draws ``W ~ U(-l, l)`` with ``l = sqrt(6 / (in + out))``. ``b = 0``.
+    ``init="glorot"`` draws ``W ~ U(-l, l)`` with ``l = sqrt(6 / (in + out))``; both set
+    ``b = 0``. ``init="pytorch"`` is ``torch.nn.Linear``'s default, ``W, b ~ U(-k, k)`` with
+    ``k = 1 / sqrt(in_features)``: smaller weights, so initial Q-values start near 0.
     """
 
     param_names = ("W", "b")
@@ -50,10 +52,14 @@ class Dense:
         elif init == "glorot":
             limit = np.sqrt(6.0 / (in_features + out_features))
             w = rng.uniform(-limit, limit, (in_features, out_features))
+        elif init == "pytorch":
+            k = 1.0 / np.sqrt(in_features)
+            w = rng.uniform(-k, k, (in_features, out_features))
         else:
-            raise ValueError(f"init={init!r}; valid: 'he', 'glorot'")
+            raise ValueError(f"init={init!r}; valid: 'he', 'glorot', 'pytorch'")
+        b = rng.uniform(-k, k, out_features) if init == "pytorch" else np.zeros(out_features)
         self.W = w.astype(dtype)                                 # (in, out)
-        self.b = np.zeros(out_features, dtype)                   # (out,)
+        self.b = b.astype(dtype)                                 # (out,)
         self.dW, self.db = np.zeros_like(self.W), np.zeros_like(self.b)
         self.params, self.grads = [self.W, self.b], [self.dW, self.db]
 

@@ -43,33 +43,37 @@ class Adam:
             if not 0.0 <= beta < 1.0:
                 raise ValueError(f"{name}={beta!r} must be in [0, 1)")
         self.params, self.lr, self.beta1, self.beta2, self.eps = params, lr, beta1, beta2, eps
-        self.m = [np.zeros_like(p) for p in params]
-        self.v = [np.zeros_like(p) for p in params]
+        # m and v are single flat vectors over all parameters: one array op per line of
+        # Algorithm 1 instead of one per parameter array (6x fewer NumPy calls for an MLP).
+        ends = np.cumsum([p.size for p in params])
+        self._slices = [slice(int(e - p.size), int(e)) for p, e in zip(params, ends)]
+        self.m = np.zeros(int(ends[-1]), dtype=params[0].dtype)
+        self.v = np.zeros_like(self.m)
         self.t = 0
 
     def step(self, grads):
         self.t += 1
-        # Algorithm 1 with the bias corrections folded into one step size (Kingma & Ba,
-        # end of section 2): identical to m_hat / (sqrt(v_hat) + eps), fewer array ops.
-        c1, c2 = 1.0 - self.beta1 ** self.t, 1.0 - self.beta2 ** self.t
-        step_size = self.lr * np.sqrt(c2) / c1
-        eps_hat = self.eps * np.sqrt(c2)
-        for p, g, m, v in zip(self.params, grads, self.m, self.v):
-            m *= self.beta1
-            m += (1.0 - self.beta1) * g
-            v *= self.beta2
-            v += (1.0 - self.beta2) * (g * g)
-            p -= step_size * m / (np.sqrt(v) + eps_hat)
+        g = np.concatenate([g.ravel() for g in grads])              # all gradients, flat
+        m, v, b1, b2 = self.m, self.v, self.beta1, self.beta2
+        m *= b1
+        m += (1.0 - b1) * g
+        v *= b2
+        v += (1.0 - b2) * (g * g)
+        # The bias corrections folded into one step size (Kingma & Ba, end of section 2):
+        # lr * m_hat / (sqrt(v_hat) + eps) == step_size * m / (sqrt(v) + eps_hat).
+        c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t
+        step_size, eps_hat = self.lr * np.sqrt(c2) / c1, self.eps * np.sqrt(c2)
+        update = m / (np.sqrt(v) + eps_hat)
+        update *= step_size
+        for p, sl in zip(self.params, self._slices):
+            p -= update[sl].reshape(p.shape)
 
     def state(self):
-        """Arrays to checkpoint (``m.i``, ``v.i``, ``t``) so a resumed run is identical."""
-        arrays = {f"m.{i}": m for i, m in enumerate(self.m)}
-        arrays |= {f"v.{i}": v for i, v in enumerate(self.v)}
-        return arrays | {"t": np.array(self.t)}
+        """Arrays to checkpoint (``m``, ``v``, ``t``) so a resumed run is identical."""
+        return {"m": self.m, "v": self.v, "t": np.array(self.t)}
 
     def load_state(self, arrays):
-        for i, (m, v) in enumerate(zip(self.m, self.v)):
-            m[...], v[...] = arrays[f"m.{i}"], arrays[f"v.{i}"]
+        self.m[...], self.v[...] = arrays["m"], arrays["v"]
         self.t = int(arrays["t"])
 
 

@@ -193,7 +193,17 @@ class TabularConfig:
 
 # Known-good settings per env; `python -m qlearn train tabular --env ID` starts from these.
 RECIPES = {
-    "CartPole-v1": {},      # filled in below, once measured (benchmarks/tabular_cartpole.py)
+    # Only the pole matters: x and x_dot get 1 bin (ignored); theta gets 6 bins over the
+    # +-12 degree failure range and theta_dot 3 bins over +-50 degrees/s. alpha and epsilon
+    # both follow max(min, min(1, 1 - log10((episode + 1) / 25))); epsilon falls to 0.01
+    # (not 0.1) so the training mean itself can reach 475. gamma = 1: an episode's worth
+    # is how long the pole stays up. Measured in benchmarks/tabular_cartpole.py: all of
+    # seeds 0-9 end with a greedy 500, the median reaching a 475 training mean in ~290
+    # episodes.
+    "CartPole-v1": dict(
+        episodes=400, alpha="log(0.1, 25)", epsilon="log(0.01, 25)", gamma=1.0,
+        bins=[1, 1, 6, 3], low=[-2.4, -0.5, -0.2095, -0.8727],
+        high=[2.4, 0.5, 0.2095, 0.8727]),
 }
 
 

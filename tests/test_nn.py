@@ -103,7 +103,10 @@ def test_dense_inits_have_the_documented_scale():
     assert he.std() == pytest.approx(np.sqrt(2 / 400), rel=0.02)
     assert glorot.std() == pytest.approx(np.sqrt(6 / 700) / np.sqrt(3), rel=0.02)
     assert np.abs(glorot).max() <= np.sqrt(6 / 700)
-    with pytest.raises(ValueError, match="init='xavier'"):
+    torch_like = Dense(400, 300, rng=rng, init="pytorch")
+    assert np.abs(torch_like.W).max() <= 1 / np.sqrt(400) and np.abs(torch_like.b).max() <= 0.05
+    assert torch_like.W.std() == pytest.approx(1 / np.sqrt(400) / np.sqrt(3), rel=0.02)
+    with pytest.raises(ValueError, match="init=.xavier."):
         Dense(2, 2, rng=rng, init="xavier")
 
 

@@ -52,7 +52,8 @@ class DiscretizeObservation(gym.ObservationWrapper):
     def _vector(name, value, n):
         v = np.asarray(value, dtype=np.float64)
         if v.shape != (n,):
-            raise ValueError(f"{name}={list(np.atleast_1d(value))} has {v.size} entries; the "
+            shown = [float(x) if name != "bins" else int(x) for x in np.atleast_1d(value)]
+            raise ValueError(f"{name}={shown} has {v.size} entries; the "
                              f"observation has {n} dimensions")
         return v
 

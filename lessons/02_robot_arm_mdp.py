@@ -1,0 +1,97 @@
+# %% [markdown]
+# # Lesson 2: the RobotArm grid as an MDP, solved exactly
+#
+# **You will learn** what states, actions, rewards and episode ends are in a concrete
+# env; how value iteration uses the env's *model* to compute the optimal Q* exactly; and
+# how to read V* and the optimal policy off a picture.
+#
+# **You need** Lesson 1 (the TD target).
+#
+# **Key equation**: value iteration repeats the TD target for *every* state-action at
+# once, with the model in place of samples, until nothing changes:
+#
+#     q[s, a] <- reward[s, a] + gamma * (1 - terminated[s, a]) * max_a' q[next_state[s, a], a']
+#
+# **Reading**: Sutton & Barto (2018), sections 3.5-3.6 (value functions, optimality) and
+# 4.4 (value iteration).
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+import qlearn
+from qlearn.envs import ACTION_ARROWS, RobotArmEnv
+from qlearn.plots import plot_policy_grid
+from qlearn.teaching import show
+
+# %% [markdown]
+# ## The env
+# The arm's tip lives on a 10 x 10 grid; actions 0-3 move it up, right, down, left; the
+# border is a wall. Each step costs the Euclidean distance from the new cell to the
+# target, so the closer the arm ends a step, the less it pays. Reaching the target
+# *terminates*; 100 steps *truncate*.
+
+# %%
+env = RobotArmEnv(width=10, height=10, target=(5, 5), start=(0, 0), render_mode="ansi")
+obs, info = env.reset(seed=0)
+print(env.render(), "\n")
+obs, reward, terminated, truncated, info = env.step(1)          # right
+print(f"after 'right': obs {obs}, reward {reward:.4f} = -sqrt(4^2 + 5^2) = "
+      f"{-np.hypot(4, 5):.4f}, terminated {terminated}")
+assert np.isclose(reward, -np.hypot(4, 5))
+
+# %% [markdown]
+# ## The model as arrays
+# `env.model()` gives, for every cell and action, the next cell, the reward and whether the
+# step terminates: FrozenLake's `P[s][a]`, but as NumPy arrays.
+
+# %%
+next_state, reward, terminated = env.model()
+print("shapes:", next_state.shape, reward.shape, terminated.shape)
+print("from (4, 5), 'right' goes to", next_state[4, 5, 1], "and terminates:", terminated[4, 5, 1])
+
+# %% [markdown]
+# ## Value iteration, one sweep at a time
+# Written out here for teaching; then compared with `qlearn.value_iteration`.
+
+# %%
+gamma = 0.9
+q = np.zeros(reward.shape)
+index = (next_state[..., 0], next_state[..., 1])
+changes = []
+for sweep in range(200):
+    q_new = qlearn.td_target(reward, q[index], terminated, gamma)     # all (s, a) at once
+    changes.append(np.max(np.abs(q_new - q)))
+    q = q_new
+    if changes[-1] < 1e-10:
+        break
+print(f"converged after {sweep + 1} sweeps")
+q_star = qlearn.value_iteration(env, gamma)
+assert np.allclose(q, q_star, atol=1e-9)
+
+# %% [markdown]
+# Check one value by hand. From (4, 5), "right" reaches the target: reward 0, no future,
+# so Q* = 0. From (3, 5), the best is "right" to (4, 5) (reward -1), then 0: Q* = -1.
+
+# %%
+print("Q*(4,5,right) =", q_star[4, 5, 1].round(6), " Q*(3,5,right) =", q_star[3, 5, 1].round(6))
+assert np.isclose(q_star[4, 5, 1], 0.0) and np.isclose(q_star[3, 5, 1], -1.0)
+
+# %% [markdown]
+# ## Pictures: how fast value iteration converges, and V* with the optimal policy
+
+# %%
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+ax1.semilogy(changes)
+ax1.set(xlabel="sweep", ylabel="max |change|", title="Value iteration converges (rate gamma)")
+plot_policy_grid(q_star, ax=ax2, arrows=ACTION_ARROWS, title="V* = max_a Q* and the greedy arrows")
+show(fig, "02_value_iteration.png")
+
+# %% [markdown]
+# ## Exercises
+# 1. Change `gamma` to 0.5 and 0.99. How do V* and the arrows change? Why does a small
+#    gamma make the arm care mostly about its next step?
+# 2. Put the target in a corner (`target=(9, 9)`). Predict V*(0, 0) by hand for
+#    `gamma=0`, then check.
+# 3. **Write it yourself.** Re-write `value_iteration` in `qlearn/tabular.py` (keep the
+#    original), then run `python -m qlearn check value_iteration`.

@@ -1,0 +1,263 @@
+"""Deep Q-learning (Mnih et al. 2015) with the NumPy network, and its three variants as flags.
+
+A network ``Q(s, .; theta)`` replaces the table. Each update samples a mini-batch from the
+replay buffer and takes one gradient step on
+
+    loss = mean_i huber(Q(s_i, a_i; theta) - y_i)
+    y_i  = r_i + gamma * (1 - terminated_i) * max_a' Q(s'_i, a'; theta_target)
+
+where ``theta_target`` is a lagged copy of ``theta`` (the *target network*), synced every
+``target_update_every`` steps, so the target does not move with every step it chases. The
+target comes from :func:`qlearn.bellman.td_target`; this file never writes one of its own.
+
+Variants (each a flag on the same agent):
+
+- ``double=True``: van Hasselt et al. 2016, ``y`` from :func:`qlearn.bellman.double_td_target`;
+  the online net picks ``a'``, the target net values it.
+- ``dueling=True``: Wang et al. 2016, the last layer is a :class:`qlearn.nn.DuelingHead`.
+- ``prioritized=True``: Schaul et al. 2016, :class:`qlearn.prioritized.PrioritizedReplayBuffer`;
+  the loss is weighted by the importance weights and priorities follow the new TD errors.
+
+Where qlearn departs from Mnih et al. 2015 (an Atari recipe) for CartPole: a 64-64 MLP on
+the 4-d state instead of a conv net on frames; Adam instead of RMSProp; a 50k-transition
+buffer instead of 1M; epsilon from 1 to 0.02 over 10k steps instead of 1M; the target net
+synced every 250 steps instead of 10k; gradient-norm clipping at 10 in place of clipping
+the error term; no reward clipping and no frame skip.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from gymnasium import spaces
+
+from qlearn.bellman import double_td_target, td_target
+from qlearn.config import check_in, check_positive_int, doc
+from qlearn.losses import huber_loss, mse_loss
+from qlearn.nn import MLP, hard_update, soft_update
+from qlearn.optim import Adam, clip_grad_norm
+from qlearn.prioritized import PrioritizedReplayBuffer
+from qlearn.replay import ReplayBuffer
+from qlearn.schedules import check_range, parse
+from qlearn.tabular import evaluate
+
+
+@dataclass
+class DQNConfig:
+    """Settings of ``python -m qlearn train dqn``; the defaults solve CartPole-v1 in 50k
+    env steps (benchmarks/dqn_cartpole.py). Each field is also a ``--flag``."""
+    env: str = doc("CartPole-v1", "gymnasium env id (Box observation, Discrete actions)")
+    env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")
+    steps: int = doc(50_000, "total env steps")
+    seed: int = doc(0, "seed of the network init, exploration, replay and env resets")
+    lr: str = doc("1e-3", "Adam learning rate: a number or a schedule of the env step")
+    batch_size: int = doc(64, "transitions per gradient step")
+    buffer_size: int = doc(50_000, "replay capacity (transitions)")
+    gamma: float = doc(0.99, "discount factor in [0, 1]")
+    learning_starts: int = doc(1_000, "env steps of pure collection before the first update")
+    train_every: int = doc(2, "env steps between updates")
+    gradient_steps: int = doc(1, "gradient steps per update")
+    target_update_every: int = doc(250, "env steps between target-network syncs")
+    tau: float = doc(1.0, "target sync: 1.0 copies, < 1 Polyak-averages (target <- (1-tau) target + tau online)")
+    epsilon: str = doc("linear(1.0, 0.02, 10000)", "exploration schedule of the env step")
+    loss: str = doc("huber", "'huber' or 'mse'")
+    grad_clip: float = doc(10.0, "max global gradient norm (0 disables clipping)")
+    hidden: list = doc([64, 64], "hidden layer sizes")
+    init: str = doc("he", "weight init: 'he', 'glorot' or 'pytorch' (see qlearn.nn.Dense)")
+    double: bool = doc(False, "Double DQN targets (van Hasselt et al. 2016)")
+    dueling: bool = doc(False, "dueling head (Wang et al. 2016)")
+    prioritized: bool = doc(False, "prioritized replay (Schaul et al. 2016)")
+    per_alpha: float = doc(0.6, "prioritized replay: priority exponent alpha")
+    per_beta0: float = doc(0.4, "prioritized replay: initial importance exponent, annealed to 1")
+    per_eps: float = doc(1e-6, "prioritized replay: eps in p = |delta| + eps")
+    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only (not truncation)")
+    eval_episodes: int = doc(100, "greedy evaluation episodes at the end")
+
+    def validate(self):
+        for name in ("steps", "batch_size", "buffer_size", "train_every", "gradient_steps",
+                     "target_update_every", "eval_episodes"):
+            check_positive_int(name, getattr(self, name))
+        if isinstance(self.learning_starts, bool) or not isinstance(self.learning_starts, int) \
+                or self.learning_starts < 0:
+            raise ValueError(f"learning_starts={self.learning_starts!r} must be an integer >= 0")
+        check_in("gamma", self.gamma, 0, 1)
+        check_range("lr", parse(self.lr), 0, float("inf"), low_open=True,
+                    horizon=(0, self.steps // 2, max(self.steps - 1, 0)))
+        check_in("tau", self.tau, 0, 1, low_open=True)
+        check_in("grad_clip", self.grad_clip, 0, float("inf"))
+        check_range("epsilon", parse(self.epsilon), 0, 1)
+        if self.loss not in ("huber", "mse"):
+            raise ValueError(f"loss={self.loss!r}; valid: 'huber', 'mse'")
+        if not self.hidden or any(not isinstance(h, int) or h < 1 for h in self.hidden):
+            raise ValueError(f"hidden={self.hidden!r} must be a non-empty list of positive integers")
+        check_in("per_alpha", self.per_alpha, 0, 1)
+        check_in("per_beta0", self.per_beta0, 0, 1)
+
+
+def check_spaces(env):
+    """DQN needs a flat ``Box`` observation and a ``Discrete`` action space."""
+    obs, act = env.observation_space, env.action_space
+    if not isinstance(act, spaces.Discrete):
+        raise ValueError(f"DQN needs a Discrete action space; {env.spec.id if env.spec else env} "
+                         f"has {act}")
+    if not isinstance(obs, spaces.Box) or len(obs.shape) != 1:
+        raise ValueError(f"DQN needs a 1-D Box observation; got {obs} (wrap a grid env in "
+                         "qlearn.envs.OneHotObservation)")
+    return obs.shape[0], int(act.n)
+
+
+class DQNAgent:
+    """An online network, its target copy and Adam. ``rng`` draws the initial weights and
+    the exploration."""
+
+    def __init__(self, obs_dim, n_actions, config, rng):
+        sizes = [obs_dim, *config.hidden, n_actions]
+        self.config, self.rng, self.n_actions = config, rng, n_actions
+        self.online = MLP(sizes, rng=rng, init=config.init, dueling=config.dueling)
+        self.target = MLP(sizes, rng=rng, init=config.init, dueling=config.dueling)
+        hard_update(self.target.params, self.online.params)
+        self.lr = parse(config.lr)
+        self.optimizer = Adam(self.online.params, lr=self.lr(0))
+        self.loss_fn = huber_loss if config.loss == "huber" else mse_loss
+        self.td_errors = None                          # of the last update, for priorities
+
+    def q_values(self, obs_batch):
+        """``Q(s, .)`` of the online network, ``(B, n_actions)``."""
+        return self.online.forward(np.asarray(obs_batch, np.float32))
+
+    def act(self, obs, epsilon=0.0):
+        """Epsilon-greedy on the online network; ``epsilon=0`` is greedy."""
+        if epsilon > 0.0 and self.rng.random() < epsilon:
+            return int(self.rng.integers(self.n_actions))
+        return int(self.online.forward(obs).argmax())   # .argmax(): np.argmax costs more
+
+    def targets(self, batch):
+        """The TD targets ``y`` (B,) the update regresses Q(s, a) on, from the target net."""
+        next_q_target = self.target.forward(batch.next_obs)                   # (B, A)
+        if self.config.double:
+            next_q_online = self.online.forward(batch.next_obs)               # (B, A)
+            return double_td_target(batch.reward, next_q_online, next_q_target,
+                                    batch.terminated, self.config.gamma)
+        return td_target(batch.reward, next_q_target, batch.terminated, self.config.gamma)
+
+    def update(self, batch):
+        """One gradient step on the batch; returns the loss."""
+        y = self.targets(batch)                                               # (B,)
+        q = self.online.forward(batch.obs)           # (B, A); after targets(): its cache is used
+        rows = np.arange(len(y))
+        q_sa = q[rows, batch.action]                                          # (B,)
+        loss, dq_sa = self.loss_fn(q_sa, y, weights=batch.weights)
+        dq = np.zeros_like(q)
+        dq[rows, batch.action] = dq_sa               # only the taken actions get a gradient
+        self.online.backward(dq)
+        if self.config.grad_clip > 0:
+            clip_grad_norm(self.online.grads, self.config.grad_clip)
+        self.optimizer.step(self.online.grads)
+        self.td_errors = y - q_sa
+        return loss
+
+    def sync_target(self):
+        if self.config.tau >= 1.0:
+            hard_update(self.target.params, self.online.params)
+        else:
+            soft_update(self.target.params, self.online.params, self.config.tau)
+
+
+@dataclass
+class DQNResult:
+    """What :func:`train` returns."""
+    agent: DQNAgent
+    buffer: ReplayBuffer                            # the replay memory at the end
+    returns: list = field(default_factory=list)     # undiscounted return of each finished episode
+    lengths: list = field(default_factory=list)     # steps of each finished episode
+    losses: list = field(default_factory=list)      # loss of each gradient step
+    env_steps: int = 0
+    wall_seconds: float = 0.0
+
+
+def train(env, config, seed=None, progress=None, callback=None):
+    """Train a DQN agent on ``env`` for ``config.steps`` env steps.
+
+    ``seed`` (default ``config.seed``) seeds the one generator behind the weights,
+    exploration and replay sampling, and the first ``env.reset``. ``progress(info)`` is
+    called at every episode end; ``callback(step, agent)`` after every env step (the
+    benchmark's periodic evaluation).
+    """
+    config.validate()
+    seed = config.seed if seed is None else seed
+    obs_dim, n_actions = check_spaces(env)
+    rng = np.random.default_rng(seed)
+    agent = DQNAgent(obs_dim, n_actions, config, rng)
+    if config.prioritized:
+        buffer = PrioritizedReplayBuffer(config.buffer_size, (obs_dim,), rng=rng,
+                                         alpha=config.per_alpha, eps=config.per_eps)
+    else:
+        buffer = ReplayBuffer(config.buffer_size, (obs_dim,), rng=rng)
+    epsilon = parse(config.epsilon)
+    result = DQNResult(agent, buffer)
+    t0 = time.perf_counter()
+
+    obs, _ = env.reset(seed=seed)
+    episode_return, episode_length = 0.0, 0
+    for step in range(config.steps):
+        eps = epsilon(step)
+        action = agent.act(obs, eps)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        learn_reward = reward + config.terminal_penalty if terminated else reward
+        # Store the real next_obs even at a truncation, and only `terminated` as "done":
+        # a time limit must not teach the agent that the state after it is worthless.
+        buffer.add(obs, action, learn_reward, next_obs, terminated)
+        obs = next_obs                                              # easy to overlook
+        episode_return += reward
+        episode_length += 1
+        if terminated or truncated:
+            result.returns.append(episode_return)
+            result.lengths.append(episode_length)
+            if progress is not None:
+                progress({"episode": len(result.returns), "return": episode_return,
+                          "length": episode_length, "env_steps": step + 1, "epsilon": eps})
+            obs, _ = env.reset()
+            episode_return, episode_length = 0.0, 0
+
+        if step >= config.learning_starts and step % config.train_every == 0:
+            agent.optimizer.lr = agent.lr(step)
+            for _ in range(config.gradient_steps):
+                if config.prioritized:
+                    beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps
+                    batch = buffer.sample(config.batch_size, beta)
+                else:
+                    batch = buffer.sample(config.batch_size)
+                result.losses.append(agent.update(batch))
+                if config.prioritized:
+                    buffer.update_priorities(batch.indices, agent.td_errors)
+        if (step + 1) % config.target_update_every == 0:
+            agent.sync_target()
+        if callback is not None:
+            callback(step + 1, agent)
+
+    result.env_steps = config.steps
+    result.wall_seconds = time.perf_counter() - t0
+    return result
+
+
+def greedy_evaluate(agent, env, episodes, seed):
+    """Returns of ``episodes`` greedy episodes (no exploration), first reset at ``seed``."""
+    return evaluate(lambda obs: agent.act(obs, 0.0), env, episodes, seed)
+
+
+def agent_arrays(agent):
+    """Everything that defines a trained agent, as named arrays for a checkpoint."""
+    from qlearn.nn import state_dict
+    return (state_dict(agent.online, "online.") | state_dict(agent.target, "target.")
+            | {f"adam.{k}": v for k, v in agent.optimizer.state().items()})
+
+
+def agent_from_arrays(arrays, config, obs_dim, n_actions):
+    """Rebuild a :class:`DQNAgent` saved by :func:`agent_arrays` (names and shapes are
+    checked; a mismatch raises :class:`qlearn.checkpoint.CheckpointError`)."""
+    from qlearn.nn import load_state_dict
+    agent = DQNAgent(obs_dim, n_actions, config, np.random.default_rng(0))
+    load_state_dict(agent.online, arrays, "online.")
+    load_state_dict(agent.target, arrays, "target.")
+    agent.optimizer.load_state({k[5:]: v for k, v in arrays.items() if k.startswith("adam.")})
+    return agent

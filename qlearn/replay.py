@@ -1,0 +1,83 @@
+"""Experience replay (Lin 1992; Mnih et al. 2015): remember transitions, learn from random
+mini-batches of them.
+
+Learning from consecutive steps would feed the network strongly correlated samples and
+forget what it saw a minute ago; sampling uniformly from a large memory decorrelates the
+batch and reuses every transition many times. The buffer is five preallocated NumPy ring
+arrays; once full, each new transition overwrites the oldest.
+
+>>> buf = ReplayBuffer(3, obs_shape=(2,), rng=np.random.default_rng(0))
+>>> for t in range(5):                        # 5 adds into 3 slots: t = 0, 1 are gone
+...     _ = buf.add(obs=[t, t], action=t % 2, reward=float(t), next_obs=[t + 1, t + 1],
+...                 terminated=False)
+>>> len(buf), sorted(buf.reward.tolist())
+(3, [2.0, 3.0, 4.0])
+>>> batch = buf.sample(4)
+>>> batch.obs.shape, batch.action.dtype
+((4, 2), dtype('int64'))
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Batch(NamedTuple):
+    """A mini-batch of transitions; row i of every array is one transition."""
+    obs: np.ndarray           # (B, *obs_shape)
+    action: np.ndarray        # (B,) int64
+    reward: np.ndarray        # (B,) float32
+    next_obs: np.ndarray      # (B, *obs_shape): the real s', also at a truncation
+    terminated: np.ndarray    # (B,) float32: 1 where s' is terminal (no bootstrap)
+    indices: np.ndarray       # (B,) which slots were drawn (prioritized replay updates them)
+    weights: np.ndarray | None = None   # (B,) importance weights, prioritized replay only
+
+
+class ReplayBuffer:
+    """Uniform replay over the last ``capacity`` transitions, sampled with ``rng``."""
+
+    def __init__(self, capacity, obs_shape, *, rng, obs_dtype=np.float32):
+        if not isinstance(capacity, (int, np.integer)) or capacity < 1:
+            raise ValueError(f"capacity={capacity!r} must be a positive integer")
+        self.capacity, self.rng = int(capacity), rng
+        self.obs = np.zeros((capacity, *obs_shape), obs_dtype)
+        self.next_obs = np.zeros((capacity, *obs_shape), obs_dtype)
+        self.action = np.zeros(capacity, np.int64)
+        self.reward = np.zeros(capacity, np.float32)
+        self.terminated = np.zeros(capacity, np.float32)
+        self.pos = 0        # the slot the next transition goes into
+        self.size = 0       # how many slots hold a transition
+
+    def __len__(self):
+        return self.size
+
+    def add(self, obs, action, reward, next_obs, terminated):
+        """Store one transition; returns the slot it went into."""
+        i = self.pos
+        self.obs[i], self.action[i], self.reward[i] = obs, action, reward
+        self.next_obs[i], self.terminated[i] = next_obs, terminated
+        self.pos = (i + 1) % self.capacity                  # wrap around: overwrite the oldest
+        self.size = min(self.size + 1, self.capacity)
+        return i
+
+    def sample(self, batch_size):
+        """``batch_size`` transitions drawn uniformly, with replacement, from the filled
+        slots only."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        return self._batch(self.rng.integers(self.size, size=batch_size))
+
+    def _batch(self, idx, weights=None):
+        return Batch(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx],
+                     self.terminated[idx], idx, weights)
+
+    def state(self):
+        """Every array and counter, for an exact checkpoint."""
+        return {"obs": self.obs, "next_obs": self.next_obs, "action": self.action,
+                "reward": self.reward, "terminated": self.terminated,
+                "pos": np.array(self.pos), "size": np.array(self.size)}
+
+    def load_state(self, arrays):
+        for name in ("obs", "next_obs", "action", "reward", "terminated"):
+            getattr(self, name)[...] = arrays[name]
+        self.pos, self.size = int(arrays["pos"]), int(arrays["size"])

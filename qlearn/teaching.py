@@ -1,0 +1,78 @@
+"""Helpers for the lessons and for learning by test.
+
+- :func:`fast_mode` reads ``QLEARN_FAST=1``: lessons shrink their episode and step counts
+  with it (the test suite runs every lesson that way), never by editing the file.
+- :func:`show` saves a figure under ``$QLEARN_FIGURES`` (default ``runs/figures/``, which
+  git ignores) and also opens it when matplotlib has a window to open it in.
+- :data:`CHECKS` maps each "write it yourself" exercise to the tests that check it, for
+  ``python -m qlearn check NAME``.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+CHECKS = {
+    "td_target": ("qlearn/bellman.py::td_target", "tests/test_bellman.py -k td_target"),
+    "q_update": ("qlearn/bellman.py::q_update", "tests/test_bellman.py -k q_update"),
+    "double_td_target": ("qlearn/bellman.py::double_td_target",
+                         "tests/test_bellman.py -k double"),
+    "value_iteration": ("qlearn/tabular.py::value_iteration",
+                        "tests/test_tabular.py -k value_iteration"),
+    "epsilon_greedy": ("qlearn/tabular.py::epsilon_greedy, greedy_action",
+                       "tests/test_tabular.py -k 'greedy'"),
+    "discretize": ("qlearn/envs/wrappers.py::DiscretizeObservation.observation",
+                   "tests/test_wrappers.py"),
+    "dense_backward": ("qlearn/nn.py::Dense.backward", "tests/test_nn.py -k 'dense or mlp'"),
+    "relu_backward": ("qlearn/nn.py::ReLU.backward", "tests/test_nn.py -k 'relu or mlp'"),
+    "huber_loss": ("qlearn/losses.py::huber_loss", "tests/test_losses.py -k huber"),
+    "adam": ("qlearn/optim.py::Adam.step", "tests/test_optim.py -k adam"),
+    "dueling_head": ("qlearn/nn.py::DuelingHead", "tests/test_nn.py -k dueling"),
+    "sum_tree": ("qlearn/prioritized.py::SumTree.find, SumTree.update",
+                 "tests/test_prioritized.py -k sum_tree"),
+    "importance_weights": ("qlearn/prioritized.py::PrioritizedReplayBuffer.sample",
+                           "tests/test_prioritized.py -k 'weights or frequencies'"),
+    "dqn_targets": ("qlearn/dqn.py::DQNAgent.targets",
+                    "tests/test_dqn.py -k 'targets or bootstrap'"),
+}
+
+
+def fast_mode():
+    """True when ``QLEARN_FAST=1``: run a lesson in seconds, with smaller counts."""
+    return os.environ.get("QLEARN_FAST", "") == "1"
+
+
+def figure_dir():
+    path = Path(os.environ.get("QLEARN_FIGURES", "runs/figures"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def show(fig, name):
+    """Save ``fig`` as ``figure_dir()/name`` and show it if there is a display."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    path = figure_dir() / name
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    print(f"figure saved to {path}")
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo", "template"):
+        plt.show()
+    else:
+        plt.close(fig)
+    return path
+
+
+def check(name, extra=()):
+    """Run the tests behind exercise ``name``; returns pytest's exit code (0 = pass)."""
+    if name not in CHECKS:
+        raise ValueError(f"no check called {name!r}; valid: {', '.join(sorted(CHECKS))}")
+    where, tests = CHECKS[name]
+    path, *k = tests.split(" -k ")
+    cmd = [sys.executable, "-m", "pytest", "-q", "--no-header", "-p", "no:cacheprovider",
+           path, *(["-k", k[0].strip("'")] if k else []), *extra]
+    print(f"checking {where} with: {' '.join(cmd[2:])}")
+    code = subprocess.call(cmd)
+    print(f"\n{name}: {'PASS' if code == 0 else 'FAIL'}"
+          + ("" if code == 0 else f" (read the first failure above; it names mine vs the reference)"))
+    return code

@@ -1,0 +1,224 @@
+"""qlearn/dqn.py: the update step by step against td_target, episode ends, the exact
+optimum on a tiny grid, and CartPole-v1 solved."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from qlearn.bellman import td_target
+from qlearn.dqn import DQNAgent, DQNConfig, greedy_evaluate, train
+from qlearn.envs import OneHotObservation, RobotArmEnv
+from qlearn.replay import Batch
+from qlearn.tabular import value_iteration
+
+VARIANTS = {
+    "dqn": {},
+    "double": {"double": True},
+    "dueling": {"dueling": True},
+    "prioritized": {"prioritized": True},
+    "all three": {"double": True, "dueling": True, "prioritized": True},
+}
+
+
+def manual_forward(params, x):
+    """The target network's Q-values by plain matrix algebra, independent of nn.py."""
+    (w1, b1, w2, b2, w3, b3) = params
+    h = np.maximum(x @ w1 + b1, 0)
+    h = np.maximum(h @ w2 + b2, 0)
+    return h @ w3 + b3
+
+
+def make_batch(rng, n=8, obs_dim=4, terminated=None):
+    term = rng.random(n) < 0.5 if terminated is None else np.asarray(terminated)
+    return Batch(obs=rng.normal(size=(n, obs_dim)).astype(np.float32),
+                 action=rng.integers(2, size=n), reward=rng.normal(size=n).astype(np.float32),
+                 next_obs=rng.normal(size=(n, obs_dim)).astype(np.float32),
+                 terminated=term.astype(np.float32), indices=np.arange(n))
+
+
+def make_agent(seed=0, **overrides):
+    config = DQNConfig(hidden=[16, 16], **overrides)
+    return DQNAgent(4, 2, config, np.random.default_rng(seed))
+
+
+def test_targets_equal_td_target_from_the_target_network():
+    rng = np.random.default_rng(0)
+    agent = make_agent()
+    for p in agent.online.params:           # make online and target differ
+        p += rng.normal(scale=0.5, size=p.shape).astype(p.dtype)
+    batch = make_batch(rng)
+    next_q = manual_forward(agent.target.params, batch.next_obs)
+    expected = batch.reward + 0.99 * (1 - batch.terminated) * next_q.max(axis=1)
+    np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
+    np.testing.assert_allclose(agent.targets(batch),
+                               td_target(batch.reward, next_q, batch.terminated, 0.99), rtol=1e-5)
+
+
+def test_terminal_rows_do_not_bootstrap_and_truncated_rows_do():
+    rng = np.random.default_rng(1)
+    agent = make_agent()
+    # Rows 0-3 terminated; rows 4-7 are truncations, stored with terminated = 0.
+    batch = make_batch(rng, terminated=[1, 1, 1, 1, 0, 0, 0, 0])
+    y = agent.targets(batch)
+    np.testing.assert_allclose(y[:4], batch.reward[:4], rtol=1e-6)
+    next_q = manual_forward(agent.target.params, batch.next_obs[4:])
+    np.testing.assert_allclose(y[4:], batch.reward[4:] + 0.99 * next_q.max(axis=1), rtol=1e-5)
+
+
+def test_double_targets_use_online_argmax_valued_by_target():
+    rng = np.random.default_rng(2)
+    agent = make_agent(double=True)
+    for p in agent.online.params:
+        p += rng.normal(scale=0.5, size=p.shape).astype(p.dtype)
+    batch = make_batch(rng, n=32)
+    online_q = manual_forward(agent.online.params, batch.next_obs)
+    target_q = manual_forward(agent.target.params, batch.next_obs)
+    a_star = online_q.argmax(axis=1)
+    expected = batch.reward + 0.99 * (1 - batch.terminated) * target_q[np.arange(32), a_star]
+    np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
+    assert np.any(a_star != target_q.argmax(axis=1)), "hand-built case must disagree somewhere"
+
+
+def test_one_small_update_moves_q_toward_its_target_and_not_the_target_net():
+    rng = np.random.default_rng(3)
+    agent = make_agent(lr=1e-4, loss="mse")
+    batch = make_batch(rng, n=16)
+    target_before = [p.copy() for p in agent.target.params]
+    y = agent.targets(batch)
+    rows = np.arange(16)
+    gap_before = np.abs(agent.q_values(batch.obs)[rows, batch.action] - y)
+    agent.update(batch)
+    gap_after = np.abs(agent.q_values(batch.obs)[rows, batch.action] - y)
+    assert gap_after.mean() < gap_before.mean(), (gap_before.mean(), gap_after.mean())
+    for p, b in zip(agent.target.params, target_before):
+        np.testing.assert_array_equal(p, b)
+    agent.sync_target()
+    for p, o in zip(agent.target.params, agent.online.params):
+        np.testing.assert_array_equal(p, o)
+
+
+def test_target_network_changes_only_at_its_sync():
+    env = gym.make("CartPole-v1")
+    config = DQNConfig(steps=120, learning_starts=10, train_every=1, target_update_every=50,
+                       hidden=[8])
+    snapshots = {}
+
+    def record(step, agent):
+        snapshots[step] = agent.target.params[0].copy()
+
+    train(env, config, seed=0, callback=record)
+    changed = [s for s in range(2, 121) if not np.array_equal(snapshots[s], snapshots[s - 1])]
+    assert changed == [50, 100]
+
+
+class StepRecorder(gym.Wrapper):
+    """Keeps what every env.step returned, to compare with what the buffer stored."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.steps = []
+
+    def step(self, action):
+        out = self.env.step(action)
+        self.steps.append((out[0].copy(), out[1], out[2], out[3]))
+        return out
+
+
+def test_truncation_stores_the_real_next_obs_and_is_not_terminal():
+    # max_steps=2 on a 4-cell line: from x=0 the target at x=3 is out of reach, so every
+    # episode ends by truncation, right after which the env is reset.
+    env = StepRecorder(OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0),
+                                                     max_steps=2)))
+    config = DQNConfig(steps=8, learning_starts=100, hidden=[4], buffer_size=8)
+    buf = train(env, config, seed=0).buffer
+    for i, (next_obs, _, terminated, truncated) in enumerate(env.steps):
+        np.testing.assert_array_equal(buf.next_obs[i], next_obs)    # the real s'
+        assert buf.terminated[i] == terminated == 0.0
+    assert sum(truncated for *_, truncated in env.steps) == 4
+    # the obs after a truncation is the reset one (x=0), not the s' stored before it
+    np.testing.assert_array_equal(buf.obs[2], [1, 0, 0, 0])
+
+
+def test_terminal_penalty_is_applied_to_terminated_steps_only():
+    env = StepRecorder(OneHotObservation(RobotArmEnv(width=2, height=1, target=(1, 0),
+                                                     max_steps=3)))
+    config = DQNConfig(steps=60, learning_starts=1000, terminal_penalty=-10.0, hidden=[4],
+                       buffer_size=60)
+    buf = train(env, config, seed=0).buffer
+    rewards = np.array([r for _, r, _, _ in env.steps])
+    terminated = np.array([t for _, _, t, _ in env.steps])
+    assert terminated.any() and (~terminated).any()
+    np.testing.assert_array_equal(buf.reward[terminated], rewards[terminated] - 10.0)
+    np.testing.assert_array_equal(buf.reward[~terminated], rewards[~terminated])
+
+
+def greedy_return_from(agent, env, start, gamma):
+    obs, _ = env.reset(options={"start": start})
+    g, discount, done = 0.0, 1.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(agent.act(obs))
+        g += discount * reward
+        discount *= gamma
+        done = terminated or truncated
+    return g
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_greedy_policy_reaches_the_value_iteration_optimum_on_a_tiny_grid(variant):
+    width, height, target, gamma = 4, 3, (3, 2), 0.9
+    grid = RobotArmEnv(width=width, height=height, target=target, start=None, max_steps=20)
+    q_star = value_iteration(grid, gamma)
+    config = DQNConfig(env="tiny", steps=3000, learning_starts=200, train_every=1,
+                       batch_size=32, lr=1e-3, buffer_size=5000, gamma=gamma,
+                       epsilon="linear(1.0, 0.1, 1500)", target_update_every=100,
+                       hidden=[32], **VARIANTS[variant])
+    result = train(OneHotObservation(grid), config, seed=0)
+    env = OneHotObservation(RobotArmEnv(width=width, height=height, target=target,
+                                        start=None, max_steps=50))
+    for x, y in np.ndindex(width, height):
+        if (x, y) == target:
+            continue
+        mine = greedy_return_from(result.agent, env, (x, y), gamma)
+        assert mine == pytest.approx(q_star[x, y].max(), abs=1e-6), \
+            f"{variant}, start {(x, y)}: greedy return {mine:.4f} vs V* {q_star[x, y].max():.4f}"
+
+
+def test_same_seed_same_numbers():
+    env = gym.make("CartPole-v1")
+    config = DQNConfig(steps=1500, learning_starts=200, hidden=[16])
+    a, b = train(env, config, seed=4), train(env, config, seed=4)
+    assert a.returns == b.returns and a.losses == b.losses
+    for p, q in zip(a.agent.online.params, b.agent.online.params):
+        np.testing.assert_array_equal(p, q)
+
+
+@pytest.mark.parametrize("env_id, fragment", [
+    ("MountainCarContinuous-v0", "Discrete action space"),
+])
+def test_unsupported_spaces_are_refused(env_id, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        train(gym.make(env_id), DQNConfig(steps=10), seed=0)
+    with pytest.raises(ValueError, match="1-D Box observation"):
+        train(RobotArmEnv(), DQNConfig(steps=10), seed=0)
+
+
+@pytest.mark.parametrize("overrides, fragment", [
+    ({"steps": 0}, "steps=0 must be a positive integer"),
+    ({"steps": -5}, "steps=-5"),
+    ({"gamma": 1.5}, r"gamma=1.5 must be in \[0, 1\]"),
+    ({"lr": 0.0}, r"lr=0.0 gives 0.0 at t=0; it must be in \(0, inf\]"),
+    ({"epsilon": "1.5"}, "epsilon=1.5"),
+    ({"loss": "l1"}, "loss='l1'"),
+    ({"hidden": []}, "hidden=\\[\\]"),
+])
+def test_bad_config_is_refused_with_the_value_named(overrides, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        train(gym.make("CartPole-v1"), DQNConfig(**overrides), seed=0)
+
+
+def test_default_config_solves_cartpole():
+    """The headline claim: the default recipe, one fixed seed, a greedy 475+."""
+    env = gym.make("CartPole-v1")
+    result = train(env, DQNConfig(), seed=0)
+    returns = greedy_evaluate(result.agent, env, 20, seed=10_000)
+    assert returns.mean() >= 475, f"greedy evaluation mean {returns.mean():.1f} < 475"

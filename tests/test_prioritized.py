@@ -1,0 +1,130 @@
+"""qlearn/prioritized.py: the sum tree against brute force, sampling against
+p^alpha / sum p^alpha, importance weights against Schaul et al. 2016's formula."""
+
+import numpy as np
+import pytest
+
+from qlearn.dqn import DQNAgent, DQNConfig
+from qlearn.losses import huber_loss
+from qlearn.prioritized import PrioritizedReplayBuffer, SumTree
+
+
+def brute_force_find(values, u):
+    """The leaf whose cumulative-sum interval holds u: the definition, written plainly."""
+    return int(np.searchsorted(np.cumsum(values), u, side="right"))
+
+
+@pytest.mark.parametrize("capacity", [1, 5, 8, 13])
+def test_sum_tree_totals_and_prefix_search_match_brute_force(capacity):
+    rng = np.random.default_rng(capacity)
+    tree = SumTree(capacity)
+    values = rng.uniform(0.1, 5.0, capacity)
+    tree.update(np.arange(capacity), values)
+    assert tree.total == pytest.approx(values.sum())
+    u = rng.uniform(0, values.sum(), 500)
+    np.testing.assert_array_equal(tree.find(u), [brute_force_find(values, x) for x in u])
+
+
+def test_sum_tree_updates_keep_every_inner_node_a_sum():
+    rng = np.random.default_rng(0)
+    tree = SumTree(10)
+    values = np.zeros(10)
+    for _ in range(50):
+        idx = rng.integers(10, size=3)
+        new = rng.uniform(0, 3, 3)
+        tree.update(idx, new)
+        values[idx] = new                 # with duplicates the last write wins in both
+        assert tree.total == pytest.approx(values.sum())
+        inner = np.arange(1, tree.n)
+        np.testing.assert_allclose(tree.tree[inner],
+                                   tree.tree[2 * inner] + tree.tree[2 * inner + 1])
+
+
+def filled(capacity=6, alpha=0.6, seed=0):
+    buf = PrioritizedReplayBuffer(capacity, (1,), rng=np.random.default_rng(seed), alpha=alpha)
+    for t in range(capacity):
+        buf.add([t], 0, float(t), [t + 1], False)
+    return buf
+
+
+def test_new_transitions_get_the_maximum_priority():
+    buf = filled(4)
+    buf.update_priorities(np.array([0, 1]), np.array([3.0, 0.5]))
+    i = buf.add([9], 1, 9.0, [10], False)           # overwrites slot 0
+    assert i == 0
+    assert buf.tree.values([0])[0] == pytest.approx((3.0 + 1e-6) ** 0.6)
+
+
+def test_sampling_frequencies_match_p_alpha_over_sum():
+    buf = filled(6, alpha=0.6, seed=1)
+    td = np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0])
+    buf.update_priorities(np.arange(6), td)
+    expected = (td + 1e-6) ** 0.6 / np.sum((td + 1e-6) ** 0.6)
+    n_draws, batch = 4000, 32
+    counts = np.zeros(6)
+    for _ in range(n_draws):
+        counts += np.bincount(buf.sample(batch).indices, minlength=6)
+    freq = counts / counts.sum()
+    # Stratified draws have at most multinomial variance; allow 5 standard errors.
+    se = np.sqrt(expected * (1 - expected) / counts.sum())
+    assert np.all(np.abs(freq - expected) < 5 * se), (freq, expected)
+
+
+def test_importance_weights_equal_the_formula():
+    buf = filled(5, alpha=0.7, seed=2)
+    td = np.array([0.2, 1.0, 3.0, 0.05, 2.0])
+    buf.update_priorities(np.arange(5), td)
+    batch = buf.sample(16, beta=0.5)
+    p_alpha = (td + 1e-6) ** 0.7
+    prob = p_alpha / p_alpha.sum()
+    w = (5 * prob[batch.indices]) ** -0.5
+    np.testing.assert_allclose(batch.weights, w / w.max(), rtol=1e-5)
+    assert batch.weights.max() == pytest.approx(1.0)
+
+
+def test_updated_priorities_are_abs_td_error_plus_eps():
+    buf = filled(4, alpha=1.0)
+    buf.update_priorities(np.array([1, 3]), np.array([-2.5, 0.0]))
+    np.testing.assert_allclose(buf.tree.values([1, 3]), [2.5 + 1e-6, 1e-6])
+
+
+def test_alpha_zero_is_uniform():
+    buf = filled(4, alpha=0.0)
+    buf.update_priorities(np.arange(4), np.array([0.1, 1.0, 10.0, 100.0]))
+    np.testing.assert_allclose(buf.tree.values(np.arange(4)), 1.0)
+
+
+def test_never_samples_an_unwritten_slot():
+    buf = PrioritizedReplayBuffer(16, (1,), rng=np.random.default_rng(3))
+    for t in range(3):
+        buf.add([t], 0, float(t), [t], False)
+    for _ in range(200):
+        assert buf.sample(8).indices.max() < 3
+
+
+def test_the_loss_uses_the_importance_weights_and_td_errors_feed_priorities():
+    rng = np.random.default_rng(4)
+    agent = DQNAgent(1, 2, DQNConfig(hidden=[8], prioritized=True), rng)
+    buf = filled(6)
+    buf.update_priorities(np.arange(6), np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0]))
+    batch = buf.sample(8, beta=0.4)
+    q_sa = agent.q_values(batch.obs)[np.arange(8), batch.action]
+    expected_loss, _ = huber_loss(q_sa, agent.targets(batch), weights=batch.weights)
+    unweighted, _ = huber_loss(q_sa, agent.targets(batch))
+    loss = agent.update(batch)
+    assert loss == pytest.approx(expected_loss, rel=1e-5)
+    assert abs(loss - unweighted) > 1e-6
+    np.testing.assert_allclose(agent.td_errors, agent_targets_minus_q(batch, q_sa, agent),
+                               rtol=1e-5)
+
+
+def agent_targets_minus_q(batch, q_sa_before, agent):
+    # targets depend only on the (unchanged) target network, so recomputing them is exact
+    return agent.targets(batch) - q_sa_before
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="alpha=1.5"):
+        PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0), alpha=1.5)
+    with pytest.raises(ValueError, match="eps=0"):
+        PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0), eps=0)

@@ -1,0 +1,77 @@
+"""qlearn/replay.py: ring-buffer bookkeeping and seeded uniform sampling."""
+
+import numpy as np
+import pytest
+
+from qlearn.replay import ReplayBuffer
+
+
+def fill(buf, n, start=0):
+    for t in range(start, start + n):
+        buf.add(obs=[t, -t], action=t % 3, reward=float(t), next_obs=[t + 1, -t - 1],
+                terminated=t % 5 == 4)
+
+
+def test_shapes_and_dtypes():
+    buf = ReplayBuffer(10, (2,), rng=np.random.default_rng(0))
+    fill(buf, 7)
+    b = buf.sample(5)
+    assert b.obs.shape == b.next_obs.shape == (5, 2) and b.obs.dtype == np.float32
+    assert b.action.shape == (5,) and b.action.dtype == np.int64
+    assert b.reward.dtype == np.float32 and b.terminated.dtype == np.float32
+    assert b.weights is None
+    # each row is one transition, as stored
+    np.testing.assert_array_equal(b.obs[:, 0], b.reward)
+    np.testing.assert_array_equal(b.next_obs[:, 0], b.reward + 1)
+    np.testing.assert_array_equal(b.terminated, (b.reward % 5 == 4).astype(np.float32))
+
+
+def test_wrap_around_overwrites_the_oldest():
+    buf = ReplayBuffer(4, (2,), rng=np.random.default_rng(0))
+    fill(buf, 6)                                    # t = 0..5 into 4 slots
+    assert len(buf) == 4 and buf.pos == 2
+    np.testing.assert_array_equal(buf.reward, [4.0, 5.0, 2.0, 3.0])
+    fill(buf, 2, start=6)
+    np.testing.assert_array_equal(buf.reward, [4.0, 5.0, 6.0, 7.0])
+    assert buf.pos == 0
+
+
+def test_never_samples_an_unwritten_slot():
+    buf = ReplayBuffer(100, (2,), rng=np.random.default_rng(1))
+    fill(buf, 3, start=10)
+    for _ in range(200):
+        b = buf.sample(32)
+        assert set(b.reward.tolist()) <= {10.0, 11.0, 12.0}
+        assert b.indices.max() < 3
+
+
+def test_uniform_sampling_covers_filled_slots_evenly():
+    buf = ReplayBuffer(8, (2,), rng=np.random.default_rng(2))
+    fill(buf, 8)
+    counts = np.bincount(buf.sample(80_000).indices, minlength=8)
+    assert np.all(np.abs(counts / 80_000 - 1 / 8) < 0.005), counts
+
+
+def test_seeded_sampling_is_reproducible():
+    def draw(seed):
+        buf = ReplayBuffer(50, (2,), rng=np.random.default_rng(seed))
+        fill(buf, 50)
+        return buf.sample(16).indices
+    np.testing.assert_array_equal(draw(3), draw(3))
+    assert not np.array_equal(draw(3), draw(4))
+
+
+def test_state_round_trip():
+    a = ReplayBuffer(5, (2,), rng=np.random.default_rng(0))
+    fill(a, 7)
+    b = ReplayBuffer(5, (2,), rng=np.random.default_rng(0))
+    b.load_state({k: v.copy() for k, v in a.state().items()})
+    assert (b.pos, b.size) == (a.pos, a.size)
+    np.testing.assert_array_equal(a.obs, b.obs)
+
+
+def test_bad_capacity_and_empty_sample():
+    with pytest.raises(ValueError, match="capacity=0"):
+        ReplayBuffer(0, (2,), rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="empty"):
+        ReplayBuffer(3, (2,), rng=np.random.default_rng(0)).sample(1)

@@ -1,0 +1,63 @@
+"""qlearn/envs/wrappers.py: binning by hand, bad bins refused, one-hot cells."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from qlearn.envs import DiscretizeObservation, OneHotObservation, RobotArmEnv
+
+
+def cartpole(bins=(1, 1, 6, 3), low=(0, 0, -0.2, -1.0), high=(0, 0, 0.2, 1.0)):
+    return DiscretizeObservation(gym.make("CartPole-v1"), bins, low, high)
+
+
+def test_equal_width_bins_worked_by_hand():
+    env = cartpole(bins=(2, 1, 4, 3), low=(-1, 0, -0.2, -1.0), high=(1, 0, 0.2, 1.0))
+    # theta bins of width 0.1: [-0.2,-0.1) [-0.1,0) [0,0.1) [0.1,0.2]; theta_dot width 2/3
+    cases = {(-0.5, 9, -0.15, -0.9): [0, 0, 0, 0], (0.5, -9, -0.05, 0.0): [1, 0, 1, 1],
+             (0.0, 0, 0.0, 0.34): [1, 0, 2, 2], (0.99, 0, 0.19, 0.9): [1, 0, 3, 2]}
+    for obs, expected in cases.items():
+        np.testing.assert_array_equal(env.observation(np.array(obs)), expected)
+
+
+def test_values_outside_are_clipped_into_the_edge_bins():
+    env = cartpole()
+    np.testing.assert_array_equal(env.observation(np.array([0, 0, -5.0, 50.0])), [0, 0, 0, 2])
+    np.testing.assert_array_equal(env.observation(np.array([0, 0, 0.2, -50.0])), [0, 0, 5, 0])
+
+
+def test_space_is_multidiscrete_bins_and_obs_belong_to_it():
+    env = cartpole()
+    assert env.observation_space == spaces.MultiDiscrete([1, 1, 6, 3])
+    obs, _ = env.reset(seed=0)
+    for _ in range(50):
+        assert env.observation_space.contains(obs)
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            obs, _ = env.reset()
+
+
+def test_one_bin_dimension_is_ignored_even_with_infinite_bounds():
+    env = DiscretizeObservation(gym.make("CartPole-v1"), (1, 1, 2, 2),
+                                (-np.inf, -np.inf, -0.2, -1), (np.inf, np.inf, 0.2, 1))
+    assert env.observation(np.array([1e9, -1e9, 0.1, -0.5]))[:2].tolist() == [0, 0]
+
+
+@pytest.mark.parametrize("bins, low, high, fragment", [
+    ((1, 6, 3), (0, 0, 0), (1, 1, 1), "bins=\\[1, 6, 3\\] has 3 entries; the observation has 4"),
+    ((1, 1, 0, 3), (0,) * 4, (1,) * 4, "must be positive whole numbers"),
+    ((1, 1, 6, 3), (0, 0, 0.2, -1), (0, 0, 0.2, 1), "dimension 2: low=0.2 and high=0.2"),
+    ((1, 1, 6, 3), (0, 0, 0.3, -1), (0, 0, 0.2, 1), "low < high"),
+    ((1, 1, 6, 3), (0, 0, -0.2), (0, 0, 0.2, 1), "low=.* has 3 entries"),
+])
+def test_bad_bins_or_bounds_name_the_value(bins, low, high, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        DiscretizeObservation(gym.make("CartPole-v1"), bins, low, high)
+
+
+def test_one_hot_grid_cells():
+    env = OneHotObservation(RobotArmEnv(width=3, height=2, target=(2, 1)))
+    obs, _ = env.reset(seed=0, options={"start": (1, 1)})
+    assert obs.shape == (6,) and obs[1 * 2 + 1] == 1.0 and obs.sum() == 1.0
+    assert env.observation_space.contains(obs)

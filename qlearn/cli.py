@@ -20,7 +20,7 @@ import numpy as np
 
 from pathlib import Path
 
-from qlearn import checkpoint, dqn, runs, tabular
+from qlearn import checkpoint, dqn, runs, tabular, teaching
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
 from qlearn.plots import plot_learning_curve
@@ -113,6 +113,12 @@ def build_parser():
     ev.add_argument("--seed", type=int, default=None,
                     help="seed of the first reset [default: the run's seed + 10000]")
     ev.set_defaults(func=cmd_evaluate)
+
+    ck = sub.add_parser("check", help="check an exercise you wrote yourself",
+                        description="Run the tests behind a lesson exercise and say PASS or "
+                        "FAIL. Exercises: " + ", ".join(sorted(teaching.CHECKS)))
+    ck.add_argument("exercise", nargs="?", help="the exercise; omit it to list them all")
+    ck.set_defaults(func=cmd_check)
     return parser
 
 
@@ -224,6 +230,14 @@ def cmd_evaluate(args):
     print(f"mean {returns.mean():.2f}  std {returns.std():.2f}  min {returns.min():.2f}  "
           f"max {returns.max():.2f}")
     return 0
+
+
+def cmd_check(args):
+    if args.exercise is None:
+        for name, (where, tests) in sorted(teaching.CHECKS.items()):
+            print(f"{name:20s} {where:55s} pytest {tests}")
+        return 0
+    return 1 if teaching.check(args.exercise) else 0
 
 
 def main(argv=None):

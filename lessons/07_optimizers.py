@@ -1,0 +1,93 @@
+# %% [markdown]
+# # Lesson 7: optimizers, SGD vs Adam, and Adam's bias correction
+#
+# **You will learn** what SGD and Adam do with a gradient, why Adam's first steps would be
+# far too small without bias correction, and why DQN uses Adam.
+#
+# **You need** Lesson 6.
+#
+# **Key equations** (Kingma & Ba 2015, Algorithm 1; `qlearn/optim.py`), at step t = 1, 2, ...
+#
+#     m = beta1 * m + (1 - beta1) * g;      v = beta2 * v + (1 - beta2) * g^2
+#     m_hat = m / (1 - beta1^t);            v_hat = v / (1 - beta2^t)
+#     p = p - lr * m_hat / (sqrt(v_hat) + eps)
+#
+# **Reading**: Kingma & Ba (2015), "Adam: A Method for Stochastic Optimization", sections
+# 2-3; Goodfellow, Bengio & Courville (2016), section 8.5.
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+from qlearn.optim import SGD, Adam
+from qlearn.teaching import fast_mode, show
+
+STEPS = 150 if fast_mode() else 600
+
+# %% [markdown]
+# ## Adam's first step, by hand
+# At t = 1, m = (1 - beta1) g and v = (1 - beta2) g^2. Corrected, m_hat = g and
+# v_hat = g^2, so the step is lr * g / |g| = lr: the same size whatever the gradient's scale.
+
+# %%
+for scale in (1e-3, 1.0, 1e3):
+    p = [np.array([0.0])]
+    Adam(p, lr=0.01).step([np.array([scale])])
+    print(f"gradient {scale:8.3f} -> first step {-p[0][0]:.6f}")
+    assert np.isclose(-p[0][0], 0.01, rtol=1e-4)
+
+# %% [markdown]
+# Without the correction the first step would be lr * (1 - beta1) g / sqrt((1 - beta2) g^2)
+# = lr * 0.1 / 0.0316 = 3.16 lr: too big at first, then biased while m and v warm up.
+# Track the uncorrected and the corrected step over the first 50 steps of a constant
+# gradient:
+
+# %%
+b1, b2, g = 0.9, 0.999, 1.0
+t = np.arange(1, 51)
+m = (1 - b1 ** t) * g                      # the closed form of the running averages for constant g
+v = (1 - b2 ** t) * g * g
+uncorrected = m / np.sqrt(v)
+corrected = (m / (1 - b1 ** t)) / np.sqrt(v / (1 - b2 ** t))
+assert np.allclose(corrected, 1.0)
+
+# %% [markdown]
+# ## SGD vs Adam on a badly scaled valley
+# `f(p) = 0.5 * (100 p0^2 + p1^2)`: one direction 100x steeper. SGD's learning rate must
+# stay below 2/100 to stay stable, and then crawls along p1; Adam scales each coordinate.
+
+# %%
+def grad(p):
+    return np.array([100.0, 1.0]) * p
+
+
+paths = {}
+for name, make in {"SGD lr=0.015": lambda p: SGD(p, lr=0.015),
+                   "Adam lr=0.05": lambda p: Adam(p, lr=0.05)}.items():
+    p = [np.array([1.0, 1.0])]
+    opt, path = make(p), [p[0].copy()]
+    for _ in range(STEPS):
+        opt.step([grad(p[0])])
+        path.append(p[0].copy())
+    paths[name] = np.array(path)
+    f = 0.5 * (100 * p[0][0] ** 2 + p[0][1] ** 2)
+    print(f"{name}: f after {STEPS} steps = {f:.2e}")
+assert (0.5 * paths["Adam lr=0.05"][-1, 1] ** 2) < (0.5 * paths["SGD lr=0.015"][-1, 1] ** 2)
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+ax1.plot(t, uncorrected, label="without bias correction")
+ax1.plot(t, corrected, label="with (Algorithm 1)")
+ax1.set(xlabel="step t", ylabel="step size / lr", title="Adam's first steps, constant gradient")
+ax1.legend()
+for name, path in paths.items():
+    ax2.plot(path[:, 0], path[:, 1], marker=".", ms=3, label=name)
+ax2.set(xlabel="p0 (steep)", ylabel="p1 (shallow)", title="paths to the minimum at (0, 0)")
+ax2.legend()
+show(fig, "07_optimizers.png")
+
+# %% [markdown]
+# ## Exercises
+# 1. Raise SGD's learning rate to 0.021. What happens to p0, and why 2/100?
+# 2. Set `beta2=0.9` in Adam. How does the path change?
+# 3. **Write it yourself.** Re-write `Adam.step` in `qlearn/optim.py` from Algorithm 1,
+#    then run `python -m qlearn check adam` (three steps against the formula by hand).

@@ -21,9 +21,10 @@ import numpy as np
 from pathlib import Path
 
 from qlearn import checkpoint, dqn, runs, tabular, teaching
+from qlearn.snapshot import StopOnInterrupt, TrainingDiverged
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
-from qlearn.plots import plot_learning_curve
+from qlearn.plots import plot_learning_curve, plot_runs
 
 ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config),
          "dqn": (dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id))}
@@ -92,7 +93,12 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     train = sub.add_parser("train", help="train an agent and write a run folder",
                            description="Train an agent. Algorithms: " + ", ".join(ALGOS))
-    train_algos = train.add_subparsers(dest="algo", required=True, metavar="ALGO")
+    train.add_argument("--resume", metavar="RUN_DIR",
+                       help="continue an interrupted run in its folder, exactly where it stopped")
+    train.add_argument("--log-every", type=int, default=None, help="episodes between progress "
+                       "lines [default: 100 for tabular, 20 for dqn]")
+    train.set_defaults(func=cmd_train, algo=None)
+    train_algos = train.add_subparsers(dest="algo", metavar="ALGO")
     for name, (cls, _) in ALGOS.items():
         p = train_algos.add_parser(name, help=f"{name} Q-learning",
                                    description=cls.__doc__)
@@ -100,8 +106,9 @@ def build_parser():
         p.add_argument("--out", help="run folder (default: a new folder under runs/)")
         p.add_argument("--overwrite", action="store_true",
                        help="allow --out to replace an existing run")
-        p.add_argument("--log-every", type=int, default=100 if name == "tabular" else 20,
-                       help="episodes between progress lines")
+        p.add_argument("--log-every", type=int, default=argparse.SUPPRESS,
+                       help="episodes between progress lines [default: "
+                       f"{100 if name == 'tabular' else 20}]")
         _add_config_flags(p, cls)
         p.set_defaults(func=cmd_train)
 
@@ -113,6 +120,25 @@ def build_parser():
     ev.add_argument("--seed", type=int, default=None,
                     help="seed of the first reset [default: the run's seed + 10000]")
     ev.set_defaults(func=cmd_evaluate)
+
+    pl = sub.add_parser("plot", help="learning curves of several runs on one figure",
+                        description="Learning curves (100-episode moving mean) of run folders; "
+                        "runs of the same algorithm and env are averaged, with their spread.")
+    pl.add_argument("runs", nargs="+", help="run folders")
+    pl.add_argument("--out", required=True, help="the .png to write")
+    pl.add_argument("--window", type=int, default=100, help="moving-mean window [default: 100]")
+    pl.set_defaults(func=cmd_plot)
+
+    py = sub.add_parser("play", help="watch a trained agent; optionally save a GIF",
+                        description="Run greedy episodes of a trained agent, printing each "
+                        "step's Q-values; with --gif, save the first episode's frames beside "
+                        "its Q-values as an animation.")
+    py.add_argument("run", help="a run folder or its checkpoint.npz")
+    py.add_argument("--episodes", type=int, default=1, help="episodes to run [default: 1]")
+    py.add_argument("--seed", type=int, default=0, help="seed of the first reset [default: 0]")
+    py.add_argument("--gif", help="write the first episode as this .gif")
+    py.add_argument("--max-frames", type=int, default=300, help="frames in the GIF at most [default: 300]")
+    py.set_defaults(func=cmd_play)
 
     ck = sub.add_parser("check", help="check an exercise you wrote yourself",
                         description="Run the tests behind a lesson exercise and say PASS or "
@@ -150,14 +176,15 @@ def make_env(algo, config, render_mode=None):
     return env
 
 
-def fit(algo, env, config, progress):
+def fit(algo, env, config, progress, stop=None, resume=None):
     """Train; returns the result and the greedy policy ``obs -> action``."""
     if algo == "tabular":
         result = tabular.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
                                epsilon=config.epsilon, seed=config.seed,
-                               terminal_penalty=config.terminal_penalty, progress=progress)
+                               terminal_penalty=config.terminal_penalty, progress=progress,
+                               stop=stop, resume=resume)
         return result, tabular.greedy_policy(result.q)
-    result = dqn.train(env, config, progress=progress)
+    result = dqn.train(env, config, progress=progress, stop=stop, resume=resume)
     return result, lambda obs: result.agent.act(obs, 0.0)
 
 
@@ -168,31 +195,87 @@ def agent_checkpoint_arrays(algo, result):
 
 
 def cmd_train(args):
+    if args.resume:
+        return resume_training(args)
+    if args.algo is None:
+        raise ValueError("train needs an algorithm (tabular or dqn), or --resume RUN_DIR")
     config = resolve_config(args.algo, args)
     env = make_env(args.algo, config)                     # fail on a bad env before any file
     out = runs.new_run_dir(args.out, algo=args.algo, env=config.env, seed=config.seed,
                            overwrite=args.overwrite)
     print(f"training {args.algo} on {config.env} (seed {config.seed}) -> {out}")
     runs.write_json(out / "config.json", {"algo": args.algo, **to_dict(config)})
+    return run_training(args.algo, config, env, out, args.log_every)
+
+
+def resume_training(args):
+    out = Path(args.resume)
+    try:
+        saved = runs.read_json(out / "config.json")
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"--resume {out}: not a run folder ({e})") from None
+    algo = saved.pop("algo", None)
+    if algo not in ALGOS:
+        raise ValueError(f"--resume {out}: config.json names algo={algo!r}")
+    config = from_dict(ALGOS[algo][0], saved)
+    arrays, header = checkpoint.load(out / "checkpoint.npz", algo=algo, env=config.env)
+    if "resume" not in header:
+        raise ValueError(f"--resume {out}: that run finished (or has no resume state); "
+                         "nothing to continue")
+    snapshot = ({k[len("resume."):]: v for k, v in arrays.items() if k.startswith("resume.")},
+                header["resume"])
+    print(f"resuming {algo} on {config.env} (seed {config.seed}) in {out}")
+    return run_training(algo, config, make_env(algo, config), out, args.log_every,
+                        resume=snapshot, wall_before=header.get("wall_seconds", 0.0))
+
+
+def run_training(algo, config, env, out, log_every, resume=None, wall_before=0.0):
+    """Train, then write the run folder; on Ctrl-C or divergence save what there is."""
+    header = dict(algo=algo, env=config.env, config=to_dict(config))
+    log_every = log_every or (100 if algo == "tabular" else 20)
+    if log_every < 1:
+        raise ValueError(f"--log-every {log_every} must be a positive integer")
     t0 = time.perf_counter()
-    result, policy = fit(args.algo, env, config, Progress(args.log_every))
-    wall = time.perf_counter() - t0
+    try:
+        with StopOnInterrupt() as stop:
+            result, policy = fit(algo, env, config, Progress(log_every), stop, resume)
+    except TrainingDiverged as e:
+        wall = wall_before + time.perf_counter() - t0
+        checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(algo, e.result),
+                        diverged=str(e), **header)
+        _write_history(out, algo, config, e.result, {"diverged": str(e)}, wall)
+        raise ValueError(f"training stopped: {e}. What was learned so far is in {out}/") from None
+    wall = wall_before + time.perf_counter() - t0
+    if result.snapshot is not None:
+        arrays, meta = result.snapshot
+        checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(algo, result)
+                        | {f"resume.{k}": v for k, v in arrays.items()},
+                        resume=meta, wall_seconds=wall, **header)
+        _write_history(out, algo, config, result, {"interrupted": True}, wall)
+        print(f"stopped after {result.env_steps} env steps; saved to {out}/. "
+              f"Continue with: python -m qlearn train --resume {out}")
+        return 130
     returns = tabular.evaluate(policy, env, config.eval_episodes,
                                seed=config.seed + EVAL_SEED_OFFSET)
     metrics = {"eval_mean_return": float(returns.mean()), "eval_std_return": float(returns.std()),
-               "eval_episodes": config.eval_episodes, "episodes": len(result.returns),
-               "env_steps": result.env_steps, "wall_seconds": round(wall, 3)}
-    checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(args.algo, result),
-                    algo=args.algo, env=config.env, config=to_dict(config))
-    runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
-    runs.write_json(out / "metrics.json", metrics)
-    plot_learning_curve(result.returns, title=f"{args.algo} on {config.env}").savefig(
-        out / "learning_curve.png", dpi=100)
+               "eval_episodes": config.eval_episodes}
+    checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(algo, result), **header)
+    _write_history(out, algo, config, result, metrics, wall)
     print(f"greedy evaluation over {config.eval_episodes} episodes: "
           f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
     print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
           "checkpoint.npz)")
     return 0
+
+
+def _write_history(out, algo, config, result, metrics, wall):
+    metrics = metrics | {"episodes": len(result.returns), "env_steps": result.env_steps,
+                         "wall_seconds": round(wall, 3)}
+    runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
+    runs.write_json(out / "metrics.json", metrics)
+    fig = plot_learning_curve(result.returns, title=f"{algo} on {config.env}")
+    checkpoint.atomic_write(out / "learning_curve.png",
+                            lambda f: fig.savefig(f, format="png", dpi=100))
 
 
 def load_agent(path, render_mode=None):
@@ -229,6 +312,52 @@ def cmd_evaluate(args):
     print(f"{header['algo']} on {header['env']}: {args.episodes} greedy episodes from seed {seed}")
     print(f"mean {returns.mean():.2f}  std {returns.std():.2f}  min {returns.min():.2f}  "
           f"max {returns.max():.2f}")
+    return 0
+
+
+def cmd_plot(args):
+    curves = {}
+    for run in map(Path, args.runs):
+        try:
+            config = runs.read_json(run / "config.json")
+            returns = runs.read_returns_csv(run / "returns.csv")
+        except (OSError, KeyError, ValueError) as e:
+            raise ValueError(f"{run} is not a readable run folder ({e})") from None
+        variants = "+".join(f for f in ("double", "dueling", "prioritized") if config.get(f))
+        label = f"{config['algo']}{'-' + variants if variants else ''} {config['env']}"
+        curves.setdefault(label, []).append(returns)
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise ValueError(f"--out {out} must end in .png")
+    fig = plot_runs(curves, window=args.window)
+    checkpoint.atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))
+    print(f"wrote {out} ({sum(len(v) for v in curves.values())} runs, {len(curves)} curves)")
+    return 0
+
+
+def cmd_play(args):
+    from qlearn import play
+    if args.episodes < 1:
+        raise ValueError(f"--episodes {args.episodes} must be a positive integer")
+    policy, env, header, q_values = load_agent(args.run, render_mode="rgb_array")
+    text_env = None if args.gif else load_agent(args.run, render_mode=None)[1]
+    for episode in range(args.episodes):
+        seed = args.seed + episode
+        if args.gif and episode == 0:
+            frames, qs, ret = play.record_episode(policy, q_values, env, seed, args.max_frames)
+            play.write_gif(args.gif, frames, qs)
+            print(f"wrote {args.gif} ({len(frames)} frames)")
+        else:
+            e = text_env or env
+            obs, _ = e.reset(seed=seed)
+            ret, done, t = 0.0, False, 0
+            while not done:
+                action = policy(obs)
+                if args.episodes == 1 and t < 20:
+                    print(f"  step {t:3d}  Q = {np.round(q_values(obs), 3)}  action {action}")
+                obs, reward, terminated, truncated, _ = e.step(action)
+                ret, done, t = ret + reward, terminated or truncated, t + 1
+        print(f"episode {episode + 1}: return {ret:.2f}")
     return 0
 
 

@@ -25,6 +25,7 @@ synced every 250 steps instead of 10k; gradient-norm clipping at 10 in place of 
 the error term; no reward clipping and no frame skip.
 """
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -39,6 +40,7 @@ from qlearn.optim import Adam, clip_grad_norm
 from qlearn.prioritized import PrioritizedReplayBuffer
 from qlearn.replay import ReplayBuffer
 from qlearn.schedules import check_range, parse
+from qlearn.snapshot import EpisodeTape, TrainingDiverged, rng_state, set_rng_state
 from qlearn.tabular import evaluate
 
 
@@ -173,15 +175,20 @@ class DQNResult:
     losses: list = field(default_factory=list)      # loss of each gradient step
     env_steps: int = 0
     wall_seconds: float = 0.0
+    snapshot: tuple | None = None                   # (arrays, meta) if stopped early
 
 
-def train(env, config, seed=None, progress=None, callback=None):
+def train(env, config, seed=None, progress=None, callback=None, stop=None, resume=None):
     """Train a DQN agent on ``env`` for ``config.steps`` env steps.
 
     ``seed`` (default ``config.seed``) seeds the one generator behind the weights,
     exploration and replay sampling, and the first ``env.reset``. ``progress(info)`` is
     called at every episode end; ``callback(step, agent)`` after every env step (the
-    benchmark's periodic evaluation).
+    benchmark's periodic evaluation). If ``stop()`` turns true the loop ends after that
+    step and ``result.snapshot`` holds everything needed to continue; pass it back as
+    ``resume`` (with a fresh env) and the run ends with exactly the numbers it would have
+    had uninterrupted. Raises :class:`qlearn.snapshot.TrainingDiverged` on a non-finite
+    loss.
     """
     config.validate()
     seed = config.seed if seed is None else seed
@@ -197,11 +204,16 @@ def train(env, config, seed=None, progress=None, callback=None):
     result = DQNResult(agent, buffer)
     t0 = time.perf_counter()
 
-    obs, _ = env.reset(seed=seed)
-    episode_return, episode_length = 0.0, 0
-    for step in range(config.steps):
+    if resume is None:
+        start, tape = 0, EpisodeTape()
+        obs, _ = tape.reset(env, seed=seed)
+        episode_return, episode_length = 0.0, 0
+    else:
+        start, tape, obs, episode_return, episode_length = _restore(resume, env, rng, result)
+    for step in range(start, config.steps):
         eps = epsilon(step)
         action = agent.act(obs, eps)
+        tape.record(action)
         next_obs, reward, terminated, truncated, _ = env.step(action)
         learn_reward = reward + config.terminal_penalty if terminated else reward
         # Store the real next_obs even at a truncation, and only `terminated` as "done":
@@ -216,7 +228,7 @@ def train(env, config, seed=None, progress=None, callback=None):
             if progress is not None:
                 progress({"episode": len(result.returns), "return": episode_return,
                           "length": episode_length, "env_steps": step + 1, "epsilon": eps})
-            obs, _ = env.reset()
+            obs, _ = tape.reset(env)
             episode_return, episode_length = 0.0, 0
 
         if step >= config.learning_starts and step % config.train_every == 0:
@@ -227,17 +239,56 @@ def train(env, config, seed=None, progress=None, callback=None):
                     batch = buffer.sample(config.batch_size, beta)
                 else:
                     batch = buffer.sample(config.batch_size)
-                result.losses.append(agent.update(batch))
+                loss = agent.update(batch)
+                if not math.isfinite(loss):
+                    result.env_steps = step + 1
+                    raise TrainingDiverged(
+                        f"the loss became {loss} at env step {step + 1} (gradient step "
+                        f"{len(result.losses) + 1}); the learning rate ({config.lr}) is "
+                        f"probably too high{'' if config.grad_clip else ', and gradient clipping is off (grad_clip=0)'}",
+                        result)
+                result.losses.append(loss)
                 if config.prioritized:
                     buffer.update_priorities(batch.indices, agent.td_errors)
         if (step + 1) % config.target_update_every == 0:
             agent.sync_target()
         if callback is not None:
             callback(step + 1, agent)
-
-    result.env_steps = config.steps
+        if stop is not None and stop() and step + 1 < config.steps:
+            result.env_steps = step + 1
+            result.snapshot = _snapshot(result, rng, tape, step + 1)
+            break
+    else:
+        result.env_steps = config.steps
     result.wall_seconds = time.perf_counter() - t0
     return result
+
+
+def _snapshot(result, rng, tape, step):
+    """Everything :func:`train` needs to continue from ``step``, as (arrays, meta)."""
+    tape_meta, actions = tape.state()
+    arrays = agent_arrays(result.agent) | {f"buffer.{k}": v for k, v in result.buffer.state().items()}
+    arrays |= {"returns": np.array(result.returns, np.float64),
+               "lengths": np.array(result.lengths, np.int64),
+               "losses": np.array(result.losses, np.float64), "episode_actions": actions}
+    meta = {"step": step, "rng": rng_state(rng), "tape": tape_meta}
+    return arrays, meta
+
+
+def _restore(snapshot, env, rng, result):
+    arrays, meta = snapshot
+    from qlearn.nn import load_state_dict
+    load_state_dict(result.agent.online, arrays, "online.")
+    load_state_dict(result.agent.target, arrays, "target.")
+    result.agent.optimizer.load_state({k[5:]: v for k, v in arrays.items() if k.startswith("adam.")})
+    result.buffer.load_state({k[7:]: v for k, v in arrays.items() if k.startswith("buffer.")})
+    result.returns = arrays["returns"].tolist()
+    result.lengths = arrays["lengths"].tolist()
+    result.losses = arrays["losses"].tolist()
+    tape, obs, episode_return, episode_length = EpisodeTape.replay(env, meta["tape"],
+                                                                   arrays["episode_actions"])
+    set_rng_state(rng, meta["rng"])              # after replay: acting drew from nothing else
+    return meta["step"], tape, obs, episode_return, episode_length
 
 
 def greedy_evaluate(agent, env, episodes, seed):

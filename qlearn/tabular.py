@@ -24,6 +24,7 @@ Up and down bump the wall: -1 now, then V*(1) = 0. Left: -2 now, then V*(0) = -1
 True
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,7 @@ from gymnasium import spaces
 from qlearn.bellman import q_update, td_target
 from qlearn.config import check_in, check_positive_int, doc
 from qlearn.schedules import check_range, parse
+from qlearn.snapshot import EpisodeTape, TrainingDiverged, rng_state, set_rng_state
 
 
 def q_table_shape(env):
@@ -96,10 +98,11 @@ class TabularResult:
     returns: list = field(default_factory=list)     # undiscounted return of each episode
     lengths: list = field(default_factory=list)     # steps in each episode
     env_steps: int = 0                              # total env steps taken
+    snapshot: tuple | None = None                   # (arrays, meta) if stopped early
 
 
 def train(env, episodes, *, alpha, gamma, epsilon, seed, terminal_penalty=0.0,
-          progress=None):
+          progress=None, stop=None, resume=None):
     """Q-learning for ``episodes`` episodes with epsilon-greedy exploration.
 
     Args:
@@ -115,33 +118,73 @@ def train(env, episodes, *, alpha, gamma, epsilon, seed, terminal_penalty=0.0,
             not a failure. Returns are recorded without it.
         progress: optional ``progress(info)`` called after every episode with a dict of
             ``episode``, ``return``, ``length``, ``env_steps``, ``epsilon``.
+        stop, resume: as in :func:`qlearn.dqn.train`: stop after the current step when
+            ``stop()`` is true, leaving ``result.snapshot``; continue from it exactly.
     """
     validate(episodes=episodes, alpha=alpha, gamma=gamma, epsilon=epsilon)
     alpha, epsilon = parse(alpha), parse(epsilon)
     rng = np.random.default_rng(seed)
     shape = q_table_shape(env)
     result = TabularResult(q=np.zeros(shape), visits=np.zeros(shape, dtype=np.int64))
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=seed if episode == 0 else None)
+    first, tape = 0, EpisodeTape()
+    if resume is not None:
+        first, tape, obs, ret, length = _restore(resume, env, rng, result)
+    for episode in range(first, episodes):
+        if resume is None or episode > first:
+            obs, _ = tape.reset(env, seed=seed if episode == 0 else None)
+            ret, length = 0.0, 0
         eps, a_t = epsilon(episode), alpha(episode)
-        ret, length, done = 0.0, 0, False
+        done = False
         while not done:
             action = epsilon_greedy(result.q[tuple(obs)], eps, rng)
+            tape.record(action)
             next_obs, reward, terminated, truncated, _ = env.step(action)
             learn_reward = reward + terminal_penalty if terminated else reward
             # truncated is not passed: a time limit ends the episode, not the MDP
-            q_update(result.q, obs, action, learn_reward, next_obs, terminated, a_t, gamma)
+            td_error = q_update(result.q, obs, action, learn_reward, next_obs, terminated,
+                                a_t, gamma)
+            if not math.isfinite(td_error):
+                raise TrainingDiverged(f"the TD error became {td_error} in episode "
+                                       f"{episode + 1}; rewards this large need gamma < 1 "
+                                       "or a smaller alpha", result)
             result.visits[tuple(obs) + (action,)] += 1
             ret, length = ret + reward, length + 1
             obs = next_obs                                 # easy to overlook
             done = terminated or truncated
+            if not done and stop is not None and stop():
+                result.snapshot = _snapshot(result, rng, tape, episode, result.env_steps + length)
+                result.env_steps += length
+                return result
         result.returns.append(ret)
         result.lengths.append(length)
         result.env_steps += length
         if progress is not None:
             progress({"episode": episode + 1, "return": ret, "length": length,
                       "env_steps": result.env_steps, "epsilon": eps})
+        if stop is not None and stop() and episode + 1 < episodes:
+            obs, _ = tape.reset(env)                        # the next episode's start
+            result.snapshot = _snapshot(result, rng, tape, episode + 1, result.env_steps)
+            return result
     return result
+
+
+def _snapshot(result, rng, tape, episode, env_steps):
+    tape_meta, actions = tape.state()
+    arrays = {"q": result.q, "visits": result.visits,
+              "returns": np.array(result.returns, np.float64),
+              "lengths": np.array(result.lengths, np.int64), "episode_actions": actions}
+    return arrays, {"episode": episode, "env_steps": env_steps, "rng": rng_state(rng),
+                    "tape": tape_meta}
+
+
+def _restore(snapshot, env, rng, result):
+    arrays, meta = snapshot
+    result.q[...], result.visits[...] = arrays["q"], arrays["visits"]
+    result.returns, result.lengths = arrays["returns"].tolist(), arrays["lengths"].tolist()
+    tape, obs, ret, length = EpisodeTape.replay(env, meta["tape"], arrays["episode_actions"])
+    result.env_steps = meta["env_steps"] - length
+    set_rng_state(rng, meta["rng"])
+    return meta["episode"], tape, obs, ret, length
 
 
 def evaluate(policy, env, episodes, seed):

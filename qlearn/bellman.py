@@ -38,7 +38,8 @@ def td_target(reward, next_q, terminated, gamma):
     ...           np.array([0, 1]), 0.5)
     array([1.5, 1. ])
     """
-    not_done = 1.0 - np.asarray(terminated, dtype=np.float64)
+    next_q = np.asarray(next_q)
+    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)    # keeps float32 as float32
     y = reward + gamma * not_done * np.max(next_q, axis=-1)
     return y.item() if np.ndim(y) == 0 else y
 
@@ -57,9 +58,9 @@ def double_td_target(reward, next_q_online, next_q_target, terminated, gamma):
     """
     next_q_online = np.asarray(next_q_online)
     a_star = np.argmax(next_q_online, axis=-1)                              # (B,)
-    value = np.take_along_axis(np.asarray(next_q_target),
-                               np.expand_dims(a_star, -1), axis=-1)[..., 0]  # (B,)
-    not_done = 1.0 - np.asarray(terminated, dtype=np.float64)
+    next_q_target = np.asarray(next_q_target)
+    value = np.take_along_axis(next_q_target, np.expand_dims(a_star, -1), axis=-1)[..., 0]  # (B,)
+    not_done = 1 - np.asarray(terminated, dtype=next_q_target.dtype)
     y = reward + gamma * not_done * value
     return y.item() if np.ndim(y) == 0 else y
 

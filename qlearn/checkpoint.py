@@ -72,6 +72,9 @@ def load(path, *, algo=None, env=None):
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
+    with open(path, "rb") as f:
+        if f.read(4) != b"PK\x03\x04":                     # every .npz is a zip archive
+            raise CheckpointError(f"{path} is not an .npz archive: truncated or corrupted")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}

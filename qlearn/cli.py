@@ -158,6 +158,11 @@ def resolve_config(algo, args):
             values = runs.read_json(args.config)
         except (OSError, json.JSONDecodeError) as e:
             raise ValueError(f"--config {args.config}: {e}") from None
+        if not isinstance(values, dict):
+            raise ValueError(f"--config {args.config}: expected a JSON object of settings")
+        file_algo = values.pop("algo", algo)              # a run's config.json names its algo
+        if file_algo != algo:
+            raise ValueError(f"--config {args.config} is for algo={file_algo!r}, not {algo!r}")
     values |= {n: getattr(args, n) for n in names if hasattr(args, n)}
     config = from_dict(cls, values, base=default_config(values.get("env", cls().env)))
     config.validate()

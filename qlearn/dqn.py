@@ -312,3 +312,33 @@ def agent_from_arrays(arrays, config, obs_dim, n_actions):
     load_state_dict(agent.target, arrays, "target.")
     agent.optimizer.load_state({k[5:]: v for k, v in arrays.items() if k.startswith("adam.")})
     return agent
+
+
+def q_estimate_vs_return(agent, env, episodes, seed, horizon=100):
+    """How far the agent's value estimates are from what its greedy policy really earns.
+
+    Runs greedy episodes and, for each of the first ``horizon`` steps, compares the
+    predicted ``Q(s_t, a_t)`` with the discounted return actually collected from ``t`` on.
+    Returns ``(mean predicted Q, mean realised return)``; a positive difference is
+    overestimation. (Episodes cut by a time limit make the realised return slightly short;
+    keeping ``t`` below ``horizon`` keeps that error under ``gamma ** (T - horizon)``.)
+    """
+    gamma, predicted, realised = agent.config.gamma, [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        qs, rewards, done = [], [], False
+        while not done:
+            q = agent.q_values(obs[None])[0]
+            action = int(q.argmax())
+            qs.append(float(q[action]))
+            obs, reward, terminated, truncated, _ = env.step(action)
+            rewards.append(reward)
+            done = terminated or truncated
+        g, returns_to_go = 0.0, []
+        for r in reversed(rewards):
+            g = r + gamma * g
+            returns_to_go.append(g)
+        returns_to_go.reverse()
+        predicted += qs[:horizon]
+        realised += returns_to_go[:horizon]
+    return float(np.mean(predicted)), float(np.mean(realised))

@@ -1,0 +1,177 @@
+# %% [markdown]
+# # Lesson 12: what the TensorFlow tutorial got wrong, measured
+#
+# **You will learn** five mistakes in the Keras DQN tutorial qlearn grew from, and what
+# each one costs, measured with qlearn on the same seeds:
+# 1. the old gym API; 2. a -10 "game over" penalty at the time limit; 3. exploring
+# during evaluation; 4. `predict` / `fit` once per sample; 5. no target network.
+#
+# **You need** Lessons 1, 5 and 8.
+#
+# **Key equation**: the TD target must separate the two ways an episode ends,
+#
+#     y = r + gamma * (1 - terminated) * max_a' Q(s', a')      # truncated: still bootstrap
+#
+# **Reading**: Pardo, Tavakoli, Levdik & Kormushev (2018), "Time Limits in Reinforcement
+# Learning", ICML; gymnasium's "Handling Time Limits" page.
+
+# %%
+import time
+
+import gymnasium as gym
+import matplotlib.pyplot as plt
+import numpy as np
+
+import qlearn
+from qlearn.dqn import DQNAgent, DQNConfig
+from qlearn.envs import make
+from qlearn.losses import mse_loss
+from qlearn.replay import ReplayBuffer
+from qlearn.tabular import default_config
+from qlearn.teaching import fast_mode, show
+
+# %% [markdown]
+# ## 1. The API: `reset` returns `(obs, info)`; `step` returns five values
+# The tutorial's `state = env.reset()` and `next_state, reward, done, _ = env.step(a)` no
+# longer run. `done` is now two flags, and the difference matters for item 2.
+
+# %%
+env = gym.make("CartPole-v1")
+obs, info = env.reset(seed=0)
+obs, reward, terminated, truncated, info = env.step(0)
+print("step returns 5 values; terminated:", terminated, "truncated:", truncated)
+
+# %% [markdown]
+# ## 2. A terminal penalty at the time limit teaches the agent to fear success
+# The tutorial sets `reward = -10` whenever `done`, and does not bootstrap. At step 500
+# the pole is up: CartPole *truncates*. Treating that as a failure is a lie about the MDP.
+# We emulate the tutorial with a wrapper that turns truncation into termination, and
+# compare tabular Q-learning on CartPole (Lesson 5's recipe, -10 penalty in both).
+
+
+# %%
+class TruncationAsTermination(gym.Wrapper):
+    """The tutorial's `done = terminated or truncated`, fed to the learner as terminal."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated or truncated, False, info
+
+
+config = default_config("CartPole-v1")
+episodes = 300 if fast_mode() else config.episodes
+seeds = [0] if fast_mode() else [0, 1, 2, 3, 4]
+# gamma = 0.99 as in DQN (the tutorial uses 0.95). With the recipe's gamma = 1 the values
+# grow without bound either way and the damage hides; with a real discount it shows.
+scores, centre_value = {"correct": [], "tutorial": []}, {"correct": [], "tutorial": []}
+for seed in seeds:
+    for name in scores:
+        env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
+        train_env = TruncationAsTermination(env) if name == "tutorial" else env
+        r = qlearn.train(train_env, episodes, alpha=config.alpha, gamma=0.99,
+                         epsilon=config.epsilon, seed=seed, terminal_penalty=-10.0)
+        scores[name].append(qlearn.evaluate(qlearn.greedy_policy(r.q), env, 20, 10_000).mean())
+        centre_value[name].append(r.q[0, 0].max())        # best value over the pole's bins
+for name in scores:
+    print(f"{name:9s}: greedy evaluation {np.round(scores[name], 1)}, "
+          f"max Q {np.round(centre_value[name], 1)} (true value of balancing ~ 1/(1-0.99) = 100)")
+assert np.mean(scores["correct"]) > np.mean(scores["tutorial"]) + 100
+assert max(centre_value["tutorial"]) < min(centre_value["correct"])
+
+# %% [markdown]
+# The tutorial-style agent learns that surviving 500 steps ends in -10, so states a good
+# policy reaches look bad; its values sit far below 100 and its policy is worse.
+#
+# ## 3. Exploring during evaluation measures the exploration, not the policy
+# The tutorial's `evaluate_agent` calls `agent.act`, which is epsilon-greedy. The same
+# trained agent (Lesson 5's recipe), evaluated with several epsilons:
+
+# %%
+env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
+r = qlearn.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
+                 epsilon=config.epsilon, seed=0)
+rng = np.random.default_rng(0)
+eval_scores = {}
+for eps in (0.0, 0.1, 0.3, 0.5):
+    def policy(obs, eps=eps):
+        return int(rng.integers(2)) if rng.random() < eps else int(np.argmax(r.q[tuple(obs)]))
+    eval_scores[eps] = qlearn.evaluate(policy, env, 20, 10_000).mean()
+    print(f"evaluation with epsilon = {eps}: {eval_scores[eps]:.1f}")
+assert eval_scores[0.0] >= 475 and eval_scores[0.5] < eval_scores[0.0] - 100
+
+# %% [markdown]
+# ## 4. One `predict` and one `fit` per sample
+# The tutorial loops over the 32 transitions of a mini-batch, calling `predict` twice and
+# `fit` once for each. With our network, one update written both ways:
+
+# %%
+agent = DQNAgent(4, 2, DQNConfig(hidden=[24, 24]), np.random.default_rng(0))
+buffer = ReplayBuffer(1000, (4,), rng=np.random.default_rng(1))
+for _ in range(1000):
+    o = np.random.default_rng(len(buffer)).normal(size=4)
+    buffer.add(o, len(buffer) % 2, 1.0, o * 0.9, False)
+batch = buffer.sample(32)
+
+
+def per_sample_update():
+    for i in range(32):
+        target = agent.q_values(batch.obs[i:i + 1]).copy()          # predict(state)
+        target[0, batch.action[i]] = batch.reward[i] + 0.95 * agent.q_values(
+            batch.next_obs[i:i + 1]).max()                           # predict(next_state)
+        q = agent.online.forward(batch.obs[i:i + 1])                 # fit, one sample
+        _, dq = mse_loss(q, target)
+        agent.online.backward(dq)
+        agent.optimizer.step(agent.online.grads)
+
+
+def batched_update():
+    agent.update(batch)
+
+
+timings = {}
+for name, fn in (("per sample (tutorial)", per_sample_update), ("batched", batched_update)):
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(20):
+        fn()
+    timings[name] = (time.perf_counter() - t0) / 20 * 1e6
+    print(f"{name:22s} {timings[name]:9.0f} microseconds per 32-transition update")
+print(f"ratio: {timings['per sample (tutorial)'] / timings['batched']:.0f}x")
+assert timings["per sample (tutorial)"] > 3 * timings["batched"]
+
+# %% [markdown]
+# ## 5. No target network
+# The tutorial bootstraps from the network it is training. With `target_update_every=1`
+# the target network is synced after every step, which is the same thing:
+
+# %%
+steps = 8_000 if fast_mode() else 50_000
+no_target = []
+with_target = []
+for seed in seeds:
+    for store, every in ((no_target, 1), (with_target, DQNConfig().target_update_every)):
+        result = qlearn.dqn.train(gym.make("CartPole-v1"),
+                                  DQNConfig(steps=steps, target_update_every=every), seed)
+        store.append(qlearn.dqn.greedy_evaluate(result.agent, gym.make("CartPole-v1"), 10,
+                                                10_000).mean())
+print("greedy evaluation without a target network:", np.round(no_target, 1),
+      "\nwith one:", np.round(with_target, 1))
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
+x = np.arange(len(seeds))
+ax1.bar(x - 0.2, scores["correct"], 0.4, label="terminated only (correct)")
+ax1.bar(x + 0.2, scores["tutorial"], 0.4, label="truncation as terminal (tutorial)")
+ax1.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], ylabel="greedy evaluation",
+        title="-10 penalty: where it is applied")
+ax1.legend(loc="lower right")
+ax2.bar(list(timings), list(timings.values()))
+ax2.set(ylabel="microseconds per update", title="per-sample predict/fit vs one batch")
+show(fig, "12_tutorial_mistakes.png")
+
+# %% [markdown]
+# ## Exercises
+# 1. In item 2, what does the tutorial-style agent's Q-value look like near step 500?
+#    Record `max Q` along a greedy episode for both agents.
+# 2. Why is the per-sample update slower even though it does the same arithmetic?
+# 3. **Write it yourself.** Re-write `q_update` in `qlearn/bellman.py` so that it takes
+#    `terminated` seriously, then run `python -m qlearn check q_update`.

@@ -1,0 +1,82 @@
+# %% [markdown]
+# # Lesson 13: seeing what was learned
+#
+# **You will learn** to look inside a trained agent: its Q-values along an episode, its
+# policy as a map, and an animation of it acting with its Q-values beside it (the
+# tutorial's exercise "visualise Q-values").
+#
+# **You need** Lessons 2, 5 and 8.
+#
+# **Key equation**: what you plot is the greedy policy and its values,
+#
+#     pi(s) = argmax_a Q(s, a),     V(s) = max_a Q(s, a)
+#
+# **Reading**: Mnih et al. (2015), Figure 2 and Extended Data Figure 2 (value traces);
+# Sutton & Barto (2018), section 3.6.
+
+# %%
+import gymnasium as gym
+import matplotlib.pyplot as plt
+import numpy as np
+
+import qlearn
+from qlearn.dqn import DQNConfig, train
+from qlearn.envs import ACTION_ARROWS, RobotArmEnv
+from qlearn.play import record_episode, write_gif
+from qlearn.plots import plot_policy_grid
+from qlearn.teaching import fast_mode, figure_dir, show
+
+# %% [markdown]
+# ## A grid agent's policy map, against the optimum
+
+# %%
+env = RobotArmEnv(start=None, render_mode="rgb_array")
+q_star = qlearn.value_iteration(env, 0.9)
+result = qlearn.train(env, 300 if fast_mode() else 2000, alpha=0.5, gamma=0.9, epsilon=1.0, seed=0)
+chosen = np.take_along_axis(q_star, result.q.argmax(-1)[..., None], -1)[..., 0]
+optimal = np.isclose(chosen, q_star.max(-1))          # ties: any best action is optimal
+optimal[5, 5] = True                                  # the target cell: nothing to decide
+print(f"the greedy action is optimal (by value iteration) in {100 * optimal.mean():.0f}% of cells")
+assert optimal.all()
+
+# %% [markdown]
+# ## Q-values along one CartPole episode
+# The DQN agent's two Q-values, step by step: they stay close (either push keeps the pole
+# up for a while) and cross when the preference flips.
+
+# %%
+steps = 15_000 if fast_mode() else 50_000
+dqn_result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps), seed=0)
+agent = dqn_result.agent
+cart_env = gym.make("CartPole-v1", render_mode="rgb_array")
+frames, qs, ret = record_episode(lambda o: agent.act(o), lambda o: agent.q_values(o[None])[0],
+                                 cart_env, seed=10_000, max_frames=60 if fast_mode() else 300)
+print(f"episode return {ret:.0f}; recorded {len(frames)} frames")
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
+plot_policy_grid(result.q, ax=ax1, arrows=ACTION_ARROWS, title="RobotArm: learned V and policy")
+ax2.plot(qs[:, 0], label="Q(s, left)")
+ax2.plot(qs[:, 1], label="Q(s, right)")
+ax2.set(xlabel="step", ylabel="Q", title="CartPole: Q-values along a greedy episode")
+ax2.legend()
+show(fig, "13_what_was_learned.png")
+
+# %% [markdown]
+# ## An animation
+# The same episode as a GIF, the env beside its Q-values (`python -m qlearn play RUN_DIR
+# --gif out.gif` does this for a saved run).
+
+# %%
+gif = figure_dir() / "13_cartpole.gif"
+write_gif(gif, frames[:40 if fast_mode() else 300], qs, action_names=["left", "right"])
+print(f"animation saved to {gif}")
+assert gif.stat().st_size > 0
+
+# %% [markdown]
+# ## Exercises
+# 1. Plot V(s) = max_a Q(s, a) along the episode. When does it drop, and why?
+# 2. Draw the DQN policy as a map over (theta, theta_dot) with x = x_dot = 0, like
+#    Lesson 5's table. Is it the same controller?
+# 3. **Write it yourself.** Write `greedy_policy` for a Q-table yourself and check it
+#    against `qlearn.greedy_policy` on `result.q` for every cell; then run
+#    `python -m qlearn check epsilon_greedy` for the exploring version.

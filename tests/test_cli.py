@@ -1,0 +1,228 @@
+"""python -m qlearn: commands, run folders, bad input (exit 2, one line, nothing lost)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from qlearn.checkpoint import CheckpointError, load, save
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = os.environ | {"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
+TINY_DQN = ["--steps", "1500", "--learning-starts", "200", "--hidden", "16",
+            "--eval-episodes", "3"]
+
+
+def qlearn(*args, cwd, check=True, timeout=120):
+    result = subprocess.run([sys.executable, "-m", "qlearn", *map(str, args)], cwd=cwd,
+                            env=ENV, capture_output=True, text=True, timeout=timeout)
+    if check and result.returncode != 0:
+        raise AssertionError(f"exit {result.returncode}\n{result.stdout}\n{result.stderr}")
+    return result
+
+
+def assert_refused(result, *fragments):
+    assert result.returncode == 2, (result.returncode, result.stdout, result.stderr)
+    assert "Traceback" not in result.stderr, result.stderr
+    for fragment in fragments:
+        assert fragment in result.stderr, (fragment, result.stderr)
+
+
+@pytest.fixture(scope="module")
+def tabular_run(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("tab")
+    qlearn("train", "tabular", "--episodes", "50", "--out", "run", cwd=cwd)
+    return cwd, cwd / "run"
+
+
+@pytest.fixture(scope="module")
+def dqn_run(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("dqn")
+    qlearn("train", "dqn", *TINY_DQN, "--out", "run", cwd=cwd)
+    return cwd, cwd / "run"
+
+
+def test_train_writes_the_run_folder(tabular_run, dqn_run):
+    for _, run in (tabular_run, dqn_run):
+        assert {p.name for p in run.iterdir()} >= {"config.json", "metrics.json", "returns.csv",
+                                                  "learning_curve.png", "checkpoint.npz"}
+        metrics = json.loads((run / "metrics.json").read_text())
+        assert {"eval_mean_return", "eval_std_return", "eval_episodes", "episodes",
+                "env_steps", "wall_seconds"} <= set(metrics)
+    rows = (tabular_run[1] / "returns.csv").read_text().splitlines()
+    assert rows[0] == "episode,return,length" and len(rows) == 51
+
+
+def test_without_out_a_new_folder_under_runs_each_time(tmp_path):
+    for _ in range(2):
+        qlearn("train", "tabular", "--episodes", "3", "--eval-episodes", "1", cwd=tmp_path)
+    assert len(list((tmp_path / "runs").iterdir())) == 2
+
+
+def test_config_file_repeats_a_run_and_flags_win(tabular_run):
+    cwd, run = tabular_run
+    qlearn("train", "tabular", "--config", run / "config.json", "--out", "again", cwd=cwd)
+    assert (cwd / "again" / "returns.csv").read_text() == (run / "returns.csv").read_text()
+    qlearn("train", "tabular", "--config", run / "config.json", "--episodes", "7",
+           "--out", "shorter", cwd=cwd)
+    assert json.loads((cwd / "shorter" / "config.json").read_text())["episodes"] == 7
+
+
+def test_evaluate_prints_mean_std_min_max(tabular_run, dqn_run):
+    for cwd, run in (tabular_run, dqn_run):
+        out = qlearn("evaluate", run, "--episodes", "3", "--seed", "1", cwd=cwd).stdout
+        assert all(word in out for word in ("mean", "std", "min", "max")), out
+    out = qlearn("evaluate", dqn_run[1] / "checkpoint.npz", "--episodes", "2", cwd=dqn_run[0])
+    assert "2 greedy episodes" in out.stdout
+
+
+def test_plot_and_play_gif(tabular_run, dqn_run, tmp_path):
+    qlearn("plot", tabular_run[1], dqn_run[1], "--out", tmp_path / "curves.png", cwd=tmp_path)
+    assert (tmp_path / "curves.png").stat().st_size > 1000
+    qlearn("play", dqn_run[1], "--gif", tmp_path / "cartpole.gif", "--max-frames", "5",
+           cwd=tmp_path)
+    qlearn("play", tabular_run[1], "--gif", tmp_path / "arm.gif", "--max-frames", "5",
+           cwd=tmp_path)
+    for gif in ("cartpole.gif", "arm.gif"):
+        assert (tmp_path / gif).read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    out = qlearn("play", tabular_run[1], "--episodes", "2", cwd=tmp_path).stdout
+    assert "episode 2: return" in out
+
+
+def test_out_refuses_an_existing_run_unless_overwrite(tabular_run):
+    cwd, run = tabular_run
+    before = (run / "checkpoint.npz").read_bytes()
+    assert_refused(qlearn("train", "tabular", "--out", run, cwd=cwd, check=False),
+                   "already holds a run", "--overwrite")
+    assert (run / "checkpoint.npz").read_bytes() == before
+    qlearn("train", "tabular", "--episodes", "5", "--out", cwd / "copy", cwd=cwd)
+    qlearn("train", "tabular", "--episodes", "6", "--out", cwd / "copy", "--overwrite", cwd=cwd)
+    assert json.loads((cwd / "copy" / "metrics.json").read_text())["episodes"] == 6
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["train", "tabular", "--env", "NoSuchEnv-v0"], ["unknown env id 'NoSuchEnv-v0'"]),
+    (["train", "ppo"], ["invalid choice: 'ppo'"]),
+    (["train", "dqn", "--env", "MountainCarContinuous-v0"], ["Discrete action space"]),
+    (["train", "dqn", "--steps", "0"], ["steps=0 must be a positive integer"]),
+    (["train", "dqn", "--steps", "-3"], ["steps=-3"]),
+    (["train", "tabular", "--episodes", "0"], ["episodes=0 must be a positive integer"]),
+    (["train", "tabular", "--gamma", "1.5"], ["gamma=1.5 must be in [0, 1]"]),
+    (["train", "dqn", "--gamma", "-0.1"], ["gamma=-0.1 must be in [0, 1]"]),
+    (["train", "tabular", "--alpha", "0"], ["alpha=0"]),
+    (["train", "dqn", "--lr=-1e-3"], ["lr=-0.001 gives -0.001", "(0, inf]"]),
+    (["train", "tabular", "--epsilon", "1.5"], ["epsilon=1.5"]),
+    (["train", "dqn", "--epsilon", "linear(1.0, -0.1, 100)"], ["epsilon=linear(1.0, -0.1, 100)"]),
+    (["train", "tabular", "--env", "CartPole-v1", "--bins", "1,6,3"],
+     ["bins=[1, 6, 3] has 3 entries; the observation has 4"]),
+    (["train", "tabular", "--env", "CartPole-v1", "--bins", "[]"], ["DiscretizeObservation"]),
+    (["train", "tabular", "--config", "missing.json"], ["--config missing.json"]),
+    (["evaluate", "no_such_run"], ["no checkpoint at no_such_run"]),
+])
+def test_bad_input_is_one_clear_line_and_exit_2(args, fragments, tmp_path):
+    result = qlearn(*args, cwd=tmp_path, check=False)
+    assert_refused(result, *fragments)
+    assert not (tmp_path / "runs").exists(), "a refused run must not leave a folder behind"
+
+
+def test_checkpoint_refusals(tmp_path, dqn_run):
+    good = dqn_run[1] / "checkpoint.npz"
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[:200])
+    garbage = tmp_path / "garbage.npz"
+    garbage.write_bytes(b"not a zip file at all" * 10)
+    pickled = tmp_path / "pickled.npz"
+    np.savez(pickled, __header__=np.array(json.dumps({"format_version": 1, "algo": "dqn"})),
+             evil=np.array([{"a": 1}], dtype=object))
+    newer = tmp_path / "newer.npz"
+    np.savez(newer, __header__=np.array(json.dumps({"format_version": 99, "algo": "dqn"})))
+    for path, fragment in ((truncated, "truncated or corrupted"),
+                           (garbage, "truncated or corrupted"),
+                           (pickled, "pickled Python objects"),
+                           (newer, "format version 99")):
+        with pytest.raises(CheckpointError, match=fragment):
+            load(path)
+        assert_refused(qlearn("evaluate", path, cwd=tmp_path, check=False), fragment)
+    with pytest.raises(CheckpointError, match="algo='dqn', not algo='tabular'"):
+        load(good, algo="tabular")
+    with pytest.raises(CheckpointError, match="env='CartPole-v1', not env='Acrobot-v1'"):
+        load(good, env="Acrobot-v1")
+
+
+def test_checkpoint_from_another_env_is_refused(tmp_path):
+    arrays = {"q": np.zeros((10, 10, 4)), "visits": np.zeros((10, 10, 4), np.int64)}
+    config = {"env": "qlearn/RobotArm-v0", "env_kwargs": {"width": 3, "height": 3, "target": [2, 2]}}
+    save(tmp_path / "checkpoint.npz", arrays, algo="tabular", env="qlearn/RobotArm-v0",
+         config=config)
+    assert_refused(qlearn("evaluate", tmp_path, cwd=tmp_path, check=False),
+                   "does not fit qlearn/RobotArm-v0", "(3, 3, 4)")
+
+
+def test_checkpoints_are_written_atomically(tmp_path):
+    path = tmp_path / "checkpoint.npz"
+    save(path, {"q": np.ones(3)}, algo="tabular", env="e", config={})
+
+    class Boom(Exception):
+        pass
+
+    def fail_midway(f):
+        f.write(b"half a file")
+        raise Boom
+
+    from qlearn.checkpoint import atomic_write
+    with pytest.raises(Boom):
+        atomic_write(path, fail_midway)
+    arrays, _ = load(path)                                  # the good one is still there
+    np.testing.assert_array_equal(arrays["q"], np.ones(3))
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.npz"]
+
+
+def test_divergence_stops_with_the_step_and_the_likely_cause(tmp_path):
+    result = qlearn("train", "dqn", "--steps", "3000", "--learning-starts", "100",
+                    "--lr", "1e10", "--grad-clip", "0", "--loss", "mse", "--hidden", "16",
+                    "--out", "run", cwd=tmp_path, check=False)
+    assert_refused(result, "at env step", "learning rate", "gradient clipping is off")
+    assert (tmp_path / "run" / "checkpoint.npz").exists()
+    assert "diverged" in json.loads((tmp_path / "run" / "metrics.json").read_text())
+
+
+def interrupt_and_resume(algo_args, tmp_path):
+    """Run once uninterrupted; run again, Ctrl-C it once it prints progress, resume it."""
+    qlearn("train", *algo_args, "--out", "full", cwd=tmp_path)
+    proc = subprocess.Popen([sys.executable, "-m", "qlearn", "train", *algo_args, "--out",
+                             "cut", "--log-every", "1"], cwd=tmp_path, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in proc.stdout:                       # wait for a few episodes, then Ctrl-C
+        if line.startswith("episode") and int(line.split()[1]) >= 5:
+            proc.send_signal(signal.SIGINT)
+            break
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (out, err)
+    assert "python -m qlearn train --resume" in out
+    assert json.loads((tmp_path / "cut" / "metrics.json").read_text())["interrupted"]
+    qlearn("train", "--resume", tmp_path / "cut", cwd=tmp_path)
+    full, _ = load(tmp_path / "full" / "checkpoint.npz")
+    resumed, _ = load(tmp_path / "cut" / "checkpoint.npz")
+    assert sorted(full) == sorted(resumed)
+    for name in full:
+        np.testing.assert_array_equal(resumed[name], full[name], err_msg=name)
+    assert (tmp_path / "cut" / "returns.csv").read_text() == \
+        (tmp_path / "full" / "returns.csv").read_text()
+    m_full, m_cut = (json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("full", "cut"))
+    assert {k: v for k, v in m_full.items() if k != "wall_seconds"} == \
+        {k: v for k, v in m_cut.items() if k != "wall_seconds"}
+
+
+def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
+    interrupt_and_resume(["tabular", "--env", "CartPole-v1", "--episodes", "3000"], tmp_path)
+
+
+def test_interrupted_dqn_run_resumes_bit_for_bit(tmp_path):
+    interrupt_and_resume(["dqn", "--steps", "8000", "--learning-starts", "300",
+                          "--hidden", "16", "--prioritized", "--eval-episodes", "3"], tmp_path)

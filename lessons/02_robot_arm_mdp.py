@@ -79,11 +79,14 @@ assert np.isclose(q_star[4, 5, 1], 0.0) and np.isclose(q_star[3, 5, 1], -1.0)
 
 # %% [markdown]
 # ## Pictures: how fast value iteration converges, and V* with the optimal policy
+# In general the error shrinks by a factor gamma per sweep. Here it reaches exactly 0:
+# every cell is at most 10 moves from the target, and after sweep k every cell whose best
+# path has fewer than k moves already has its exact value.
 
 # %%
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
 ax1.semilogy(changes)
-ax1.set(xlabel="sweep", ylabel="max |change|", title="Value iteration converges (rate gamma)")
+ax1.set(xlabel="sweep", ylabel="max |change|", title="Value iteration: largest change per sweep")
 plot_policy_grid(q_star, ax=ax2, arrows=ACTION_ARROWS, title="V* = max_a Q* and the greedy arrows")
 show(fig, "02_value_iteration.png")
 

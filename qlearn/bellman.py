@@ -28,7 +28,8 @@ def td_target(reward, next_q, terminated, gamma):
         reward: r, shape ``(B,)`` or scalar.
         next_q: Q(s', .) for every action, shape ``(B, n_actions)`` or ``(n_actions,)``.
         terminated: 1/True where s' is terminal (no bootstrap), shape like ``reward``.
-        gamma: discount factor in [0, 1].
+        gamma: discount factor in [0, 1]; per sample ``(B,)`` for n-step returns, where
+            ``reward`` is ``sum_k gamma^k r_k`` over m steps and ``gamma`` is ``gamma^m``.
 
     >>> td_target(1.0, np.array([2.0, 5.0]), terminated=False, gamma=0.9)
     5.5

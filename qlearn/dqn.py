@@ -27,6 +27,7 @@ the error term; no reward clipping and no frame skip.
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,6 +60,7 @@ class DQNConfig:
     learning_starts: int = doc(1_000, "env steps of pure collection before the first update")
     train_every: int = doc(2, "env steps between updates")
     gradient_steps: int = doc(1, "gradient steps per update")
+    n_step: int = doc(1, "n-step returns: rewards summed over n steps before bootstrapping")
     target_update_every: int = doc(250, "env steps between target-network syncs")
     tau: float = doc(1.0, "target sync: 1.0 copies, < 1 Polyak-averages (target <- (1-tau) target + tau online)")
     epsilon: str = doc("linear(1.0, 0.02, 10000)", "exploration schedule of the env step")
@@ -77,7 +79,7 @@ class DQNConfig:
 
     def validate(self):
         for name in ("steps", "batch_size", "buffer_size", "train_every", "gradient_steps",
-                     "target_update_every", "eval_episodes"):
+                     "n_step", "target_update_every", "eval_episodes"):
             check_positive_int(name, getattr(self, name))
         if isinstance(self.learning_starts, bool) or not isinstance(self.learning_starts, int) \
                 or self.learning_starts < 0:
@@ -135,12 +137,13 @@ class DQNAgent:
 
     def targets(self, batch):
         """The TD targets ``y`` (B,) the update regresses Q(s, a) on, from the target net."""
+        gamma = self.config.gamma if batch.discount is None else batch.discount  # n-step: gamma^m
         next_q_target = self.target.forward(batch.next_obs)                   # (B, A)
         if self.config.double:
             next_q_online = self.online.forward(batch.next_obs)               # (B, A)
             return double_td_target(batch.reward, next_q_online, next_q_target,
-                                    batch.terminated, self.config.gamma)
-        return td_target(batch.reward, next_q_target, batch.terminated, self.config.gamma)
+                                    batch.terminated, gamma)
+        return td_target(batch.reward, next_q_target, batch.terminated, gamma)
 
     def update(self, batch):
         """One gradient step on the batch; returns the loss."""
@@ -163,6 +166,32 @@ class DQNAgent:
             hard_update(self.target.params, self.online.params)
         else:
             soft_update(self.target.params, self.online.params, self.config.tau)
+
+
+class NStep:
+    """Turns one-step transitions into n-step ones (Sutton & Barto 2018, chapter 7):
+
+        (s_t, a_t, sum_{k<m} gamma^k r_{t+k}, s_{t+m}, terminated, gamma^m)
+
+    with ``m = n``, or fewer when the episode ends first. A terminated end stops the
+    bootstrap; a truncated one still bootstraps from its real last state, with gamma^m.
+    """
+
+    def __init__(self, n, gamma):
+        self.n, self.gamma, self.pending = n, gamma, deque()   # pending: (obs, action, reward)
+
+    def push(self, obs, action, reward, next_obs, terminated, done):
+        """Add one step; returns the n-step transitions it completes (at an episode end,
+        all that are pending)."""
+        self.pending.append((obs, action, reward))
+        finished = []
+        while self.pending and (len(self.pending) == self.n or done):
+            m = len(self.pending)
+            ret = sum(self.gamma ** k * r for k, (_, _, r) in enumerate(self.pending))
+            first_obs, first_action, _ = self.pending.popleft()
+            finished.append((first_obs, first_action, ret, next_obs, terminated,
+                             self.gamma ** m))
+        return finished
 
 
 @dataclass
@@ -201,6 +230,7 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
     else:
         buffer = ReplayBuffer(config.buffer_size, (obs_dim,), rng=rng)
     epsilon = parse(config.epsilon)
+    n_step = NStep(config.n_step, config.gamma) if config.n_step > 1 else None
     result = DQNResult(agent, buffer)
     t0 = time.perf_counter()
 
@@ -209,7 +239,8 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
         obs, _ = tape.reset(env, seed=seed)
         episode_return, episode_length = 0.0, 0
     else:
-        start, tape, obs, episode_return, episode_length = _restore(resume, env, rng, result)
+        start, tape, obs, episode_return, episode_length = _restore(resume, env, rng, result,
+                                                                    n_step)
     for step in range(start, config.steps):
         eps = epsilon(step)
         action = agent.act(obs, eps)
@@ -218,7 +249,12 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
         learn_reward = reward + config.terminal_penalty if terminated else reward
         # Store the real next_obs even at a truncation, and only `terminated` as "done":
         # a time limit must not teach the agent that the state after it is worthless.
-        buffer.add(obs, action, learn_reward, next_obs, terminated)
+        if n_step is None:
+            buffer.add(obs, action, learn_reward, next_obs, terminated)
+        else:
+            for transition in n_step.push(obs, action, learn_reward, next_obs, terminated,
+                                          terminated or truncated):
+                buffer.add(*transition)
         obs = next_obs                                              # easy to overlook
         episode_return += reward
         episode_length += 1
@@ -256,7 +292,7 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
             callback(step + 1, agent)
         if stop is not None and stop() and step + 1 < config.steps:
             result.env_steps = step + 1
-            result.snapshot = _snapshot(result, rng, tape, step + 1)
+            result.snapshot = _snapshot(result, rng, tape, step + 1, n_step)
             break
     else:
         result.env_steps = config.steps
@@ -264,19 +300,27 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
     return result
 
 
-def _snapshot(result, rng, tape, step):
+def _snapshot(result, rng, tape, step, n_step=None):
     """Everything :func:`train` needs to continue from ``step``, as (arrays, meta)."""
     tape_meta, actions = tape.state()
+    pending = list(n_step.pending) if n_step is not None else []
+    obs_dim = result.buffer.obs.shape[1:]
     arrays = agent_arrays(result.agent) | {f"buffer.{k}": v for k, v in result.buffer.state().items()}
     arrays |= {"returns": np.array(result.returns, np.float64),
                "lengths": np.array(result.lengths, np.int64),
-               "losses": np.array(result.losses, np.float64), "episode_actions": actions}
+               "losses": np.array(result.losses, np.float64), "episode_actions": actions,
+               "pending.obs": np.array([o for o, _, _ in pending], np.float32).reshape(-1, *obs_dim),
+               "pending.action": np.array([a for _, a, _ in pending], np.int64),
+               "pending.reward": np.array([r for _, _, r in pending], np.float64)}
     meta = {"step": step, "rng": rng_state(rng), "tape": tape_meta}
     return arrays, meta
 
 
-def _restore(snapshot, env, rng, result):
+def _restore(snapshot, env, rng, result, n_step=None):
     arrays, meta = snapshot
+    if n_step is not None:
+        n_step.pending.extend(zip(arrays["pending.obs"], arrays["pending.action"].tolist(),
+                                  arrays["pending.reward"].tolist()))
     from qlearn.nn import load_state_dict
     load_state_dict(result.agent.online, arrays, "online.")
     load_state_dict(result.agent.target, arrays, "target.")

@@ -44,8 +44,18 @@ class SumTree:
     def values(self, idx):
         return self.tree[self.n + np.asarray(idx)]
 
+    def set(self, i, value):
+        """Set one leaf and repair the sums on its path to the root (plain Python: for a
+        single leaf this is several times faster than the array version below)."""
+        tree, node = self.tree, self.n + int(i)
+        tree[node] = value
+        while node > 1:
+            node //= 2
+            tree[node] = tree[2 * node] + tree[2 * node + 1]
+
     def update(self, idx, values):
-        """Set leaves ``idx`` to ``values`` and repair the sums above them, level by level."""
+        """Set leaves ``idx`` to ``values`` and repair the sums above them, level by level
+        (``np.unique``: two leaves may share a parent)."""
         node = self.n + np.asarray(idx)
         self.tree[node] = values
         for _ in range(self.depth):
@@ -79,9 +89,9 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         self.tree = SumTree(capacity)
         self.max_priority = 1.0                                # the largest p_i seen so far
 
-    def add(self, obs, action, reward, next_obs, terminated):
-        i = super().add(obs, action, reward, next_obs, terminated)
-        self.tree.update([i], self.max_priority ** self.alpha)
+    def add(self, obs, action, reward, next_obs, terminated, discount=None):
+        i = super().add(obs, action, reward, next_obs, terminated, discount)
+        self.tree.set(i, self.max_priority ** self.alpha)
         return i
 
     def sample(self, batch_size, beta=0.4):

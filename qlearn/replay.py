@@ -31,6 +31,7 @@ class Batch(NamedTuple):
     terminated: np.ndarray    # (B,) float32: 1 where s' is terminal (no bootstrap)
     indices: np.ndarray       # (B,) which slots were drawn (prioritized replay updates them)
     weights: np.ndarray | None = None   # (B,) importance weights, prioritized replay only
+    discount: np.ndarray | None = None  # (B,) gamma^m of an m-step transition (None: 1 step)
 
 
 class ReplayBuffer:
@@ -45,17 +46,23 @@ class ReplayBuffer:
         self.action = np.zeros(capacity, np.int64)
         self.reward = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.float32)
+        self.discount = None          # allocated by the first add(..., discount=...)
         self.pos = 0        # the slot the next transition goes into
         self.size = 0       # how many slots hold a transition
 
     def __len__(self):
         return self.size
 
-    def add(self, obs, action, reward, next_obs, terminated):
-        """Store one transition; returns the slot it went into."""
+    def add(self, obs, action, reward, next_obs, terminated, discount=None):
+        """Store one transition; returns the slot it went into. ``discount`` is gamma^m for
+        an m-step transition (n-step returns); leave it out for ordinary 1-step ones."""
         i = self.pos
         self.obs[i], self.action[i], self.reward[i] = obs, action, reward
         self.next_obs[i], self.terminated[i] = next_obs, terminated
+        if discount is not None:
+            if self.discount is None:
+                self.discount = np.zeros(self.capacity, np.float32)
+            self.discount[i] = discount
         self.pos = (i + 1) % self.capacity                  # wrap around: overwrite the oldest
         self.size = min(self.size + 1, self.capacity)
         return i
@@ -69,15 +76,19 @@ class ReplayBuffer:
 
     def _batch(self, idx, weights=None):
         return Batch(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx],
-                     self.terminated[idx], idx, weights)
+                     self.terminated[idx], idx, weights,
+                     None if self.discount is None else self.discount[idx])
 
     def state(self):
         """Every array and counter, for an exact checkpoint."""
-        return {"obs": self.obs, "next_obs": self.next_obs, "action": self.action,
-                "reward": self.reward, "terminated": self.terminated,
-                "pos": np.array(self.pos), "size": np.array(self.size)}
+        arrays = {"obs": self.obs, "next_obs": self.next_obs, "action": self.action,
+                  "reward": self.reward, "terminated": self.terminated,
+                  "pos": np.array(self.pos), "size": np.array(self.size)}
+        return arrays if self.discount is None else arrays | {"discount": self.discount}
 
     def load_state(self, arrays):
         for name in ("obs", "next_obs", "action", "reward", "terminated"):
             getattr(self, name)[...] = arrays[name]
+        if "discount" in arrays:
+            self.discount = arrays["discount"].copy()
         self.pos, self.size = int(arrays["pos"]), int(arrays["size"])

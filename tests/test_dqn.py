@@ -222,3 +222,36 @@ def test_default_config_solves_cartpole():
     result = train(env, DQNConfig(), seed=0)
     returns = greedy_evaluate(result.agent, env, 20, seed=10_000)
     assert returns.mean() >= 475, f"greedy evaluation mean {returns.mean():.1f} < 475"
+
+
+def test_n_step_transitions_hand_worked():
+    from qlearn.dqn import NStep
+    window = NStep(3, gamma=0.5)
+    steps = [(1.0, False, False), (2.0, False, False), (4.0, False, False), (8.0, True, True)]
+    out = []
+    for t, (r, terminated, done) in enumerate(steps):
+        out += window.push(f"s{t}", t, r, f"s{t + 1}", terminated, done)
+    # (obs, action, sum_k gamma^k r, s_{t+m}, terminated, gamma^m), worked by hand:
+    assert out == [("s0", 0, 1 + 0.5 * 2 + 0.25 * 4, "s3", False, 0.125),
+                   ("s1", 1, 2 + 0.5 * 4 + 0.25 * 8, "s4", True, 0.125),
+                   ("s2", 2, 4 + 0.5 * 8, "s4", True, 0.25),
+                   ("s3", 3, 8.0, "s4", True, 0.5)]
+    assert not window.pending
+
+
+def test_n_step_truncation_inside_the_window_still_bootstraps_with_gamma_m():
+    from qlearn.dqn import NStep
+    window = NStep(5, gamma=0.9)
+    assert window.push("a", 0, 1.0, "b", False, False) == []
+    out = window.push("b", 1, 1.0, "c", False, True)          # truncated after 2 steps
+    assert out == [("a", 0, 1.0 + 0.9, "c", False, pytest.approx(0.81)),
+                   ("b", 1, 1.0, "c", False, pytest.approx(0.9))]
+
+
+def test_n_step_targets_use_the_stored_discount():
+    rng = np.random.default_rng(7)
+    agent = make_agent(n_step=3)
+    batch = make_batch(rng)._replace(discount=np.full(8, 0.99 ** 3, np.float32))
+    next_q = manual_forward(agent.target.params, batch.next_obs)
+    expected = batch.reward + 0.99 ** 3 * (1 - batch.terminated) * next_q.max(axis=1)
+    np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)

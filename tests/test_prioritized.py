@@ -25,6 +25,16 @@ def test_sum_tree_totals_and_prefix_search_match_brute_force(capacity):
     np.testing.assert_array_equal(tree.find(u), [brute_force_find(values, x) for x in u])
 
 
+def test_sum_tree_single_set_matches_batched_update():
+    rng = np.random.default_rng(9)
+    a, b = SumTree(11), SumTree(11)
+    for _ in range(40):
+        i, v = int(rng.integers(11)), float(rng.uniform(0, 2))
+        a.set(i, v)
+        b.update([i], [v])
+        np.testing.assert_array_equal(a.tree, b.tree)
+
+
 def test_sum_tree_updates_keep_every_inner_node_a_sum():
     rng = np.random.default_rng(0)
     tree = SumTree(10)

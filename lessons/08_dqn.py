@@ -74,7 +74,18 @@ assert after < before
 # %% [markdown]
 # ## Solving CartPole-v1 with the default recipe
 # 50,000 env steps (a few seconds in NumPy). The defaults and where each comes from are in
-# `DQNConfig`'s docstring.
+# `DQNConfig`'s docstring. One refinement matters most: **n-step returns**. The target
+# sums 20 real rewards before it bootstraps,
+#
+#     y = r_t + gamma r_{t+1} + ... + gamma^19 r_{t+19} + gamma^20 (1 - terminated) max_a' Q_target(s_{t+20}, a')
+#
+# (`qlearn.dqn.NStep` builds these transitions; `td_target` is unchanged, with
+# `gamma = gamma^20`). With one-step targets, most failing runs balanced the pole but let
+# the cart drift off the track: each target sync moves the news of an episode's end back
+# by one step, and 200 syncs were not enough to reach the ~150 steps over which the drift
+# builds. Measured on seeds 0-39: one-step 12 of the first 20 reach a greedy 475; 20-step,
+# 39 of 40. The price: uncorrected n-step returns from epsilon-greedy data are biased
+# toward the exploring policy's values (the exact-optimum tests use `n_step=1`).
 
 # %%
 result = train(gym.make("CartPole-v1"), DQNConfig(), seed=0)
@@ -94,8 +105,10 @@ show(fig, "08_dqn_cartpole.png")
 # toward 1 / (1 - gamma) = 100 as the agent survives longer.
 #
 # ## Exercises
-# 1. Train with `target_update_every=1` (no target network) and with `buffer_size=64`
-#    (no real replay) on seeds 0-2. What happens to the greedy evaluation?
-# 2. Why does `buffer.add` store `terminated` but not `truncated`?
-# 3. **Write it yourself.** Re-write `DQNAgent.targets` in `qlearn/dqn.py` (call
-#    `qlearn.bellman.td_target`), then run `python -m qlearn check dqn_targets`.
+# 1. Train with `n_step=1` on seeds 0-4 and look at how the failing runs end: print the
+#    cart position `obs[0]` at the last step of a greedy episode.
+# 2. Train with `buffer_size=64` (almost no replay) on seeds 0-2. What happens?
+# 3. Why does `buffer.add` store `terminated` but not `truncated`?
+# 4. **Write it yourself.** Re-write `DQNAgent.targets` in `qlearn/dqn.py` (call
+#    `qlearn.bellman.td_target`), then run `python -m qlearn check dqn_targets`; and
+#    `NStep.push`, checked by `python -m qlearn check n_step`.

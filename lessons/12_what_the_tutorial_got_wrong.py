@@ -141,21 +141,31 @@ assert timings["per sample (tutorial)"] > 3 * timings["batched"]
 
 # %% [markdown]
 # ## 5. No target network
-# The tutorial bootstraps from the network it is training. With `target_update_every=1`
-# the target network is synced after every step, which is the same thing:
+# The tutorial bootstraps from the network it is training. With one gradient step per env
+# step and `target_update_every=1`, the target network equals the online one at every
+# update: that *is* no target network. Compare it with the same schedule and a target
+# network synced every 500 steps.
 
 # %%
 steps = 8_000 if fast_mode() else 50_000
-no_target = []
-with_target = []
-for seed in seeds:
-    for store, every in ((no_target, 1), (with_target, DQNConfig().target_update_every)):
+every_step = dict(steps=steps, train_every=1, gradient_steps=1, n_step=1,
+                  learning_starts=1000, epsilon="linear(1.0, 0.04, 8000)")
+q_scale = {}
+for label, every in (("no target network", 1), ("target synced every 500", 500)):
+    q_scale[label] = []
+    for seed in seeds:
         result = qlearn.dqn.train(gym.make("CartPole-v1"),
-                                  DQNConfig(steps=steps, target_update_every=every), seed)
-        store.append(qlearn.dqn.greedy_evaluate(result.agent, gym.make("CartPole-v1"), 10,
-                                                10_000).mean())
-print("greedy evaluation without a target network:", np.round(no_target, 1),
-      "\nwith one:", np.round(with_target, 1))
+                                  DQNConfig(target_update_every=every, **every_step), seed)
+        q_scale[label].append(float(result.agent.q_values(np.zeros((1, 4))).max()))
+    print(f"{label:24s}: max Q at the upright state {np.round(q_scale[label], 1)} "
+          f"(no return can exceed 1 / (1 - 0.99) = 100)")
+
+assert min(q_scale["no target network"]) > 100 >= max(q_scale["target synced every 500"])
+
+# %% [markdown]
+# Without a target network the regression chases itself and the max over its own noisy
+# outputs inflates every value (compare the two scales); with one, each stretch of
+# training is an ordinary regression onto fixed targets.
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 x = np.arange(len(seeds))

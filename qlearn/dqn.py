@@ -18,11 +18,29 @@ Variants (each a flag on the same agent):
 - ``prioritized=True``: Schaul et al. 2016, :class:`qlearn.prioritized.PrioritizedReplayBuffer`;
   the loss is weighted by the importance weights and priorities follow the new TD errors.
 
-Where qlearn departs from Mnih et al. 2015 (an Atari recipe) for CartPole: a 64-64 MLP on
-the 4-d state instead of a conv net on frames; Adam instead of RMSProp; a 50k-transition
-buffer instead of 1M; epsilon from 1 to 0.02 over 10k steps instead of 1M; the target net
-synced every 250 steps instead of 10k; gradient-norm clipping at 10 in place of clipping
-the error term; no reward clipping and no frame skip.
+Where the defaults come from (``DQNConfig``; measured in benchmarks/dqn_cartpole.py):
+
+- From Stable-Baselines3's RL-Zoo recipe for CartPole-v1: Adam at lr 2.3e-3, batch 64, a
+  100k buffer, 1,000 steps of collection first, gamma 0.99, training in bursts of 128
+  gradient steps every 256 env steps with the target synced once per burst, epsilon from
+  1 to 0.04 over the first 8,000 steps, gradient-norm clipping at 10.
+- Ours, measured in that recipe before n-step returns were added (seeds reaching a
+  greedy 475): PyTorch's default weight init (5 of 6 seeds, He init 4 of 6); MSE instead
+  of Huber (8 of 10 seeds, Huber 2 of 10); a 64-64 network instead of 256-256 (8x
+  cheaper per update in NumPy; 128-128 also gave 8 of 10). Then 20-step returns
+  (Sutton & Barto 2018, ch. 7; Hessel et al. 2018): 19 of seeds 0-19, against 12. Without them the failing
+  runs balance the pole but let the cart drift off the track: with ~200 target syncs
+  in 50k steps, one-step backups cannot carry the end of an episode back the ~150
+  steps over which the drift builds up. The n-step returns are uncorrected for
+  exploration, so they are biased toward the epsilon-greedy policy's values: fine here,
+  but set ``n_step=1`` when the fixed point must be exactly Q*.
+
+Where that departs from Mnih et al. 2015 (an Atari recipe): an MLP on the 4-d state
+instead of a conv net on frames; Adam instead of RMSProp; a 100k buffer instead of 1M;
+epsilon annealed over 8k steps instead of 1M, to 0.04 instead of 0.1; the target synced
+every 256 env steps instead of 10k; bursts of updates instead of one every 4 steps;
+n-step returns; gradient-norm clipping in place of clipping the error term; no reward
+clipping or frame skip.
 """
 
 import math
@@ -53,21 +71,21 @@ class DQNConfig:
     env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")
     steps: int = doc(50_000, "total env steps")
     seed: int = doc(0, "seed of the network init, exploration, replay and env resets")
-    lr: str = doc("1e-3", "Adam learning rate: a number or a schedule of the env step")
+    lr: str = doc("2.3e-3", "Adam learning rate: a number or a schedule of the env step")
     batch_size: int = doc(64, "transitions per gradient step")
-    buffer_size: int = doc(50_000, "replay capacity (transitions)")
+    buffer_size: int = doc(100_000, "replay capacity (transitions)")
     gamma: float = doc(0.99, "discount factor in [0, 1]")
     learning_starts: int = doc(1_000, "env steps of pure collection before the first update")
-    train_every: int = doc(2, "env steps between updates")
-    gradient_steps: int = doc(1, "gradient steps per update")
-    n_step: int = doc(1, "n-step returns: rewards summed over n steps before bootstrapping")
-    target_update_every: int = doc(250, "env steps between target-network syncs")
+    train_every: int = doc(256, "env steps between bursts of updates")
+    gradient_steps: int = doc(128, "gradient steps per burst")
+    n_step: int = doc(20, "n-step returns: rewards summed over n steps before bootstrapping")
+    target_update_every: int = doc(256, "env steps between target-network syncs")
     tau: float = doc(1.0, "target sync: 1.0 copies, < 1 Polyak-averages (target <- (1-tau) target + tau online)")
-    epsilon: str = doc("linear(1.0, 0.02, 10000)", "exploration schedule of the env step")
-    loss: str = doc("huber", "'huber' or 'mse'")
+    epsilon: str = doc("linear(1.0, 0.04, 8000)", "exploration schedule of the env step")
+    loss: str = doc("mse", "'mse' or 'huber'")
     grad_clip: float = doc(10.0, "max global gradient norm (0 disables clipping)")
     hidden: list = doc([64, 64], "hidden layer sizes")
-    init: str = doc("he", "weight init: 'he', 'glorot' or 'pytorch' (see qlearn.nn.Dense)")
+    init: str = doc("pytorch", "weight init: 'pytorch', 'he' or 'glorot' (see qlearn.nn.Dense)")
     double: bool = doc(False, "Double DQN targets (van Hasselt et al. 2016)")
     dueling: bool = doc(False, "dueling head (Wang et al. 2016)")
     prioritized: bool = doc(False, "prioritized replay (Schaul et al. 2016)")
@@ -267,7 +285,8 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
             obs, _ = tape.reset(env)
             episode_return, episode_length = 0.0, 0
 
-        if step >= config.learning_starts and step % config.train_every == 0:
+        # len(buffer): with n-step returns the first transition arrives n steps late
+        if step >= config.learning_starts and step % config.train_every == 0 and len(buffer):
             agent.optimizer.lr = agent.lr(step)
             for _ in range(config.gradient_steps):
                 if config.prioritized:

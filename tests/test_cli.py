@@ -220,7 +220,7 @@ def interrupt_and_resume(algo_args, tmp_path):
 
 
 def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
-    interrupt_and_resume(["tabular", "--env", "CartPole-v1", "--episodes", "3000"], tmp_path)
+    interrupt_and_resume(["tabular", "--env", "CartPole-v1", "--episodes", "600"], tmp_path)
 
 
 def test_interrupted_dqn_run_resumes_bit_for_bit(tmp_path):

@@ -99,8 +99,8 @@ def test_one_small_update_moves_q_toward_its_target_and_not_the_target_net():
 
 def test_target_network_changes_only_at_its_sync():
     env = gym.make("CartPole-v1")
-    config = DQNConfig(steps=120, learning_starts=10, train_every=1, target_update_every=50,
-                       hidden=[8])
+    config = DQNConfig(steps=120, learning_starts=10, train_every=1, gradient_steps=1,
+                       target_update_every=50, hidden=[8], batch_size=8)
     snapshots = {}
 
     def record(step, agent):
@@ -129,7 +129,7 @@ def test_truncation_stores_the_real_next_obs_and_is_not_terminal():
     # episode ends by truncation, right after which the env is reset.
     env = StepRecorder(OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0),
                                                      max_steps=2)))
-    config = DQNConfig(steps=8, learning_starts=100, hidden=[4], buffer_size=8)
+    config = DQNConfig(steps=8, learning_starts=100, hidden=[4], buffer_size=8, n_step=1)
     buf = train(env, config, seed=0).buffer
     for i, (next_obs, _, terminated, truncated) in enumerate(env.steps):
         np.testing.assert_array_equal(buf.next_obs[i], next_obs)    # the real s'
@@ -143,7 +143,7 @@ def test_terminal_penalty_is_applied_to_terminated_steps_only():
     env = StepRecorder(OneHotObservation(RobotArmEnv(width=2, height=1, target=(1, 0),
                                                      max_steps=3)))
     config = DQNConfig(steps=60, learning_starts=1000, terminal_penalty=-10.0, hidden=[4],
-                       buffer_size=60)
+                       buffer_size=60, n_step=1)
     buf = train(env, config, seed=0).buffer
     rewards = np.array([r for _, r, _, _ in env.steps])
     terminated = np.array([t for _, _, t, _ in env.steps])
@@ -169,9 +169,11 @@ def test_greedy_policy_reaches_the_value_iteration_optimum_on_a_tiny_grid(varian
     grid = RobotArmEnv(width=width, height=height, target=target, start=None, max_steps=20)
     q_star = value_iteration(grid, gamma)
     config = DQNConfig(env="tiny", steps=3000, learning_starts=200, train_every=1,
-                       batch_size=32, lr=1e-3, buffer_size=5000, gamma=gamma,
-                       epsilon="linear(1.0, 0.1, 1500)", target_update_every=100,
-                       hidden=[32], **VARIANTS[variant])
+                       gradient_steps=1, target_update_every=100, batch_size=32, lr=1e-3,
+                       buffer_size=5000, gamma=gamma, epsilon="linear(1.0, 0.1, 1500)",
+                       hidden=[32], n_step=1, loss="huber", init="he", **VARIANTS[variant])
+    # n_step=1: one-step Q-learning, whose fixed point is Q*. (Uncorrected n-step returns
+    # from epsilon-greedy data are biased toward the exploring policy's values.)
     result = train(OneHotObservation(grid), config, seed=0)
     env = OneHotObservation(RobotArmEnv(width=width, height=height, target=target,
                                         start=None, max_steps=50))
@@ -246,6 +248,13 @@ def test_n_step_truncation_inside_the_window_still_bootstraps_with_gamma_m():
     out = window.push("b", 1, 1.0, "c", False, True)          # truncated after 2 steps
     assert out == [("a", 0, 1.0 + 0.9, "c", False, pytest.approx(0.81)),
                    ("b", 1, 1.0, "c", False, pytest.approx(0.9))]
+
+
+def test_training_waits_for_the_first_n_step_transition():
+    config = DQNConfig(steps=60, learning_starts=5, train_every=1, gradient_steps=1,
+                       n_step=20, hidden=[4], batch_size=4)
+    result = train(gym.make("CartPole-v1"), config, seed=0)
+    assert 0 < len(result.losses) < 60 - 5
 
 
 def test_n_step_targets_use_the_stored_discount():

@@ -76,6 +76,8 @@ assert left_q[:50].mean() > left_double[:50].mean() + 0.05
 # ## The same question for DQN on CartPole-v1
 # Train DQN and Double DQN on the same seed; then, greedy, compare the predicted
 # Q(s_t, a_t) with the discounted return collected from t on (`q_estimate_vs_return`).
+# We use one-step targets (`n_step=1`): the default recipe's 20-step returns multiply the
+# max by gamma^20 and so dilute the very bias we want to see.
 
 # %%
 steps, seeds = (12_000, [0]) if fast_mode() else (50_000, [0, 1, 2])
@@ -83,7 +85,8 @@ gaps = {}
 for double in (False, True):
     gaps[double] = []
     for seed in seeds:
-        result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, double=double), seed)
+        result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, double=double, n_step=1),
+                       seed)
         predicted, realised = q_estimate_vs_return(result.agent, gym.make("CartPole-v1"), 5,
                                                    seed=10_000)
         gaps[double].append(predicted - realised)
@@ -102,9 +105,12 @@ ax2.set(ylabel="predicted Q - realised return", title="Overestimation on CartPol
 show(fig, "09_double_dqn.png")
 
 # %% [markdown]
-# On CartPole the gap is small and noisy from seed to seed (benchmarks/dqn_variants.py
-# measures it over more seeds); the tabular example shows the bias cleanly because B's
-# rewards are pure noise.
+# What one seed shows here is not the rule. benchmarks/dqn_variants.py measured 5 seeds
+# with one-step targets: at 50k steps the mean gap was +12.0 for DQN and +18.9 for Double,
+# each dominated by a single seed whose greedy episodes ended early while its Q stayed
+# high. On CartPole, Double DQN did *not* reliably overestimate less. The tabular example
+# shows the bias cleanly because B's rewards are pure noise; a CartPole network's errors
+# are mostly not of that kind.
 #
 # ## Exercises
 # 1. Give B 100 actions instead of 10. What happens to Q-learning's early "left" rate?

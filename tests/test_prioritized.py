@@ -114,7 +114,7 @@ def test_never_samples_an_unwritten_slot():
 
 def test_the_loss_uses_the_importance_weights_and_td_errors_feed_priorities():
     rng = np.random.default_rng(4)
-    agent = DQNAgent(1, 2, DQNConfig(hidden=[8], prioritized=True), rng)
+    agent = DQNAgent(1, 2, DQNConfig(hidden=[8], prioritized=True, loss="huber"), rng)
     buf = filled(6)
     buf.update_priorities(np.arange(6), np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0]))
     batch = buf.sample(8, beta=0.4)

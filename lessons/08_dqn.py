@@ -79,7 +79,7 @@ assert after < before
 #
 #     y = r_t + gamma r_{t+1} + ... + gamma^19 r_{t+19} + gamma^20 (1 - terminated) max_a' Q_target(s_{t+20}, a')
 #
-# (`qlearn.dqn.NStep` builds these transitions; `td_target` is unchanged, with
+# (`qlearn.replay.NStep` builds these transitions; `td_target` is unchanged, with
 # `gamma = gamma^20`). With one-step targets, most failing runs balanced the pole but let
 # the cart drift off the track: each target sync moves the news of an episode's end back
 # by one step, and 200 syncs were not enough to reach the ~150 steps over which the drift

@@ -45,7 +45,6 @@ clipping or frame skip.
 
 import math
 import time
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,7 +56,7 @@ from qlearn.losses import huber_loss, mse_loss
 from qlearn.nn import MLP, hard_update, soft_update
 from qlearn.optim import Adam, clip_grad_norm
 from qlearn.prioritized import PrioritizedReplayBuffer
-from qlearn.replay import ReplayBuffer
+from qlearn.replay import NStep, ReplayBuffer
 from qlearn.schedules import check_range, parse
 from qlearn.snapshot import EpisodeTape, TrainingDiverged, rng_state, set_rng_state
 from qlearn.tabular import evaluate
@@ -184,32 +183,6 @@ class DQNAgent:
             hard_update(self.target.params, self.online.params)
         else:
             soft_update(self.target.params, self.online.params, self.config.tau)
-
-
-class NStep:
-    """Turns one-step transitions into n-step ones (Sutton & Barto 2018, chapter 7):
-
-        (s_t, a_t, sum_{k<m} gamma^k r_{t+k}, s_{t+m}, terminated, gamma^m)
-
-    with ``m = n``, or fewer when the episode ends first. A terminated end stops the
-    bootstrap; a truncated one still bootstraps from its real last state, with gamma^m.
-    """
-
-    def __init__(self, n, gamma):
-        self.n, self.gamma, self.pending = n, gamma, deque()   # pending: (obs, action, reward)
-
-    def push(self, obs, action, reward, next_obs, terminated, done):
-        """Add one step; returns the n-step transitions it completes (at an episode end,
-        all that are pending)."""
-        self.pending.append((obs, action, reward))
-        finished = []
-        while self.pending and (len(self.pending) == self.n or done):
-            m = len(self.pending)
-            ret = sum(self.gamma ** k * r for k, (_, _, r) in enumerate(self.pending))
-            first_obs, first_action, _ = self.pending.popleft()
-            finished.append((first_obs, first_action, ret, next_obs, terminated,
-                             self.gamma ** m))
-        return finished
 
 
 @dataclass

@@ -15,8 +15,11 @@ arrays; once full, each new transition overwrites the oldest.
 >>> batch = buf.sample(4)
 >>> batch.obs.shape, batch.action.dtype
 ((4, 2), dtype('int64'))
+
+:class:`NStep` turns one-step transitions into n-step ones before they are stored.
 """
 
+from collections import deque
 from typing import NamedTuple
 
 import numpy as np
@@ -92,3 +95,29 @@ class ReplayBuffer:
         if "discount" in arrays:
             self.discount = arrays["discount"].copy()
         self.pos, self.size = int(arrays["pos"]), int(arrays["size"])
+
+
+class NStep:
+    """Turns one-step transitions into n-step ones (Sutton & Barto 2018, chapter 7):
+
+        (s_t, a_t, sum_{k<m} gamma^k r_{t+k}, s_{t+m}, terminated, gamma^m)
+
+    with ``m = n``, or fewer when the episode ends first. A terminated end stops the
+    bootstrap; a truncated one still bootstraps from its real last state, with gamma^m.
+    """
+
+    def __init__(self, n, gamma):
+        self.n, self.gamma, self.pending = n, gamma, deque()   # pending: (obs, action, reward)
+
+    def push(self, obs, action, reward, next_obs, terminated, done):
+        """Add one step; returns the n-step transitions it completes (at an episode end,
+        all that are pending)."""
+        self.pending.append((obs, action, reward))
+        finished = []
+        while self.pending and (len(self.pending) == self.n or done):
+            m = len(self.pending)
+            ret = sum(self.gamma ** k * r for k, (_, _, r) in enumerate(self.pending))
+            first_obs, first_action, _ = self.pending.popleft()
+            finished.append((first_obs, first_action, ret, next_obs, terminated,
+                             self.gamma ** m))
+        return finished

@@ -35,7 +35,7 @@ CHECKS = {
                            "tests/test_prioritized.py -k 'weights or frequencies'"),
     "dqn_targets": ("qlearn/dqn.py::DQNAgent.targets",
                     "tests/test_dqn.py -k 'targets or bootstrap'"),
-    "n_step": ("qlearn/dqn.py::NStep.push", "tests/test_dqn.py -k n_step"),
+    "n_step": ("qlearn/replay.py::NStep.push", "tests/test_dqn.py -k n_step"),
 }
 
 

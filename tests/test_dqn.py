@@ -227,7 +227,7 @@ def test_default_config_solves_cartpole():
 
 
 def test_n_step_transitions_hand_worked():
-    from qlearn.dqn import NStep
+    from qlearn.replay import NStep
     window = NStep(3, gamma=0.5)
     steps = [(1.0, False, False), (2.0, False, False), (4.0, False, False), (8.0, True, True)]
     out = []
@@ -242,7 +242,7 @@ def test_n_step_transitions_hand_worked():
 
 
 def test_n_step_truncation_inside_the_window_still_bootstraps_with_gamma_m():
-    from qlearn.dqn import NStep
+    from qlearn.replay import NStep
     window = NStep(5, gamma=0.9)
     assert window.push("a", 0, 1.0, "b", False, False) == []
     out = window.push("b", 1, 1.0, "c", False, True)          # truncated after 2 steps

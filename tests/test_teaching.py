@@ -32,7 +32,7 @@ MISTAKES = {
              "c1, c2 = 1.0, 1.0"),                                           # no bias correction
     "sum_tree": ("qlearn/prioritized.py", "go_right = u >= left", "go_right = u > left + 1e-3"),
     "huber_loss": ("qlearn/losses.py", "grad = np.clip(d, -delta, delta)", "grad = d"),
-    "n_step": ("qlearn/dqn.py", "self.gamma ** m))", "self.gamma ** self.n))"),   # wrong gamma^m
+    "n_step": ("qlearn/replay.py", "self.gamma ** m))", "self.gamma ** self.n))"),   # wrong gamma^m
 }
 
 

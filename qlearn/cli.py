@@ -1,4 +1,4 @@
-"""``python -m qlearn``: train, evaluate, plot and play from the shell.
+"""python -m qlearn: train, evaluate, plot and play from the shell.
 
     python -m qlearn train dqn --env CartPole-v1 --seed 0
     python -m qlearn train tabular --env qlearn/RobotArm-v0 --episodes 500 --seed 0

@@ -345,7 +345,10 @@ def cmd_play(args):
     if args.episodes < 1:
         raise ValueError(f"--episodes {args.episodes} must be a positive integer")
     policy, env, header, q_values = load_agent(args.run, render_mode="rgb_array")
-    text_env = None if args.gif else load_agent(args.run, render_mode=None)[1]
+    text_env = None
+    if not args.gif:                       # draw as text where the env can (RobotArm: ansi)
+        ansi = "ansi" in env.unwrapped.metadata.get("render_modes", [])
+        text_env = load_agent(args.run, render_mode="ansi" if ansi else None)[1]
     for episode in range(args.episodes):
         seed = args.seed + episode
         if args.gif and episode == 0:
@@ -359,6 +362,8 @@ def cmd_play(args):
             while not done:
                 action = policy(obs)
                 if args.episodes == 1 and t < 20:
+                    if e.render_mode == "ansi":
+                        print(e.render(), "\n")
                     print(f"  step {t:3d}  Q = {np.round(q_values(obs), 3)}  action {action}")
                 obs, reward, terminated, truncated, _ = e.step(action)
                 ret, done, t = ret + reward, terminated or truncated, t + 1

@@ -226,3 +226,9 @@ def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
 def test_interrupted_dqn_run_resumes_bit_for_bit(tmp_path):
     interrupt_and_resume(["dqn", "--steps", "8000", "--learning-starts", "300",
                           "--hidden", "16", "--prioritized", "--eval-episodes", "3"], tmp_path)
+
+
+def test_dqn_cli_on_another_env(tmp_path):
+    qlearn("train", "dqn", "--env", "Acrobot-v1", "--steps", "400", "--learning-starts", "100",
+           "--hidden", "8", "--eval-episodes", "1", "--out", "acro", cwd=tmp_path)
+    assert json.loads((tmp_path / "acro" / "metrics.json").read_text())["env_steps"] == 400

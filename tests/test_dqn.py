@@ -264,3 +264,14 @@ def test_n_step_targets_use_the_stored_discount():
     next_q = manual_forward(agent.target.params, batch.next_obs)
     expected = batch.reward + 0.99 ** 3 * (1 - batch.terminated) * next_q.max(axis=1)
     np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
+
+
+def test_any_box_observation_discrete_action_env_works(tmp_path):
+    # Acrobot-v1: a 6-d Box observation and 3 actions; nothing CartPole-specific may leak in.
+    env = gym.make("Acrobot-v1")
+    result = train(env, DQNConfig(env="Acrobot-v1", steps=600, learning_starts=100,
+                                  train_every=50, gradient_steps=4, hidden=[16]), seed=0)
+    assert result.agent.q_values(np.zeros((2, 6))).shape == (2, 3)
+    assert result.env_steps == 600 and len(result.losses) > 0
+    returns = greedy_evaluate(result.agent, env, 1, seed=1)
+    assert returns.shape == (1,) and -500 <= returns[0] <= 0     # Acrobot: -1 per step

@@ -30,14 +30,13 @@ class EpisodeTape:
     before this episode's reset, whether that reset was the seeded first one, the actions."""
 
     def __init__(self):
-        self.rng_state, self.first, self.actions = None, True, []
+        self.rng_state, self.first, self.seed, self.actions = None, True, None, []
 
     def reset(self, env, seed=None):
         """``env.reset``, remembering how to redo it."""
-        self.first = seed is not None
+        self.first, self.seed = seed is not None, seed
         self.rng_state = None if self.first else env.unwrapped.np_random.bit_generator.state
         self.actions = []
-        self.seed = seed
         return env.reset(seed=seed)
 
     def record(self, action):

@@ -54,12 +54,13 @@ class SumTree:
             tree[node] = tree[2 * node] + tree[2 * node + 1]
 
     def update(self, idx, values):
-        """Set leaves ``idx`` to ``values`` and repair the sums above them, level by level
-        (``np.unique``: two leaves may share a parent)."""
+        """Set leaves ``idx`` to ``values`` and repair the sums above them, level by level.
+        Two leaves may share a parent; both then write the same sum of the (already
+        repaired) children, so repeated indices are harmless."""
         node = self.n + np.asarray(idx)
         self.tree[node] = values
         for _ in range(self.depth):
-            node = np.unique(node // 2)
+            node //= 2
             self.tree[node] = self.tree[2 * node] + self.tree[2 * node + 1]
 
     def find(self, u):

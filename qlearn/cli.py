@@ -13,18 +13,19 @@ repeats the run. Bad input prints one line naming the bad value and exits with c
 import argparse
 import dataclasses
 import json
+import shlex
 import sys
 import time
 
-import numpy as np
-
 from pathlib import Path
 
-from qlearn import checkpoint, dqn, runs, tabular, teaching
-from qlearn.snapshot import StopOnInterrupt, TrainingDiverged
+import numpy as np
+
+from qlearn import checkpoint, dqn, play, runs, tabular, teaching
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
 from qlearn.plots import plot_learning_curve, plot_runs
+from qlearn.snapshot import StopOnInterrupt, TrainingDiverged
 
 ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config),
          "dqn": (dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id))}
@@ -137,7 +138,8 @@ def build_parser():
     py.add_argument("--episodes", type=int, default=1, help="episodes to run [default: 1]")
     py.add_argument("--seed", type=int, default=0, help="seed of the first reset [default: 0]")
     py.add_argument("--gif", help="write the first episode as this .gif")
-    py.add_argument("--max-frames", type=int, default=300, help="frames in the GIF at most [default: 300]")
+    py.add_argument("--max-frames", type=int, default=300,
+                    help="frames in the GIF at most [default: 300]")
     py.set_defaults(func=cmd_play)
 
     ck = sub.add_parser("check", help="check an exercise you wrote yourself",
@@ -309,8 +311,6 @@ def load_agent(path, render_mode=None):
 
 
 def cmd_evaluate(args):
-    if args.episodes < 1:
-        raise ValueError(f"--episodes {args.episodes} must be a positive integer")
     policy, env, header, _ = load_agent(args.run)
     seed = header["config"]["seed"] + EVAL_SEED_OFFSET if args.seed is None else args.seed
     returns = tabular.evaluate(policy, env, args.episodes, seed=seed)
@@ -341,14 +341,13 @@ def cmd_plot(args):
 
 
 def cmd_play(args):
-    from qlearn import play
     if args.episodes < 1:
         raise ValueError(f"--episodes {args.episodes} must be a positive integer")
-    policy, env, header, q_values = load_agent(args.run, render_mode="rgb_array")
-    text_env = None
-    if not args.gif:                       # draw as text where the env can (RobotArm: ansi)
-        ansi = "ansi" in env.unwrapped.metadata.get("render_modes", [])
-        text_env = load_agent(args.run, render_mode="ansi" if ansi else None)[1]
+    policy, env, header, q_values = load_agent(args.run,
+                                               render_mode="rgb_array" if args.gif else None)
+    if not args.gif and "ansi" in env.unwrapped.metadata.get("render_modes", []):
+        config = from_dict(ALGOS[header["algo"]][0], header["config"])
+        env = make_env(header["algo"], config, render_mode="ansi")   # RobotArm: text frames
     for episode in range(args.episodes):
         seed = args.seed + episode
         if args.gif and episode == 0:
@@ -356,16 +355,15 @@ def cmd_play(args):
             play.write_gif(args.gif, frames, qs)
             print(f"wrote {args.gif} ({len(frames)} frames)")
         else:
-            e = text_env or env
-            obs, _ = e.reset(seed=seed)
+            obs, _ = env.reset(seed=seed)
             ret, done, t = 0.0, False, 0
             while not done:
                 action = policy(obs)
                 if args.episodes == 1 and t < 20:
-                    if e.render_mode == "ansi":
-                        print(e.render(), "\n")
+                    if env.render_mode == "ansi":
+                        print(env.render(), "\n")
                     print(f"  step {t:3d}  Q = {np.round(q_values(obs), 3)}  action {action}")
-                obs, reward, terminated, truncated, _ = e.step(action)
+                obs, reward, terminated, truncated, _ = env.step(action)
                 ret, done, t = ret + reward, terminated or truncated, t + 1
         print(f"episode {episode + 1}: return {ret:.2f}")
     return 0
@@ -373,10 +371,10 @@ def cmd_play(args):
 
 def cmd_check(args):
     if args.exercise is None:
-        for name, (where, tests) in sorted(teaching.CHECKS.items()):
-            print(f"{name:20s} {where:55s} pytest {tests}")
+        for name, (where, *_) in sorted(teaching.CHECKS.items()):
+            print(f"{name:20s} {where:55s} pytest {shlex.join(teaching.pytest_args(name))}")
         return 0
-    return 1 if teaching.check(args.exercise) else 0
+    return 0 if teaching.check(args.exercise) == 0 else 1         # pytest's code: 0 = pass
 
 
 def main(argv=None):

@@ -3,12 +3,14 @@
 A network ``Q(s, .; theta)`` replaces the table. Each update samples a mini-batch from the
 replay buffer and takes one gradient step on
 
-    loss = mean_i huber(Q(s_i, a_i; theta) - y_i)
-    y_i  = r_i + gamma * (1 - terminated_i) * max_a' Q(s'_i, a'; theta_target)
+    loss = mean_i (Q(s_i, a_i; theta) - y_i)^2                       (or Huber: ``loss``)
+    y_i  = R_i + gamma^m * (1 - terminated_i) * max_a' Q(s'_i, a'; theta_target)
 
-where ``theta_target`` is a lagged copy of ``theta`` (the *target network*), synced every
-``target_update_every`` steps, so the target does not move with every step it chases. The
-target comes from :func:`qlearn.bellman.td_target`; this file never writes one of its own.
+where ``R_i = sum_{k<m} gamma^k r_{t+k}`` sums ``m = n_step`` rewards (fewer at an episode's
+end; ``n_step=1`` is Mnih et al.'s one-step target) and ``theta_target`` is a lagged copy of
+``theta`` (the *target network*), synced every ``target_update_every`` steps so that the
+target does not move with every step it chases. The target comes from
+:func:`qlearn.bellman.td_target`; this file never writes one of its own.
 
 Variants (each a flag on the same agent):
 
@@ -28,12 +30,12 @@ Where the defaults come from (``DQNConfig``; measured in benchmarks/dqn_cartpole
   greedy 475): PyTorch's default weight init (5 of 6 seeds, He init 4 of 6); MSE instead
   of Huber (8 of 10 seeds, Huber 2 of 10); a 64-64 network instead of 256-256 (8x
   cheaper per update in NumPy; 128-128 also gave 8 of 10). Then 20-step returns
-  (Sutton & Barto 2018, ch. 7; Hessel et al. 2018): 19 of seeds 0-19, against 12. Without them the failing
-  runs balance the pole but let the cart drift off the track: with ~200 target syncs
-  in 50k steps, one-step backups cannot carry the end of an episode back the ~150
-  steps over which the drift builds up. The n-step returns are uncorrected for
-  exploration, so they are biased toward the epsilon-greedy policy's values: fine here,
-  but set ``n_step=1`` when the fixed point must be exactly Q*.
+  (Sutton & Barto 2018, ch. 7; Hessel et al. 2018): 19 of seeds 0-19, against 12, and 20
+  of fresh seeds 20-39. Without them the failing runs balance the pole but let the cart
+  drift off the track: with ~200 target syncs in 50k steps, one-step backups cannot carry
+  the end of an episode back the ~150 steps over which the drift builds up. The n-step
+  returns are uncorrected for exploration, so they are biased toward the epsilon-greedy
+  policy's values: fine here, but set ``n_step=1`` when the fixed point must be exactly Q*.
 
 Where that departs from Mnih et al. 2015 (an Atari recipe): an MLP on the 4-d state
 instead of a conv net on frames; Adam instead of RMSProp; a 100k buffer instead of 1M;
@@ -53,12 +55,12 @@ from gymnasium import spaces
 from qlearn.bellman import double_td_target, td_target
 from qlearn.config import check_in, check_positive_int, doc
 from qlearn.losses import huber_loss, mse_loss
-from qlearn.nn import MLP, hard_update, soft_update
+from qlearn.nn import MLP, hard_update, load_state_dict, soft_update, state_dict
 from qlearn.optim import Adam, clip_grad_norm
 from qlearn.prioritized import PrioritizedReplayBuffer
 from qlearn.replay import NStep, ReplayBuffer
 from qlearn.schedules import check_range, parse
-from qlearn.snapshot import EpisodeTape, TrainingDiverged, rng_state, set_rng_state
+from qlearn.snapshot import EpisodeTape, TrainingDiverged
 from qlearn.tabular import evaluate
 
 
@@ -79,7 +81,8 @@ class DQNConfig:
     gradient_steps: int = doc(128, "gradient steps per burst")
     n_step: int = doc(20, "n-step returns: rewards summed over n steps before bootstrapping")
     target_update_every: int = doc(256, "env steps between target-network syncs")
-    tau: float = doc(1.0, "target sync: 1.0 copies, < 1 Polyak-averages (target <- (1-tau) target + tau online)")
+    tau: float = doc(1.0, "target sync: 1.0 copies; < 1 is Polyak averaging, "
+                          "target <- (1 - tau) target + tau online")
     epsilon: str = doc("linear(1.0, 0.04, 8000)", "exploration schedule of the env step")
     loss: str = doc("mse", "'mse' or 'huber'")
     grad_clip: float = doc(10.0, "max global gradient norm (0 disables clipping)")
@@ -91,7 +94,8 @@ class DQNConfig:
     per_alpha: float = doc(0.6, "prioritized replay: priority exponent alpha")
     per_beta0: float = doc(0.4, "prioritized replay: initial importance exponent, annealed to 1")
     per_eps: float = doc(1e-6, "prioritized replay: eps in p = |delta| + eps")
-    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only (not truncation)")
+    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only "
+                                       "(not truncation)")
     eval_episodes: int = doc(100, "greedy evaluation episodes at the end")
 
     def validate(self):
@@ -110,7 +114,8 @@ class DQNConfig:
         if self.loss not in ("huber", "mse"):
             raise ValueError(f"loss={self.loss!r}; valid: 'huber', 'mse'")
         if not self.hidden or any(not isinstance(h, int) or h < 1 for h in self.hidden):
-            raise ValueError(f"hidden={self.hidden!r} must be a non-empty list of positive integers")
+            raise ValueError(f"hidden={self.hidden!r} must be a non-empty list of positive "
+                             "integers")
         check_in("per_alpha", self.per_alpha, 0, 1)
         check_in("per_beta0", self.per_beta0, 0, 1)
 
@@ -137,8 +142,8 @@ class DQNAgent:
         self.online = MLP(sizes, rng=rng, init=config.init, dueling=config.dueling)
         self.target = MLP(sizes, rng=rng, init=config.init, dueling=config.dueling)
         hard_update(self.target.params, self.online.params)
-        self.lr = parse(config.lr)
-        self.optimizer = Adam(self.online.params, lr=self.lr(0))
+        self.lr_schedule = parse(config.lr)
+        self.optimizer = Adam(self.online.params, lr=self.lr_schedule(0))
         self.loss_fn = huber_loss if config.loss == "huber" else mse_loss
         self.td_errors = None                          # of the last update, for priorities
 
@@ -215,13 +220,16 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
     obs_dim, n_actions = check_spaces(env)
     rng = np.random.default_rng(seed)
     agent = DQNAgent(obs_dim, n_actions, config, rng)
+    n_step = NStep(config.n_step, config.gamma) if config.n_step > 1 else None
+    store_discount = n_step is not None                  # n-step transitions carry gamma^m
     if config.prioritized:
         buffer = PrioritizedReplayBuffer(config.buffer_size, (obs_dim,), rng=rng,
-                                         alpha=config.per_alpha, eps=config.per_eps)
+                                         alpha=config.per_alpha, eps=config.per_eps,
+                                         store_discount=store_discount)
     else:
-        buffer = ReplayBuffer(config.buffer_size, (obs_dim,), rng=rng)
+        buffer = ReplayBuffer(config.buffer_size, (obs_dim,), rng=rng,
+                              store_discount=store_discount)
     epsilon = parse(config.epsilon)
-    n_step = NStep(config.n_step, config.gamma) if config.n_step > 1 else None
     result = DQNResult(agent, buffer)
     t0 = time.perf_counter()
 
@@ -260,21 +268,22 @@ def train(env, config, seed=None, progress=None, callback=None, stop=None, resum
 
         # len(buffer): with n-step returns the first transition arrives n steps late
         if step >= config.learning_starts and step % config.train_every == 0 and len(buffer):
-            agent.optimizer.lr = agent.lr(step)
+            agent.optimizer.lr = agent.lr_schedule(step)
+            beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps  # PER: -> 1
             for _ in range(config.gradient_steps):
                 if config.prioritized:
-                    beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps
                     batch = buffer.sample(config.batch_size, beta)
                 else:
                     batch = buffer.sample(config.batch_size)
                 loss = agent.update(batch)
                 if not math.isfinite(loss):
                     result.env_steps = step + 1
+                    hint = ("" if config.grad_clip
+                            else ", and gradient clipping is off (grad_clip=0)")
                     raise TrainingDiverged(
                         f"the loss became {loss} at env step {step + 1} (gradient step "
                         f"{len(result.losses) + 1}); the learning rate ({config.lr}) is "
-                        f"probably too high{'' if config.grad_clip else ', and gradient clipping is off (grad_clip=0)'}",
-                        result)
+                        f"probably too high{hint}", result)
                 result.losses.append(loss)
                 if config.prioritized:
                     buffer.update_priorities(batch.indices, agent.td_errors)
@@ -297,14 +306,16 @@ def _snapshot(result, rng, tape, step, n_step=None):
     tape_meta, actions = tape.state()
     pending = list(n_step.pending) if n_step is not None else []
     obs_dim = result.buffer.obs.shape[1:]
-    arrays = agent_arrays(result.agent) | {f"buffer.{k}": v for k, v in result.buffer.state().items()}
+    arrays = agent_arrays(result.agent)
+    arrays |= {f"buffer.{k}": v for k, v in result.buffer.state().items()}
     arrays |= {"returns": np.array(result.returns, np.float64),
                "lengths": np.array(result.lengths, np.int64),
                "losses": np.array(result.losses, np.float64), "episode_actions": actions,
-               "pending.obs": np.array([o for o, _, _ in pending], np.float32).reshape(-1, *obs_dim),
+               "pending.obs": np.array([o for o, _, _ in pending],
+                                       np.float32).reshape(-1, *obs_dim),
                "pending.action": np.array([a for _, a, _ in pending], np.int64),
                "pending.reward": np.array([r for _, _, r in pending], np.float64)}
-    meta = {"step": step, "rng": rng_state(rng), "tape": tape_meta}
+    meta = {"step": step, "rng": rng.bit_generator.state, "tape": tape_meta}
     return arrays, meta
 
 
@@ -313,17 +324,14 @@ def _restore(snapshot, env, rng, result, n_step=None):
     if n_step is not None:
         n_step.pending.extend(zip(arrays["pending.obs"], arrays["pending.action"].tolist(),
                                   arrays["pending.reward"].tolist()))
-    from qlearn.nn import load_state_dict
-    load_state_dict(result.agent.online, arrays, "online.")
-    load_state_dict(result.agent.target, arrays, "target.")
-    result.agent.optimizer.load_state({k[5:]: v for k, v in arrays.items() if k.startswith("adam.")})
+    load_agent_arrays(result.agent, arrays)
     result.buffer.load_state({k[7:]: v for k, v in arrays.items() if k.startswith("buffer.")})
     result.returns = arrays["returns"].tolist()
     result.lengths = arrays["lengths"].tolist()
     result.losses = arrays["losses"].tolist()
     tape, obs, episode_return, episode_length = EpisodeTape.replay(env, meta["tape"],
                                                                    arrays["episode_actions"])
-    set_rng_state(rng, meta["rng"])              # after replay: acting drew from nothing else
+    rng.bit_generator.state = meta["rng"]         # after replay, which draws nothing from it
     return meta["step"], tape, obs, episode_return, episode_length
 
 
@@ -334,19 +342,22 @@ def greedy_evaluate(agent, env, episodes, seed):
 
 def agent_arrays(agent):
     """Everything that defines a trained agent, as named arrays for a checkpoint."""
-    from qlearn.nn import state_dict
     return (state_dict(agent.online, "online.") | state_dict(agent.target, "target.")
             | {f"adam.{k}": v for k, v in agent.optimizer.state().items()})
 
 
-def agent_from_arrays(arrays, config, obs_dim, n_actions):
-    """Rebuild a :class:`DQNAgent` saved by :func:`agent_arrays` (names and shapes are
+def load_agent_arrays(agent, arrays):
+    """The inverse of :func:`agent_arrays`, into an existing agent (names and shapes are
     checked; a mismatch raises :class:`qlearn.checkpoint.CheckpointError`)."""
-    from qlearn.nn import load_state_dict
-    agent = DQNAgent(obs_dim, n_actions, config, np.random.default_rng(0))
     load_state_dict(agent.online, arrays, "online.")
     load_state_dict(agent.target, arrays, "target.")
     agent.optimizer.load_state({k[5:]: v for k, v in arrays.items() if k.startswith("adam.")})
+
+
+def agent_from_arrays(arrays, config, obs_dim, n_actions):
+    """A :class:`DQNAgent` rebuilt from a checkpoint saved by :func:`agent_arrays`."""
+    agent = DQNAgent(obs_dim, n_actions, config, np.random.default_rng(0))
+    load_agent_arrays(agent, arrays)
     return agent
 
 

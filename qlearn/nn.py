@@ -142,8 +142,6 @@ class Sequential:
             dy = layer.backward(dy)
         return dy
 
-    __call__ = forward
-
     def param_names(self):
         """``"0.W", "0.b", "2.W", ...``: layer index and parameter, in ``params`` order."""
         return [f"{i}.{name}" for i, layer in enumerate(self.layers)

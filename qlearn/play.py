@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium.error import DependencyNotInstalled
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 
 def cartpole_frame(state, ax):
@@ -16,36 +17,30 @@ def cartpole_frame(state, ax):
     x, _, theta, _ = state
     ax.clear()
     ax.plot([-2.4, 2.4], [0, 0], color="gray", lw=2)                      # the track
-    ax.add_patch(_rect((x - 0.25, -0.1), 0.5, 0.2))
+    ax.add_patch(Rectangle((x - 0.25, -0.1), 0.5, 0.2, color="black"))    # the cart
     ax.plot([x, x + np.sin(theta)], [0.1, 0.1 + np.cos(theta)], color="tab:orange", lw=6)
     ax.set(xlim=(-2.6, 2.6), ylim=(-0.4, 1.4), aspect="equal", xticks=[], yticks=[])
 
 
-def _rect(xy, w, h):
-    from matplotlib.patches import Rectangle
-    return Rectangle(xy, w, h, color="black")
+def frame(env):
+    """The env's ``rgb_array`` image; for CartPole without pygame, its state to draw."""
+    try:
+        return env.render()
+    except DependencyNotInstalled:
+        if env.spec is None or not env.spec.id.startswith("CartPole"):
+            raise ValueError(f"rendering {env.spec.id if env.spec else env} needs "
+                             "pygame: pip install 'gymnasium[classic-control]'") from None
+        return np.array(env.unwrapped.state, dtype=np.float64)
 
 
 def record_episode(policy, q_values, env, seed, max_frames=300):
-    """Run one greedy episode to its end; returns its first ``max_frames`` frames (images, or
-    CartPole states to draw), their Q-values, and the whole episode's return."""
+    """Run one greedy episode to its end; returns its first ``max_frames`` frames, their
+    Q-values, and the whole episode's return."""
     obs, _ = env.reset(seed=seed)
     frames, qs, ret, done = [], [], 0.0, False
-    draw_state = False
     while not done:
-        if len(frames) >= max_frames:
-            pass
-        elif not draw_state:
-            try:
-                frames.append(env.render())
-            except DependencyNotInstalled:
-                if env.spec is None or not env.spec.id.startswith("CartPole"):
-                    raise ValueError(f"rendering {env.spec.id if env.spec else env} needs "
-                                     "pygame: pip install 'gymnasium[classic-control]'") from None
-                draw_state = True
-        if draw_state and len(frames) < max_frames:
-            frames.append(np.array(env.unwrapped.state, dtype=np.float64))
-        if len(qs) < len(frames):
+        if len(frames) < max_frames:
+            frames.append(frame(env))
             qs.append(np.asarray(q_values(obs), dtype=np.float64))
         obs, reward, terminated, truncated, _ = env.step(policy(obs))
         ret += reward

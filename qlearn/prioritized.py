@@ -80,8 +80,9 @@ class PrioritizedReplayBuffer(ReplayBuffer):
     """A :class:`ReplayBuffer` that draws transitions in proportion to ``p_i^alpha``."""
 
     def __init__(self, capacity, obs_shape, *, rng, alpha=0.6, eps=1e-6,
-                 obs_dtype=np.float32):
-        super().__init__(capacity, obs_shape, rng=rng, obs_dtype=obs_dtype)
+                 obs_dtype=np.float32, store_discount=False):
+        super().__init__(capacity, obs_shape, rng=rng, obs_dtype=obs_dtype,
+                         store_discount=store_discount)
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha={alpha!r} must be in [0, 1]")
         if not eps > 0.0:

@@ -38,9 +38,11 @@ class Batch(NamedTuple):
 
 
 class ReplayBuffer:
-    """Uniform replay over the last ``capacity`` transitions, sampled with ``rng``."""
+    """Uniform replay over the last ``capacity`` transitions, sampled with ``rng``. With
+    ``store_discount=True`` each transition also keeps its own ``gamma^m`` (n-step returns,
+    :class:`NStep`)."""
 
-    def __init__(self, capacity, obs_shape, *, rng, obs_dtype=np.float32):
+    def __init__(self, capacity, obs_shape, *, rng, obs_dtype=np.float32, store_discount=False):
         if not isinstance(capacity, (int, np.integer)) or capacity < 1:
             raise ValueError(f"capacity={capacity!r} must be a positive integer")
         self.capacity, self.rng = int(capacity), rng
@@ -49,7 +51,7 @@ class ReplayBuffer:
         self.action = np.zeros(capacity, np.int64)
         self.reward = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.float32)
-        self.discount = None          # allocated by the first add(..., discount=...)
+        self.discount = np.zeros(capacity, np.float32) if store_discount else None
         self.pos = 0        # the slot the next transition goes into
         self.size = 0       # how many slots hold a transition
 
@@ -57,14 +59,15 @@ class ReplayBuffer:
         return self.size
 
     def add(self, obs, action, reward, next_obs, terminated, discount=None):
-        """Store one transition; returns the slot it went into. ``discount`` is gamma^m for
-        an m-step transition (n-step returns); leave it out for ordinary 1-step ones."""
+        """Store one transition; returns the slot it went into. ``discount`` (gamma^m of an
+        m-step transition) is required when the buffer stores discounts, refused otherwise."""
+        if (discount is None) != (self.discount is None):
+            raise ValueError(f"discount={discount!r}: this buffer was made with "
+                             f"store_discount={self.discount is not None}")
         i = self.pos
         self.obs[i], self.action[i], self.reward[i] = obs, action, reward
         self.next_obs[i], self.terminated[i] = next_obs, terminated
         if discount is not None:
-            if self.discount is None:
-                self.discount = np.zeros(self.capacity, np.float32)
             self.discount[i] = discount
         self.pos = (i + 1) % self.capacity                  # wrap around: overwrite the oldest
         self.size = min(self.size + 1, self.capacity)
@@ -92,8 +95,8 @@ class ReplayBuffer:
     def load_state(self, arrays):
         for name in ("obs", "next_obs", "action", "reward", "terminated"):
             getattr(self, name)[...] = arrays[name]
-        if "discount" in arrays:
-            self.discount = arrays["discount"].copy()
+        if self.discount is not None:
+            self.discount[...] = arrays["discount"]
         self.pos, self.size = int(arrays["pos"]), int(arrays["size"])
 
 

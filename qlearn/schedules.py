@@ -102,7 +102,8 @@ def parse(spec):
     cls = _KINDS.get(m.group(1)) if m else None
     if cls is None:
         raise ValueError(f"schedule {spec!r} is not valid; use a number or one of "
-                         "linear(start, end, duration), exp(start, end, rate), log(min_value, scale)")
+                         "linear(start, end, duration), exp(start, end, rate), "
+                         "log(min_value, scale)")
     names = [f.name for f in fields(cls)]
     try:
         args = [float(a) for a in m.group(2).split(",")]

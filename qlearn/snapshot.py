@@ -65,15 +65,6 @@ class EpisodeTape:
         return tape, obs, ret, len(actions)
 
 
-def rng_state(rng):
-    return rng.bit_generator.state
-
-
-def set_rng_state(rng, state):
-    rng.bit_generator.state = state
-    return rng
-
-
 class StopOnInterrupt:
     """``stop()`` for a training loop: True once Ctrl-C was pressed. A second Ctrl-C
     interrupts at once, as usual."""

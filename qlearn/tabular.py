@@ -33,7 +33,7 @@ from gymnasium import spaces
 from qlearn.bellman import q_update, td_target
 from qlearn.config import check_in, check_positive_int, doc
 from qlearn.schedules import check_range, parse
-from qlearn.snapshot import EpisodeTape, TrainingDiverged, rng_state, set_rng_state
+from qlearn.snapshot import EpisodeTape, TrainingDiverged
 
 
 def q_table_shape(env):
@@ -173,8 +173,9 @@ def _snapshot(result, rng, tape, episode, env_steps):
     arrays = {"q": result.q, "visits": result.visits,
               "returns": np.array(result.returns, np.float64),
               "lengths": np.array(result.lengths, np.int64), "episode_actions": actions}
-    return arrays, {"episode": episode, "env_steps": env_steps, "rng": rng_state(rng),
-                    "tape": tape_meta}
+    meta = {"episode": episode, "env_steps": env_steps, "rng": rng.bit_generator.state,
+            "tape": tape_meta}
+    return arrays, meta
 
 
 def _restore(snapshot, env, rng, result):
@@ -183,15 +184,14 @@ def _restore(snapshot, env, rng, result):
     result.returns, result.lengths = arrays["returns"].tolist(), arrays["lengths"].tolist()
     tape, obs, ret, length = EpisodeTape.replay(env, meta["tape"], arrays["episode_actions"])
     result.env_steps = meta["env_steps"] - length
-    set_rng_state(rng, meta["rng"])
+    rng.bit_generator.state = meta["rng"]
     return meta["episode"], tape, obs, ret, length
 
 
 def evaluate(policy, env, episodes, seed):
     """Undiscounted return of each of ``episodes`` episodes of ``policy`` (``obs -> action``)
     with no exploration. The first reset uses ``seed``; later ones continue its stream."""
-    if episodes < 1:
-        raise ValueError(f"episodes={episodes!r} must be a positive integer")
+    check_positive_int("episodes", episodes)
     returns = []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed if i == 0 else None)
@@ -222,7 +222,8 @@ class TabularConfig:
     gamma: float = doc(0.9, "discount factor in [0, 1]")
     epsilon: str = doc("0.2", "exploration rate: a number or a schedule of the episode")
     seed: int = doc(0, "seed of the env resets and of exploration")
-    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only (not truncation)")
+    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only "
+                                       "(not truncation)")
     bins: list = doc([], "bins per observation dimension, for a Box observation")
     low: list = doc([], "lower edge of the bins per dimension")
     high: list = doc([], "upper edge of the bins per dimension")

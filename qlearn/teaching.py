@@ -4,38 +4,39 @@
   with it (the test suite runs every lesson that way), never by editing the file.
 - :func:`show` saves a figure under ``$QLEARN_FIGURES`` (default ``runs/figures/``, which
   git ignores) and also opens it when matplotlib has a window to open it in.
-- :data:`CHECKS` maps each "write it yourself" exercise to the tests that check it, for
-  ``python -m qlearn check NAME``.
+- :data:`CHECKS` maps each "write it yourself" exercise to ``(function, test file, -k
+  expression)``: the tests that check it, for ``python -m qlearn check NAME``.
 """
 
 import os
+import shlex
 import subprocess
 import sys
 from pathlib import Path
 
-CHECKS = {
-    "td_target": ("qlearn/bellman.py::td_target", "tests/test_bellman.py -k td_target"),
-    "q_update": ("qlearn/bellman.py::q_update", "tests/test_bellman.py -k q_update"),
-    "double_td_target": ("qlearn/bellman.py::double_td_target",
-                         "tests/test_bellman.py -k double"),
-    "value_iteration": ("qlearn/tabular.py::value_iteration",
-                        "tests/test_tabular.py -k value_iteration"),
+CHECKS = {          # exercise: (the function to write, its test file, pytest -k expression)
+    "td_target": ("qlearn/bellman.py::td_target", "tests/test_bellman.py", "td_target"),
+    "q_update": ("qlearn/bellman.py::q_update", "tests/test_bellman.py", "q_update"),
+    "double_td_target": ("qlearn/bellman.py::double_td_target", "tests/test_bellman.py",
+                         "double"),
+    "value_iteration": ("qlearn/tabular.py::value_iteration", "tests/test_tabular.py",
+                        "value_iteration"),
     "epsilon_greedy": ("qlearn/tabular.py::epsilon_greedy, greedy_action",
-                       "tests/test_tabular.py -k 'greedy'"),
+                       "tests/test_tabular.py", "greedy"),
     "discretize": ("qlearn/envs/wrappers.py::DiscretizeObservation.observation",
-                   "tests/test_wrappers.py"),
-    "dense_backward": ("qlearn/nn.py::Dense.backward", "tests/test_nn.py -k 'dense or mlp'"),
-    "relu_backward": ("qlearn/nn.py::ReLU.backward", "tests/test_nn.py -k 'relu or mlp'"),
-    "huber_loss": ("qlearn/losses.py::huber_loss", "tests/test_losses.py -k huber"),
-    "adam": ("qlearn/optim.py::Adam.step", "tests/test_optim.py -k adam"),
-    "dueling_head": ("qlearn/nn.py::DuelingHead", "tests/test_nn.py -k dueling"),
+                   "tests/test_wrappers.py", None),
+    "dense_backward": ("qlearn/nn.py::Dense.backward", "tests/test_nn.py", "dense or mlp"),
+    "relu_backward": ("qlearn/nn.py::ReLU.backward", "tests/test_nn.py", "relu or mlp"),
+    "huber_loss": ("qlearn/losses.py::huber_loss", "tests/test_losses.py", "huber"),
+    "adam": ("qlearn/optim.py::Adam.step", "tests/test_optim.py", "adam"),
+    "dueling_head": ("qlearn/nn.py::DuelingHead", "tests/test_nn.py", "dueling"),
     "sum_tree": ("qlearn/prioritized.py::SumTree.find, SumTree.update",
-                 "tests/test_prioritized.py -k sum_tree"),
+                 "tests/test_prioritized.py", "sum_tree"),
     "importance_weights": ("qlearn/prioritized.py::PrioritizedReplayBuffer.sample",
-                           "tests/test_prioritized.py -k 'weights or frequencies'"),
-    "dqn_targets": ("qlearn/dqn.py::DQNAgent.targets",
-                    "tests/test_dqn.py -k 'targets or bootstrap'"),
-    "n_step": ("qlearn/replay.py::NStep.push", "tests/test_dqn.py -k n_step"),
+                           "tests/test_prioritized.py", "weights or frequencies"),
+    "dqn_targets": ("qlearn/dqn.py::DQNAgent.targets", "tests/test_dqn.py",
+                    "targets or bootstrap"),
+    "n_step": ("qlearn/replay.py::NStep.push", "tests/test_dqn.py", "n_step"),
 }
 
 
@@ -64,16 +65,20 @@ def show(fig, name):
     return path
 
 
-def check(name, extra=()):
-    """Run the tests behind exercise ``name``; returns pytest's exit code (0 = pass)."""
+def pytest_args(name):
+    """The pytest arguments that check exercise ``name``."""
     if name not in CHECKS:
         raise ValueError(f"no check called {name!r}; valid: {', '.join(sorted(CHECKS))}")
-    where, tests = CHECKS[name]
-    path, *k = tests.split(" -k ")
-    cmd = [sys.executable, "-m", "pytest", "-q", "--no-header", "-p", "no:cacheprovider",
-           path, *(["-k", k[0].strip("'")] if k else []), *extra]
-    print(f"checking {where} with: {' '.join(cmd[2:])}")
+    _, path, keyword = CHECKS[name]
+    return [path] + (["-k", keyword] if keyword else [])
+
+
+def check(name):
+    """Run the tests behind exercise ``name``; returns pytest's exit code (0 = pass)."""
+    args = pytest_args(name)
+    cmd = [sys.executable, "-m", "pytest", "-q", "--no-header", "-p", "no:cacheprovider", *args]
+    print(f"checking {CHECKS[name][0]} with: pytest {shlex.join(args)}")
     code = subprocess.call(cmd)
     print(f"\n{name}: {'PASS' if code == 0 else 'FAIL'}"
-          + ("" if code == 0 else f" (read the first failure above; it names mine vs the reference)"))
+          + ("" if code == 0 else " (the first failure above names mine vs the reference)"))
     return code

@@ -75,3 +75,17 @@ def test_bad_capacity_and_empty_sample():
         ReplayBuffer(0, (2,), rng=np.random.default_rng(0))
     with pytest.raises(ValueError, match="empty"):
         ReplayBuffer(3, (2,), rng=np.random.default_rng(0)).sample(1)
+
+
+def test_n_step_buffers_store_a_discount_per_transition_and_others_refuse_one():
+    buf = ReplayBuffer(4, (1,), rng=np.random.default_rng(0), store_discount=True)
+    buf.add([0], 0, 1.0, [1], False, discount=0.5)
+    buf.add([1], 1, 2.0, [2], True, discount=0.25)
+    np.testing.assert_array_equal(buf._batch(np.array([1, 0])).discount, [0.25, 0.5])
+    with pytest.raises(ValueError, match="store_discount=True"):
+        buf.add([2], 0, 1.0, [3], False)
+    plain = ReplayBuffer(4, (1,), rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="store_discount=False"):
+        plain.add([0], 0, 1.0, [1], False, discount=0.9)
+    plain.add([0], 0, 1.0, [1], False)
+    assert plain.sample(1).discount is None

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from qlearn.teaching import CHECKS
+from qlearn.teaching import CHECKS, pytest_args
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -43,11 +43,8 @@ def copy_project(dest):
 
 
 def run_check(folder, exercise):
-    tests = CHECKS[exercise][1]
-    path, *k = tests.split(" -k ")
-    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", path]
-    if k:
-        cmd += ["-k", k[0].strip("'")]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+           *pytest_args(exercise)]
     return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
 
 

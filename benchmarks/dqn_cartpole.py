@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from qlearn.dqn import DQNConfig, train
-from qlearn.tabular import evaluate
+from qlearn.rollout import evaluate
 
 STEPS, EVAL_EVERY = 50_000, 2_500
 # rl-baselines3-zoo, hyperparams/dqn.yml, CartPole-v1

@@ -24,9 +24,10 @@ import gymnasium as gym
 import numpy as np
 from matplotlib.figure import Figure
 
-from qlearn.dqn import DQNConfig, greedy_evaluate, q_estimate_vs_return, train
+from qlearn.analysis import q_estimate_vs_return
+from qlearn.dqn import DQNConfig, greedy_evaluate, train
 from qlearn.envs import OneHotObservation, RobotArmEnv
-from qlearn.tabular import value_iteration
+from qlearn.dynamic_programming import value_iteration
 
 VARIANTS = {"DQN": {}, "Double": {"double": True}, "Dueling": {"dueling": True},
             "PER": {"prioritized": True},

@@ -17,7 +17,8 @@ import numpy as np
 
 from qlearn.envs import make
 from qlearn.plots import moving_mean
-from qlearn.tabular import default_config, evaluate, greedy_policy, train
+from qlearn.rollout import evaluate
+from qlearn.tabular import default_config, greedy_policy, train
 
 
 def first_reaching(returns, level, window=100):
@@ -39,8 +40,7 @@ def main():
     for seed in range(args.seeds):
         env = make(config.env, bins=config.bins, low=config.low, high=config.high)
         t0 = time.perf_counter()
-        result = train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
-                       epsilon=config.epsilon, seed=seed)
+        result = train(env, config, seed)
         seconds = time.perf_counter() - t0
         ev = evaluate(greedy_policy(result.q), env, 100, seed=10_000 + seed).mean()
         hit = first_reaching(result.returns, 475)

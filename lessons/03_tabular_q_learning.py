@@ -52,7 +52,7 @@ errors = {}
 for epsilon in (0.3, 1.0):
     errors[epsilon] = []
     for n in checkpoints:
-        result = qlearn.train(env, int(n), alpha=0.5, gamma=gamma, epsilon=epsilon, seed=0)
+        result = qlearn.train(env, episodes=int(n), alpha=0.5, gamma=gamma, epsilon=epsilon, seed=0)
         errors[epsilon].append(np.abs(result.q - q_star)[result.visits > 0].max())
         print(f"epsilon {epsilon}: {n:5d} episodes, max |Q - Q*| on visited "
               f"{errors[epsilon][-1]:8.4f}, greedy optimal in "

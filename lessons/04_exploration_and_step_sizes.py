@@ -47,7 +47,7 @@ settings = {"epsilon = 0.01": 0.01, "epsilon = 0.1": 0.1, "epsilon = 0.5": 0.5,
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 final = {}
 for label, epsilon in settings.items():
-    curves = np.array([moving_mean(qlearn.train(env, EPISODES, alpha=0.5, gamma=0.9,
+    curves = np.array([moving_mean(qlearn.train(env, episodes=EPISODES, alpha=0.5, gamma=0.9,
                                                 epsilon=epsilon, seed=s).returns, 20)
                        for s in range(SEEDS)])                   # (seeds, episodes)
     line, = ax1.plot(curves.mean(0), label=label)
@@ -69,7 +69,7 @@ ax1.legend()
 
 # %%
 for alpha in (0.1, 0.5, 1.0):
-    curves = np.array([moving_mean(qlearn.train(env, EPISODES, alpha=alpha, gamma=0.9,
+    curves = np.array([moving_mean(qlearn.train(env, episodes=EPISODES, alpha=alpha, gamma=0.9,
                                                 epsilon=0.1, seed=s).returns, 20)
                        for s in range(SEEDS)])
     ax2.plot(curves.mean(0), label=f"alpha = {alpha}")

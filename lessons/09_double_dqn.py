@@ -21,7 +21,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import qlearn
-from qlearn.dqn import DQNConfig, q_estimate_vs_return, train
+from qlearn.analysis import q_estimate_vs_return
+from qlearn.dqn import DQNConfig, train
 from qlearn.tabular import epsilon_greedy
 from qlearn.teaching import fast_mode, show
 

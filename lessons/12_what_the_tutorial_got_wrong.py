@@ -68,7 +68,7 @@ for seed in seeds:
     for name in scores:
         env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
         train_env = TruncationAsTermination(env) if name == "tutorial" else env
-        r = qlearn.train(train_env, episodes, alpha=config.alpha, gamma=0.99,
+        r = qlearn.train(train_env, episodes=episodes, alpha=config.alpha, gamma=0.99,
                          epsilon=config.epsilon, seed=seed, terminal_penalty=-10.0)
         scores[name].append(qlearn.evaluate(qlearn.greedy_policy(r.q), env, 20, 10_000).mean())
         centre_value[name].append(r.q[0, 0].max())        # best value over the pole's bins
@@ -88,7 +88,7 @@ assert max(centre_value["tutorial"]) < min(centre_value["correct"])
 
 # %%
 env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
-r = qlearn.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
+r = qlearn.train(env, episodes=config.episodes, alpha=config.alpha, gamma=config.gamma,
                  epsilon=config.epsilon, seed=0)
 rng = np.random.default_rng(0)
 eval_scores = {}

@@ -32,7 +32,7 @@ from qlearn.teaching import fast_mode, figure_dir, show
 # %%
 env = RobotArmEnv(start=None, render_mode="rgb_array")
 q_star = qlearn.value_iteration(env, 0.9)
-result = qlearn.train(env, 300 if fast_mode() else 2000, alpha=0.5, gamma=0.9, epsilon=1.0, seed=0)
+result = qlearn.train(env, episodes=300 if fast_mode() else 2000, alpha=0.5, gamma=0.9, epsilon=1.0, seed=0)
 chosen = np.take_along_axis(q_star, result.q.argmax(-1)[..., None], -1)[..., 0]
 optimal = np.isclose(chosen, q_star.max(-1))          # ties: any best action is optimal
 optimal[5, 5] = True                                  # the target cell: nothing to decide

@@ -5,16 +5,20 @@ README says one line about each, and tests/test_layout.py holds the two lists to
 
 - ``envs``: the RobotArm grid (an exactly solvable MDP) and observation wrappers
 - ``bellman``: the TD target and the tabular Q-learning update (pure functions)
-- ``schedules``, ``config``, ``snapshot``: time-varying settings, self-documenting
-  configs, and exact stop/resume
-- ``tabular``: Q-learning on a table, and value iteration for the exact Q*
+- ``schedules``, ``config``, ``rollout``: time-varying settings, self-checking configs, and
+  running a fixed policy
+- ``dynamic_programming``: value iteration, the exact Q* learning is held to
+- ``run``: the hooks both training loops call (history, progress, exact stop/resume)
+- ``tabular``: Q-learning on a table
 - ``checkpoint``: versioned .npz files, never pickle
 - ``nn``, ``losses``, ``optim``, ``gradcheck``: a network with hand-written backprop,
   its losses, SGD and Adam, and the finite-difference check that proves them right
 - ``replay``, ``prioritized``, ``dqn``: replay memory, the sum tree, and DQN with its
   Double, dueling and prioritized variants as flags
-- ``runs``, ``plots``, ``play``, ``teaching``, ``cli``: run folders, pictures, animations,
-  the lessons' helpers and ``python -m qlearn``
+- ``analysis``: value estimates against realised returns (overestimation)
+- ``runs``, ``plots``, ``experiment``, ``play``, ``teaching``, ``cli``: run folders,
+  pictures, one experiment layer for every algorithm, animations, the lessons' helpers and
+  ``python -m qlearn``
 
 >>> import qlearn
 >>> qlearn.td_target(1.0, [0.0, 2.0], terminated=False, gamma=0.5)
@@ -29,7 +33,9 @@ from qlearn.envs import DiscretizeObservation, RobotArmEnv
 from qlearn.losses import huber_loss, mse_loss
 from qlearn.nn import MLP, Dense, DuelingHead, ReLU, Sequential
 from qlearn.optim import SGD, Adam, clip_grad_norm
-from qlearn.tabular import evaluate, greedy_policy, train, value_iteration
+from qlearn.dynamic_programming import value_iteration
+from qlearn.rollout import evaluate, rollout
+from qlearn.tabular import greedy_policy, train
 from qlearn import dqn
 
 __version__ = "0.1.0"
@@ -38,6 +44,6 @@ if "qlearn/RobotArm-v0" not in gymnasium.registry:
     gymnasium.register(id="qlearn/RobotArm-v0", entry_point="qlearn.envs.robot_arm:RobotArmEnv")
 
 __all__ = ["td_target", "double_td_target", "q_update", "RobotArmEnv", "DiscretizeObservation",
-           "schedules", "value_iteration", "train", "evaluate", "greedy_policy",
+           "schedules", "value_iteration", "train", "evaluate", "rollout", "greedy_policy",
            "Dense", "ReLU", "DuelingHead", "Sequential", "MLP", "mse_loss", "huber_loss",
            "SGD", "Adam", "clip_grad_norm", "dqn"]

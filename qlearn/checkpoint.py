@@ -12,7 +12,7 @@ leaves half a checkpoint where a good one was.
 >>> save(path, {"q": np.zeros((2, 3))}, algo="tabular", env="qlearn/RobotArm-v0", config={})
 >>> arrays, header = load(path, algo="tabular")
 >>> arrays["q"].shape, header["format_version"]
-((2, 3), 1)
+((2, 3), 2)
 """
 
 import json
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # 2: components saved under their names (agent.online.0.W, q, ...)
 _HEADER = "__header__"
 
 
@@ -90,10 +90,18 @@ def load(path, *, algo=None, env=None):
         header = json.loads(str(arrays.pop(_HEADER)))
     except json.JSONDecodeError as e:
         raise CheckpointError(f"{path} has an unreadable header: {e}") from None
+    if not isinstance(header, dict):
+        raise CheckpointError(f"{path} has a header that is not a JSON object")
     version = header.get("format_version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise CheckpointError(f"{path} has format version {version!r}; this qlearn reads "
-                              f"versions up to {FORMAT_VERSION}: upgrade qlearn")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise CheckpointError(f"{path} has format version {version!r}; valid: "
+                              f"{FORMAT_VERSION}")
+    if version > FORMAT_VERSION:
+        raise CheckpointError(f"{path} has format version {version}; this qlearn reads "
+                              f"version {FORMAT_VERSION}: upgrade qlearn")
+    if version < FORMAT_VERSION:
+        raise CheckpointError(f"{path} has format version {version}, from an older qlearn; "
+                              f"this one reads version {FORMAT_VERSION}: train it again")
     for key, wanted in (("algo", algo), ("env", env)):
         if wanted is not None and header.get(key) != wanted:
             raise CheckpointError(f"{path} was saved by {key}={header.get(key)!r}, "

@@ -7,7 +7,9 @@
 Every hyperparameter is a flag named after its config field (``--alpha``, ``--gamma``,
 ``--epsilon``, ...), or comes from ``--config FILE.json``; flags win over the file, and the
 settings used are written to ``RUN_DIR/config.json`` so that ``--config RUN_DIR/config.json``
-repeats the run. Bad input prints one line naming the bad value and exits with code 2.
+repeats the run. Bad input prints one line naming the bad value and exits with code 2. This
+file holds the parser and one ``cmd_*`` function per command; the work is done in
+:mod:`qlearn.experiment`.
 """
 
 import argparse
@@ -15,51 +17,34 @@ import dataclasses
 import json
 import shlex
 import sys
-import time
-
 from pathlib import Path
 
 import numpy as np
 
-from qlearn import checkpoint, dqn, play, runs, tabular, teaching
-from qlearn.config import from_dict, to_dict
-from qlearn.envs import make
-from qlearn.plots import plot_learning_curve, plot_runs
-from qlearn.snapshot import StopOnInterrupt, TrainingDiverged
-
-ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config),
-         "dqn": (dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id))}
-EVAL_SEED_OFFSET = 10_000         # evaluation seeds are never the training seeds
+from qlearn import checkpoint, experiment, play, runs, teaching
+from qlearn.experiment import ALGORITHMS, load_agent
+from qlearn.plots import plot_runs
 
 
-class Progress:
-    """Prints ``episode | mean return of the last 100 | epsilon | steps/s`` every
-    ``every`` episodes."""
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: the bad value and where to look, no usage block."""
 
-    def __init__(self, every, stream=sys.stdout):
-        self.every, self.stream = every, stream
-        self.returns, self.t0, self.steps0 = [], time.perf_counter(), 0
-
-    def __call__(self, info):
-        self.returns.append(info["return"])
-        if info["episode"] % self.every:
-            return
-        now = time.perf_counter()
-        rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
-        self.t0, self.steps0 = now, info["env_steps"]
-        print(f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
-              f" | epsilon {info['epsilon']:.3f} | steps {info['env_steps']:8d}"
-              f" | {rate:8.0f} steps/s", file=self.stream, flush=True)
+    def error(self, message):
+        self.exit(2, f"qlearn: error: {message} (see: {self.prog} --help)\n")
 
 
 def _parse_field(f):
     """An argparse ``type`` for a config field."""
     if f.type is bool:
         return lambda text: {"true": True, "1": True, "false": False, "0": False}[text.lower()]
-    if f.type is int:
-        return int
-    if f.type is float:
-        return float
+    if f.type in (int, float):
+        def number(text):
+            try:
+                return f.type(text)
+            except ValueError:
+                raise argparse.ArgumentTypeError(
+                    f"{text!r} is not {'an integer' if f.type is int else 'a number'}") from None
+        return number
     if f.type in (list, dict):
         def parse(text):
             try:
@@ -89,18 +74,20 @@ def _add_config_flags(parser, cls):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="python -m qlearn", description=__doc__.split("\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser = Parser(prog="python -m qlearn", description=__doc__.split("\n")[0],
+                    formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=Parser)
     train = sub.add_parser("train", help="train an agent and write a run folder",
-                           description="Train an agent. Algorithms: " + ", ".join(ALGOS))
+                           description="Train an agent. Algorithms: " + ", ".join(ALGORITHMS))
     train.add_argument("--resume", metavar="RUN_DIR",
                        help="continue an interrupted run in its folder, exactly where it stopped")
     train.add_argument("--log-every", type=int, default=None, help="episodes between progress "
                        "lines [default: 100 for tabular, 20 for dqn]")
     train.set_defaults(func=cmd_train, algo=None)
-    train_algos = train.add_subparsers(dest="algo", metavar="ALGO")
-    for name, (cls, _) in ALGOS.items():
+    train_algos = train.add_subparsers(dest="algo", metavar="ALGO", parser_class=Parser)
+    for name, spec in ALGORITHMS.items():
+        cls = spec.config
         p = train_algos.add_parser(name, help=f"{name} Q-learning",
                                    description=cls.__doc__)
         p.add_argument("--config", help="JSON file of settings (flags win over it)")
@@ -108,8 +95,7 @@ def build_parser():
         p.add_argument("--overwrite", action="store_true",
                        help="allow --out to replace an existing run")
         p.add_argument("--log-every", type=int, default=argparse.SUPPRESS,
-                       help="episodes between progress lines [default: "
-                       f"{100 if name == 'tabular' else 20}]")
+                       help=f"episodes between progress lines [default: {spec.log_every}]")
         _add_config_flags(p, cls)
         p.set_defaults(func=cmd_train)
 
@@ -150,170 +136,36 @@ def build_parser():
     return parser
 
 
-def resolve_config(algo, args):
-    """Defaults for the env, then the config file, then the flags."""
-    cls, default_config = ALGOS[algo]
-    names = [f.name for f in dataclasses.fields(cls)]
-    values = {}
-    if getattr(args, "config", None):
-        try:
-            values = runs.read_json(args.config)
-        except (OSError, json.JSONDecodeError) as e:
-            raise ValueError(f"--config {args.config}: {e}") from None
-        if not isinstance(values, dict):
-            raise ValueError(f"--config {args.config}: expected a JSON object of settings")
-        file_algo = values.pop("algo", algo)              # a run's config.json names its algo
-        if file_algo != algo:
-            raise ValueError(f"--config {args.config} is for algo={file_algo!r}, not {algo!r}")
-    values |= {n: getattr(args, n) for n in names if hasattr(args, n)}
-    config = from_dict(cls, values, base=default_config(values.get("env", cls().env)))
-    config.validate()
-    return config
-
-
-def make_env(algo, config, render_mode=None):
-    """The env an algorithm trains on, its spaces checked (ValueError if unsuitable)."""
-    if algo == "tabular":
-        env = make(config.env, config.env_kwargs, render_mode=render_mode, bins=config.bins,
-                   low=config.low, high=config.high)
-        tabular.q_table_shape(env)
-    else:
-        env = make(config.env, config.env_kwargs, render_mode=render_mode)
-        dqn.check_spaces(env)
-    return env
-
-
-def fit(algo, env, config, progress, stop=None, resume=None):
-    """Train; returns the result and the greedy policy ``obs -> action``."""
-    if algo == "tabular":
-        result = tabular.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
-                               epsilon=config.epsilon, seed=config.seed,
-                               terminal_penalty=config.terminal_penalty, progress=progress,
-                               stop=stop, resume=resume)
-        return result, tabular.greedy_policy(result.q)
-    result = dqn.train(env, config, progress=progress, stop=stop, resume=resume)
-    return result, lambda obs: result.agent.act(obs, 0.0)
-
-
-def agent_checkpoint_arrays(algo, result):
-    if algo == "tabular":
-        return {"q": result.q, "visits": result.visits}
-    return dqn.agent_arrays(result.agent)
-
-
 def cmd_train(args):
+    if args.log_every is not None and args.log_every < 1:
+        raise ValueError(f"--log-every {args.log_every} must be a positive integer")
     if args.resume:
-        return resume_training(args)
+        if args.algo is not None:
+            raise ValueError("--resume RUN_DIR continues a run with the settings stored in its "
+                             "checkpoint; it takes no algorithm or other settings")
+        return experiment.resume(args.resume, args.log_every)
     if args.algo is None:
         raise ValueError("train needs an algorithm (tabular or dqn), or --resume RUN_DIR")
-    config = resolve_config(args.algo, args)
-    env = make_env(args.algo, config)                     # fail on a bad env before any file
-    out = runs.new_run_dir(args.out, algo=args.algo, env=config.env, seed=config.seed,
-                           overwrite=args.overwrite)
-    print(f"training {args.algo} on {config.env} (seed {config.seed}) -> {out}")
-    runs.write_json(out / "config.json", {"algo": args.algo, **to_dict(config)})
-    return run_training(args.algo, config, env, out, args.log_every)
-
-
-def resume_training(args):
-    out = Path(args.resume)
-    try:
-        saved = runs.read_json(out / "config.json")
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"--resume {out}: not a run folder ({e})") from None
-    algo = saved.pop("algo", None)
-    if algo not in ALGOS:
-        raise ValueError(f"--resume {out}: config.json names algo={algo!r}")
-    config = from_dict(ALGOS[algo][0], saved)
-    arrays, header = checkpoint.load(out / "checkpoint.npz", algo=algo, env=config.env)
-    if "resume" not in header:
-        raise ValueError(f"--resume {out}: that run finished (or has no resume state); "
-                         "nothing to continue")
-    snapshot = ({k[len("resume."):]: v for k, v in arrays.items() if k.startswith("resume.")},
-                header["resume"])
-    print(f"resuming {algo} on {config.env} (seed {config.seed}) in {out}")
-    return run_training(algo, config, make_env(algo, config), out, args.log_every,
-                        resume=snapshot, wall_before=header.get("wall_seconds", 0.0))
-
-
-def run_training(algo, config, env, out, log_every, resume=None, wall_before=0.0):
-    """Train, then write the run folder; on Ctrl-C or divergence save what there is."""
-    header = dict(algo=algo, env=config.env, config=to_dict(config))
-    log_every = log_every or (100 if algo == "tabular" else 20)
-    if log_every < 1:
-        raise ValueError(f"--log-every {log_every} must be a positive integer")
-    t0 = time.perf_counter()
-    try:
-        with StopOnInterrupt() as stop:
-            result, policy = fit(algo, env, config, Progress(log_every), stop, resume)
-    except TrainingDiverged as e:
-        wall = wall_before + time.perf_counter() - t0
-        checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(algo, e.result),
-                        diverged=str(e), **header)
-        _write_history(out, algo, config, e.result, {"diverged": str(e)}, wall)
-        raise ValueError(f"training stopped: {e}. What was learned so far is in {out}/") from None
-    wall = wall_before + time.perf_counter() - t0
-    if result.snapshot is not None:
-        arrays, meta = result.snapshot
-        checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(algo, result)
-                        | {f"resume.{k}": v for k, v in arrays.items()},
-                        resume=meta, wall_seconds=wall, **header)
-        _write_history(out, algo, config, result, {"interrupted": True}, wall)
-        print(f"stopped after {result.env_steps} env steps; saved to {out}/. "
-              f"Continue with: python -m qlearn train --resume {out}")
-        return 130
-    returns = tabular.evaluate(policy, env, config.eval_episodes,
-                               seed=config.seed + EVAL_SEED_OFFSET)
-    metrics = {"eval_mean_return": float(returns.mean()), "eval_std_return": float(returns.std()),
-               "eval_episodes": config.eval_episodes}
-    checkpoint.save(out / "checkpoint.npz", agent_checkpoint_arrays(algo, result), **header)
-    _write_history(out, algo, config, result, metrics, wall)
-    print(f"greedy evaluation over {config.eval_episodes} episodes: "
-          f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
-    print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
-          "checkpoint.npz)")
-    return 0
-
-
-def _write_history(out, algo, config, result, metrics, wall):
-    metrics = metrics | {"episodes": len(result.returns), "env_steps": result.env_steps,
-                         "wall_seconds": round(wall, 3)}
-    runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
-    runs.write_json(out / "metrics.json", metrics)
-    fig = plot_learning_curve(result.returns, title=f"{algo} on {config.env}")
-    checkpoint.atomic_write(out / "learning_curve.png",
-                            lambda f: fig.savefig(f, format="png", dpi=100))
-
-
-def load_agent(path, render_mode=None):
-    """``(policy, env, header, q_values)`` from a run folder or a checkpoint file;
-    ``q_values(obs)`` gives the agent's Q(s, .) for pictures."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoint.npz"
-    arrays, header = checkpoint.load(path)
-    algo = header.get("algo")
-    if algo not in ALGOS:
-        raise checkpoint.CheckpointError(f"{path} holds algo={algo!r}; qlearn can load "
-                                         f"{', '.join(ALGOS)}")
-    config = from_dict(ALGOS[algo][0], header["config"])
-    env = make_env(algo, config, render_mode)
-    if algo == "tabular":
-        shape = tabular.q_table_shape(env)
-        if arrays.get("q") is None or arrays["q"].shape != shape:
-            raise checkpoint.CheckpointError(f"{path}: the Q-table does not fit {config.env} "
-                                             f"(needs shape {shape})")
-        q = arrays["q"]
-        return tabular.greedy_policy(q), env, header, lambda obs: q[tuple(obs)]
-    obs_dim, n_actions = dqn.check_spaces(env)
-    agent = dqn.agent_from_arrays(arrays, config, obs_dim, n_actions)
-    return (lambda obs: agent.act(obs, 0.0)), env, header, lambda obs: agent.q_values(obs[None])[0]
+    file_values = {}
+    if args.config:
+        try:
+            file_values = runs.read_json(args.config)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"--config {args.config}: {e}") from None
+        if not isinstance(file_values, dict):
+            raise ValueError(f"--config {args.config}: expected a JSON object of settings")
+        file_algo = file_values.pop("algo", args.algo)    # a run's config.json names its algo
+        if file_algo != args.algo:
+            raise ValueError(f"--config {args.config} is for algo={file_algo!r}, "
+                             f"not {args.algo!r}")
+    names = [f.name for f in dataclasses.fields(ALGORITHMS[args.algo].config)]
+    flags = {n: getattr(args, n) for n in names if hasattr(args, n)}
+    config = experiment.resolve_config(args.algo, file_values, flags)
+    return experiment.start(args.algo, config, args.out, args.overwrite, args.log_every)
 
 
 def cmd_evaluate(args):
-    policy, env, header, _ = load_agent(args.run)
-    seed = header["config"]["seed"] + EVAL_SEED_OFFSET if args.seed is None else args.seed
-    returns = tabular.evaluate(policy, env, args.episodes, seed=seed)
+    returns, header, seed = experiment.evaluate_run(args.run, args.episodes, args.seed)
     print(f"{header['algo']} on {header['env']}: {args.episodes} greedy episodes from seed {seed}")
     print(f"mean {returns.mean():.2f}  std {returns.std():.2f}  min {returns.min():.2f}  "
           f"max {returns.max():.2f}")
@@ -346,8 +198,8 @@ def cmd_play(args):
     policy, env, header, q_values = load_agent(args.run,
                                                render_mode="rgb_array" if args.gif else None)
     if not args.gif and "ansi" in env.unwrapped.metadata.get("render_modes", []):
-        config = from_dict(ALGOS[header["algo"]][0], header["config"])
-        env = make_env(header["algo"], config, render_mode="ansi")   # RobotArm: text frames
+        spec = ALGORITHMS[header["algo"]]
+        env = spec.make_env(spec.config(**header["config"]), "ansi")   # RobotArm: text frames
     for episode in range(args.episodes):
         seed = args.seed + episode
         if args.gif and episode == 0:

@@ -69,6 +69,11 @@ class Dense:
         y += self.b
         return y
 
+    def predict(self, x):
+        y = x @ self.W
+        y += self.b
+        return y
+
     def backward(self, dy):
         np.matmul(self.x.T, dy, out=self.dW)                     # (in, out)
         np.sum(dy, axis=0, out=self.db)                          # (out,)
@@ -86,6 +91,9 @@ class ReLU:
     def forward(self, x):
         self.y = np.maximum(x, 0)                               # (B, H)
         return self.y
+
+    def predict(self, x):
+        return np.maximum(x, 0)
 
     def backward(self, dy):
         return dy * (self.y > 0)
@@ -118,6 +126,10 @@ class DuelingHead:
         self.a = self.advantage.forward(h)                       # (B, A)
         return self.v + self.a - self.a.mean(axis=-1, keepdims=True)   # (B, A)
 
+    def predict(self, h):
+        v, a = self.value.predict(h), self.advantage.predict(h)
+        return v + a - a.mean(axis=-1, keepdims=True)
+
     def backward(self, dq):
         dv = dq.sum(axis=1, keepdims=True)                       # (B, 1)
         da = dq - dq.mean(axis=1, keepdims=True)                 # (B, A)
@@ -135,6 +147,12 @@ class Sequential:
     def forward(self, x):
         for layer in self.layers:
             x = layer.forward(x)
+        return x
+
+    def predict(self, x):
+        """``forward`` without caching anything: for acting and targets."""
+        for layer in self.layers:
+            x = layer.predict(x)
         return x
 
     def backward(self, dy):

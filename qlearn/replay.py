@@ -124,3 +124,14 @@ class NStep:
             finished.append((first_obs, first_action, ret, next_obs, terminated,
                              self.gamma ** m))
         return finished
+
+    def state(self):
+        """The pending steps, as arrays for an exact checkpoint."""
+        obs = [o for o, _, _ in self.pending]
+        return {"obs": np.array(obs, np.float64), "action": np.array([a for _, a, _ in
+                                                                       self.pending], np.int64),
+                "reward": np.array([r for _, _, r in self.pending], np.float64)}
+
+    def load_state(self, arrays):
+        self.pending = deque(zip(list(arrays["obs"]), arrays["action"].tolist(),
+                                 arrays["reward"].tolist()))

@@ -95,9 +95,13 @@ def parse(spec):
         return Constant(float(spec))
     text = str(spec).strip()
     try:
-        return Constant(float(text))
+        value = float(text)
     except ValueError:
         pass
+    else:
+        if not math.isfinite(value):
+            raise ValueError(f"schedule {spec!r}: the value must be finite")
+        return Constant(value)
     m = re.fullmatch(r"(\w+)\s*\((.*)\)", text)
     cls = _KINDS.get(m.group(1)) if m else None
     if cls is None:
@@ -112,18 +116,14 @@ def parse(spec):
     if len(args) != len(names):
         raise ValueError(f"schedule {spec!r}: {m.group(1)} takes {len(names)} numbers "
                          f"({', '.join(names)})")
+    if not all(math.isfinite(a) for a in args):
+        raise ValueError(f"schedule {spec!r}: every number must be finite")
     if cls is Linear:
+        if args[2] < 1 or args[2] != int(args[2]):
+            raise ValueError(f"schedule {spec!r}: duration must be a whole number >= 1")
         args[2] = int(args[2])
+    if cls is Exponential and args[2] <= 0:
+        raise ValueError(f"schedule {spec!r}: rate must be > 0")
+    if cls is Log and args[1] <= 0:
+        raise ValueError(f"schedule {spec!r}: scale must be > 0")
     return cls(*args)
-
-
-def check_range(name, schedule, low, high, *, low_open=False, horizon=(0, 1, 10, 100, 10_000)):
-    """Raise ``ValueError`` unless ``schedule(t)`` lies in [low, high] (or (low, high]) at a
-    few probe times; used to validate ``alpha``, ``epsilon`` and friends up front."""
-    for t in horizon:
-        v = schedule(t)
-        bad = not (low < v <= high if low_open else low <= v <= high)
-        if bad or not math.isfinite(v):
-            bracket = "(" if low_open else "["
-            raise ValueError(f"{name}={schedule} gives {v!r} at t={t}; it must be in "
-                             f"{bracket}{low}, {high}]")

@@ -5,7 +5,7 @@ import pytest
 
 from qlearn.bellman import double_td_target, q_update, td_target
 from qlearn.envs import RobotArmEnv
-from qlearn.tabular import value_iteration
+from qlearn.dynamic_programming import value_iteration
 
 
 def test_td_target_hand_worked_scalar():

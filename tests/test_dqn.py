@@ -9,7 +9,7 @@ from qlearn.bellman import td_target
 from qlearn.dqn import DQNAgent, DQNConfig, greedy_evaluate, train
 from qlearn.envs import OneHotObservation, RobotArmEnv
 from qlearn.replay import Batch
-from qlearn.tabular import value_iteration
+from qlearn.dynamic_programming import value_iteration
 
 VARIANTS = {
     "dqn": {},

@@ -121,10 +121,10 @@ def test_the_loss_uses_the_importance_weights_and_td_errors_feed_priorities():
     q_sa = agent.q_values(batch.obs)[np.arange(8), batch.action]
     expected_loss, _ = huber_loss(q_sa, agent.targets(batch), weights=batch.weights)
     unweighted, _ = huber_loss(q_sa, agent.targets(batch))
-    loss = agent.update(batch)
+    loss, td_errors = agent.update(batch)
     assert loss == pytest.approx(expected_loss, rel=1e-5)
     assert abs(loss - unweighted) > 1e-6
-    np.testing.assert_allclose(agent.td_errors, agent_targets_minus_q(batch, q_sa, agent),
+    np.testing.assert_allclose(td_errors, agent_targets_minus_q(batch, q_sa, agent),
                                rtol=1e-5)
 
 

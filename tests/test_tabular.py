@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from qlearn.envs import RobotArmEnv
-from qlearn.tabular import (epsilon_greedy, evaluate, greedy_action, greedy_policy, train,
-                            value_iteration)
+from qlearn.dynamic_programming import value_iteration
+from qlearn.rollout import evaluate
+from qlearn.tabular import epsilon_greedy, greedy_action, greedy_policy, train
 
 
 def discounted_return_from(env, policy, start, gamma):
@@ -45,7 +46,7 @@ def test_greedy_policy_is_optimal_from_every_start_state():
     env = RobotArmEnv(start=None)                                  # 10x10, random starts
     gamma = 0.9
     q_star = value_iteration(env, gamma)
-    result = train(env, 2000, alpha=0.5, gamma=gamma, epsilon=0.3, seed=0)
+    result = train(env, episodes=2000, alpha=0.5, gamma=gamma, epsilon=0.3, seed=0)
     policy = greedy_policy(result.q)
     for x, y in np.ndindex(10, 10):
         if (x, y) == (5, 5):
@@ -61,7 +62,7 @@ def test_q_converges_to_q_star_on_visited_state_actions():
     q_star = value_iteration(env, gamma=0.9)
     errors = []
     for episodes in (50, 100, 300):
-        r = train(env, episodes, alpha=0.5, gamma=0.9, epsilon=1.0, seed=1)
+        r = train(env, episodes=episodes, alpha=0.5, gamma=0.9, epsilon=1.0, seed=1)
         visited = r.visits > 0
         errors.append(np.abs(r.q - q_star)[visited].max())
     assert errors[0] > errors[1] > errors[2], errors
@@ -70,32 +71,36 @@ def test_q_converges_to_q_star_on_visited_state_actions():
 
 def test_same_seed_same_numbers():
     env = RobotArmEnv(start=None)
-    a = train(env, 30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=7)
-    b = train(env, 30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=7)
+    a = train(env, episodes=30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=7)
+    b = train(env, episodes=30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=7)
     np.testing.assert_array_equal(a.q, b.q)
     assert a.returns == b.returns
-    c = train(env, 30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=8)
+    c = train(env, episodes=30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=8)
     assert a.returns != c.returns
 
 
 def test_schedules_are_called_with_the_episode_index():
     seen = []
     env = RobotArmEnv(width=3, height=1, target=(2, 0))
-    train(env, 4, alpha=0.5, gamma=0.9, epsilon=lambda ep: seen.append(ep) or 0.1, seed=0)
-    assert seen[-4:] == [0, 1, 2, 3]        # (earlier calls: the up-front range check)
+    r = train(env, episodes=4, alpha=0.5, gamma=0.9, epsilon=lambda ep: seen.append(ep) or 0.1,
+              seed=0)
+    # Once per step, with the index of the episode that step is in (earlier calls: the
+    # up-front range check).
+    expected = np.repeat(np.arange(4), r.lengths).tolist()
+    assert seen[-r.env_steps:] == expected, (seen[-r.env_steps:], expected)
 
 
 def test_terminal_penalty_applies_to_terminated_steps_only():
     # 2 cells, target at x=1; one step right terminates. With alpha=1 the learned value is
     # exactly the (penalised) reward 0 + penalty; the recorded return stays unpenalised.
     env = RobotArmEnv(width=2, height=1, target=(1, 0), max_steps=3)
-    r = train(env, 1, alpha=1.0, gamma=0.9, epsilon=0.0, seed=0, terminal_penalty=-10.0)
+    r = train(env, episodes=1, alpha=1.0, gamma=0.9, epsilon=0.0, seed=0, terminal_penalty=-10.0)
     assert r.q[0, 0, 1] == pytest.approx(-10.0)
     # Every step before the last bumped a wall at distance 1 (reward -1); the last scored 0.
     assert r.returns[-1] == -(r.lengths[-1] - 1)
     # A truncated episode (always bump the wall) is never penalised.
     env = RobotArmEnv(width=3, height=1, target=(2, 0), max_steps=2)
-    q = train(env, 1, alpha=1.0, gamma=0.0, epsilon=0.0, seed=0, terminal_penalty=-10.0).q
+    q = train(env, episodes=1, alpha=1.0, gamma=0.0, epsilon=0.0, seed=0, terminal_penalty=-10.0).q
     assert q.min() >= -2.0
 
 
@@ -134,10 +139,10 @@ def test_evaluate_is_greedy_and_seeded():
 def test_bad_hyperparameters_raise_value_error_naming_them(kwargs, fragment):
     args = dict(episodes=5, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0) | kwargs
     with pytest.raises(ValueError, match=fragment):
-        train(RobotArmEnv(), args.pop("episodes"), **args)
+        train(RobotArmEnv(), episodes=args.pop("episodes"), **args)
 
 
 def test_box_observation_is_refused_with_a_hint():
     import gymnasium
     with pytest.raises(ValueError, match="DiscretizeObservation"):
-        train(gymnasium.make("CartPole-v1"), 1, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)
+        train(gymnasium.make("CartPole-v1"), episodes=1, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)

@@ -6,13 +6,13 @@ import numpy as np
 
 from qlearn.envs import make
 from qlearn.plots import moving_mean
-from qlearn.tabular import default_config, evaluate, greedy_policy, train
+from qlearn.rollout import evaluate
+from qlearn.tabular import default_config, greedy_policy, train
 
 
 def run(config, seed, episodes=None):
     env = make(config.env, bins=config.bins, low=config.low, high=config.high)
-    result = train(env, episodes or config.episodes, alpha=config.alpha, gamma=config.gamma,
-                   epsilon=config.epsilon, seed=seed)
+    result = train(env, config, seed, episodes=episodes or config.episodes)
     return env, result
 
 

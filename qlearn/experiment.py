@@ -1,0 +1,267 @@
+"""Experiments: from settings to a finished run folder, the same way for every algorithm.
+
+An algorithm plugs in with one :class:`Algorithm` entry in :data:`ALGORITHMS`: its config
+class and per-env recipe, how to build and check its env, its ``train``, which of its parts
+a checkpoint keeps, and how to act from a checkpoint. Everything else is shared: settings
+resolved from defaults, a file and flags (:func:`resolve_config`); a run that Ctrl-C or
+SIGTERM stops saved and resumable (:func:`run_training`, :func:`resume`); the greedy
+evaluation on seeds training never used; the run folder (:mod:`qlearn.runs`).
+"""
+
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from qlearn import checkpoint, dqn, runs, tabular
+from qlearn.config import from_dict, to_dict
+from qlearn.envs import make
+from qlearn.plots import plot_learning_curve
+from qlearn.rollout import evaluate
+from qlearn.run import TrainingDiverged, arrays_of, load_arrays
+
+EVAL_SEED_OFFSET = 10_000         # evaluation seeds are never the training seeds
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """What the experiment layer needs to know about one algorithm."""
+
+    config: type                      # its config dataclass
+    default_config: Callable          # env id -> the recipe for that env
+    make_env: Callable                # (config, render_mode) -> env, its spaces checked
+    train: Callable                   # (env, config, **hooks) -> result
+    learner: Callable                 # result -> {name: part} that every checkpoint keeps
+    empty: Callable                   # (config, env) -> a result to load a checkpoint into
+    policy: Callable                  # result -> greedy policy, obs -> action
+    q_values: Callable                # result -> (obs -> Q(s, .))
+    log_every: int                    # episodes between progress lines
+
+
+def _tabular_env(config, render_mode=None):
+    env = make(config.env, config.env_kwargs, render_mode=render_mode, bins=config.bins,
+               low=config.low, high=config.high)
+    tabular.q_table_shape(env)
+    return env
+
+
+def _dqn_env(config, render_mode=None):
+    if config.learning_starts >= config.steps:
+        raise ValueError(f"learning_starts={config.learning_starts} >= steps={config.steps}: "
+                         "nothing would be learned; lower --learning-starts or raise --steps")
+    env = make(config.env, config.env_kwargs, render_mode=render_mode)
+    dqn.check_spaces(env)
+    return env
+
+
+def _tabular_empty(config, env):
+    shape = tabular.q_table_shape(env)
+    return tabular.TabularResult(np.zeros(shape), np.zeros(shape, np.int64))
+
+
+def _dqn_empty(config, env):
+    agent = dqn.DQNAgent(*dqn.check_spaces(env), config, np.random.default_rng(0))
+    return dqn.DQNResult(agent, buffer=None)
+
+
+ALGORITHMS = {
+    "tabular": Algorithm(
+        tabular.TabularConfig, tabular.default_config, _tabular_env, tabular.train,
+        learner=lambda r: {"q": r.q, "visits": r.visits}, empty=_tabular_empty,
+        policy=lambda r: tabular.greedy_policy(r.q),
+        q_values=lambda r: (lambda obs: r.q[tabular.state_index(obs)]), log_every=100),
+    "dqn": Algorithm(
+        dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id), _dqn_env, dqn.train,
+        learner=lambda r: {"agent": r.agent}, empty=_dqn_empty,
+        policy=lambda r: (lambda obs: r.agent.act(obs, 0.0)),
+        q_values=lambda r: (lambda obs: r.agent.q_values(obs[None])[0]), log_every=20),
+}
+
+
+def algorithm(name):
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+    return ALGORITHMS[name]
+
+
+def resolve_config(algo, file_values=None, flags=None):
+    """The recipe for the env, then a config file's values, then flags: one checked config."""
+    values = dict(file_values or {}) | dict(flags or {})
+    cls = algorithm(algo).config
+    env_id = values.get("env", cls.__dataclass_fields__["env"].default)
+    if not isinstance(env_id, str):
+        raise ValueError(f"env={env_id!r} must be a string, a gymnasium env id")
+    return from_dict(cls, values, base=algorithm(algo).default_config(env_id))
+
+
+class StopOnSignal:
+    """``stop()`` for a training loop: True once Ctrl-C (SIGINT) or SIGTERM arrived. The
+    loop then saves and ends after the current step; further signals are ignored until
+    the files are written, so a second press cannot lose the run."""
+
+    def __init__(self):
+        self.requested, self._previous = False, {}
+
+    def __enter__(self):
+        def handler(signum, frame):
+            if not self.requested:
+                print(f"\n{signal.Signals(signum).name}: stopping after this step and "
+                      "saving", flush=True)
+            self.requested = True
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+        return False
+
+    def __call__(self):
+        return self.requested
+
+
+class Progress:
+    """Prints ``episode | mean return of the last 100 | epsilon | steps/s`` every ``every``
+    episodes; ``history`` continues the moving mean of a resumed run."""
+
+    def __init__(self, every, history=(), stream=sys.stdout):
+        self.every, self.stream = every, stream
+        self.returns, self.t0, self.steps0 = list(history), time.perf_counter(), None
+
+    def __call__(self, info):
+        self.returns.append(info["return"])
+        if self.steps0 is None:
+            self.steps0 = info["env_steps"] - info["length"]
+        if info["episode"] % self.every:
+            return
+        now = time.perf_counter()
+        rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
+        self.t0, self.steps0 = now, info["env_steps"]
+        epsilon = "" if info["epsilon"] is None else f" | epsilon {info['epsilon']:.3f}"
+        print(f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
+              f"{epsilon} | steps {info['env_steps']:8d} | {rate:8.0f} steps/s",
+              file=self.stream, flush=True)
+
+
+def run_training(algo, config, env, out, log_every=None, resume=None, wall_before=0.0):
+    """Train, evaluate and write the run folder ``out``; a stop (Ctrl-C, SIGTERM) saves a
+    resumable checkpoint instead and returns 130. Divergence saves what was learned and
+    raises ``ValueError``."""
+    spec = algorithm(algo)
+    header = dict(algo=algo, env=config.env, config=to_dict(config))
+    history = [] if resume is None else resume[0]["returns"].tolist()
+    progress = Progress(log_every or spec.log_every, history)
+    t0 = time.perf_counter()
+    with StopOnSignal() as stop:
+        try:
+            result = spec.train(env, config, progress=progress, stop=stop, resume=resume)
+        except TrainingDiverged as e:
+            wall = wall_before + time.perf_counter() - t0
+            run = e.result
+            checkpoint.save(out / "checkpoint.npz", arrays_of(run.components),
+                            diverged=str(e), **header)
+            _write_history(out, algo, config, run, {"diverged": str(e)}, wall)
+            raise ValueError(f"training stopped: {e}. What was learned so far is in "
+                             f"{out}/") from None
+        wall = wall_before + time.perf_counter() - t0
+        if result.snapshot is not None:
+            arrays, meta = result.snapshot
+            checkpoint.save(out / "checkpoint.npz", arrays, resume=meta, wall_seconds=wall,
+                            **header)
+            _write_history(out, algo, config, result, {"interrupted": True}, wall)
+            print(f"stopped after {result.env_steps} env steps; saved to {out}/. "
+                  f"Continue with: python -m qlearn train --resume {out}")
+            return 130
+        returns = evaluate(spec.policy(result), env, config.eval_episodes,
+                           seed=config.seed + EVAL_SEED_OFFSET)
+        metrics = {"eval_mean_return": float(returns.mean()),
+                   "eval_std_return": float(returns.std()),
+                   "eval_episodes": config.eval_episodes}
+        checkpoint.save(out / "checkpoint.npz", arrays_of(spec.learner(result)), **header)
+        _write_history(out, algo, config, result, metrics, wall)
+    print(f"greedy evaluation over {config.eval_episodes} episodes: "
+          f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
+    print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
+          "checkpoint.npz)")
+    return 0
+
+
+def _write_history(out, algo, config, result, metrics, wall):
+    metrics = metrics | {"episodes": len(result.returns), "env_steps": result.env_steps,
+                         "wall_seconds": round(wall, 3)}
+    runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
+    runs.write_json(out / "metrics.json", metrics)
+    fig = plot_learning_curve(result.returns, title=f"{algo} on {config.env}")
+    checkpoint.atomic_write(out / "learning_curve.png",
+                            lambda f: fig.savefig(f, format="png", dpi=100))
+
+
+def start(algo, config, out=None, overwrite=False, log_every=None):
+    """A new run: check the env, make the folder, write ``config.json``, train."""
+    env = algorithm(algo).make_env(config)                # fail on a bad env before any file
+    out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
+                           overwrite=overwrite)
+    print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
+    runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
+    return run_training(algo, config, env, out, log_every)
+
+
+def resume(out, log_every=None):
+    """Continue the stopped run in folder ``out`` exactly where it stopped. The config
+    stored in the checkpoint is the truth; a ``config.json`` that disagrees is refused."""
+    out = Path(out)
+    arrays, header = checkpoint.load(out / "checkpoint.npz")
+    algo = header.get("algo")
+    config = from_dict(algorithm(algo).config, header["config"])
+    try:
+        saved = runs.read_json(out / "config.json")
+    except (OSError, ValueError) as e:
+        raise ValueError(f"--resume {out}: not a run folder ({e})") from None
+    if not isinstance(saved, dict):
+        saved = {}
+    differ = sorted(k for k, v in to_dict(config).items() if saved.get(k) != v)
+    if saved.get("algo") != algo or differ:
+        raise ValueError(f"--resume {out}: config.json disagrees with the checkpoint on "
+                         f"{differ or ['algo']}; restore it or start a new run")
+    if "resume" not in header:
+        raise ValueError(f"--resume {out}: that run finished (or has no resume state); "
+                         "nothing to continue")
+    print(f"resuming {algo} on {config.env} (seed {config.seed}) in {out}")
+    return run_training(algo, config, algorithm(algo).make_env(config), out, log_every,
+                        resume=(arrays, header["resume"]),
+                        wall_before=header.get("wall_seconds", 0.0))
+
+
+def load_agent(path, render_mode=None):
+    """``(policy, env, header, q_values)`` from a run folder or a checkpoint file;
+    ``q_values(obs)`` gives the agent's Q(s, .) for pictures."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.npz"
+    arrays, header = checkpoint.load(path)
+    algo = header.get("algo")
+    if algo not in ALGORITHMS:
+        raise checkpoint.CheckpointError(f"{path} holds algo={algo!r}; qlearn can load "
+                                         f"{', '.join(ALGORITHMS)}")
+    spec = ALGORITHMS[algo]
+    config = from_dict(spec.config, header["config"])
+    env = spec.make_env(config, render_mode)
+    model = spec.empty(config, env)
+    try:
+        load_arrays(spec.learner(model), arrays)
+    except ValueError as e:
+        raise checkpoint.CheckpointError(f"{path} does not fit {config.env}: {e}") from None
+    return spec.policy(model), env, header, spec.q_values(model)
+
+
+def evaluate_run(path, episodes, seed=None):
+    """Greedy returns of a saved agent; ``seed`` defaults to the run's seed + 10000."""
+    policy, env, header, _ = load_agent(path)
+    seed = header["config"]["seed"] + EVAL_SEED_OFFSET if seed is None else seed
+    return evaluate(policy, env, episodes, seed=seed), header, seed
+

@@ -102,6 +102,12 @@ def load(path, *, algo=None, env=None):
     if version < FORMAT_VERSION:
         raise CheckpointError(f"{path} has format version {version}, from an older qlearn; "
                               f"this one reads version {FORMAT_VERSION}: train it again")
+    for name, a in arrays.items():
+        if a.dtype.kind not in "biuf":
+            raise CheckpointError(f"{path}: array {name!r} holds {a.dtype}, not numbers")
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            why = f" (the run diverged: {header['diverged']})" if "diverged" in header else ""
+            raise CheckpointError(f"{path}: array {name!r} holds NaN or infinite values{why}")
     for key, wanted in (("algo", algo), ("env", env)):
         if wanted is not None and header.get(key) != wanted:
             raise CheckpointError(f"{path} was saved by {key}={header.get(key)!r}, "

@@ -84,6 +84,9 @@ def build_parser():
                        help="continue an interrupted run in its folder, exactly where it stopped")
     train.add_argument("--log-every", type=int, default=None, help="episodes between progress "
                        "lines [default: 100 for tabular, 20 for dqn]")
+    train.add_argument("--save-every", type=float, default=60.0, metavar="SECONDS",
+                       help="seconds of training between periodic checkpoints, which "
+                       "--resume continues from after a crash [default: 60]")
     train.set_defaults(func=cmd_train, algo=None)
     train_algos = train.add_subparsers(dest="algo", metavar="ALGO", parser_class=Parser)
     for name, spec in ALGORITHMS.items():
@@ -96,6 +99,9 @@ def build_parser():
                        help="allow --out to replace an existing run")
         p.add_argument("--log-every", type=int, default=argparse.SUPPRESS,
                        help=f"episodes between progress lines [default: {spec.log_every}]")
+        p.add_argument("--save-every", type=float, default=argparse.SUPPRESS,
+                       metavar="SECONDS", help="seconds between periodic checkpoints "
+                       "[default: 60]")
         _add_config_flags(p, cls)
         p.set_defaults(func=cmd_train)
 
@@ -139,11 +145,13 @@ def build_parser():
 def cmd_train(args):
     if args.log_every is not None and args.log_every < 1:
         raise ValueError(f"--log-every {args.log_every} must be a positive integer")
+    if not args.save_every > 0 or args.save_every == float("inf"):
+        raise ValueError(f"--save-every {args.save_every} must be a positive number of seconds")
     if args.resume:
         if args.algo is not None:
             raise ValueError("--resume RUN_DIR continues a run with the settings stored in its "
                              "checkpoint; it takes no algorithm or other settings")
-        return experiment.resume(args.resume, args.log_every)
+        return experiment.resume(args.resume, args.log_every, args.save_every)
     if args.algo is None:
         raise ValueError("train needs an algorithm (tabular or dqn), or --resume RUN_DIR")
     file_values = {}
@@ -161,7 +169,8 @@ def cmd_train(args):
     names = [f.name for f in dataclasses.fields(ALGORITHMS[args.algo].config)]
     flags = {n: getattr(args, n) for n in names if hasattr(args, n)}
     config = experiment.resolve_config(args.algo, file_values, flags)
-    return experiment.start(args.algo, config, args.out, args.overwrite, args.log_every)
+    return experiment.start(args.algo, config, args.out, args.overwrite, args.log_every,
+                            args.save_every)
 
 
 def cmd_evaluate(args):
@@ -236,3 +245,8 @@ def main(argv=None):
     except ValueError as e:                     # includes CheckpointError, RunExistsError
         print(f"qlearn: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:                        # a full disk, a read-only place, ...
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"qlearn: error: could not write or read {where}{e.strerror or e}; the last "
+              "good checkpoint, if any, is untouched", file=sys.stderr)
+        return 1

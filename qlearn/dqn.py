@@ -192,13 +192,13 @@ class DQNResult:
 
 
 def train(env, config=None, seed=None, *, progress=None, callback=None, stop=None,
-          resume=None, **settings):
+          resume=None, save=None, save_every=60.0, **settings):
     """Train a DQN agent on ``env`` for ``config.steps`` env steps.
 
     ``config`` is a :class:`DQNConfig` (keyword ``settings`` override its fields). ``seed``
     (default ``config.seed``) seeds the one generator behind the weights, exploration and
     replay sampling, and the first ``env.reset``. ``progress``, ``callback(env_steps,
-    agent)``, ``stop`` and ``resume`` are the hooks of :class:`qlearn.run.Run`. Raises
+    agent)``, ``stop``, ``resume``, ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run`. Raises
     :class:`qlearn.run.TrainingDiverged` on a non-finite loss.
     """
     config = configure(DQNConfig, config, settings)
@@ -209,7 +209,7 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
     buffer = make_buffer(config, obs_dim, rng)
     window = NStep(config.n_step, config.gamma)       # n_step=1: plain one-step transitions
     epsilon, lr = parse(config.epsilon), parse(config.lr)
-    run = Run(progress, callback, stop, resume)
+    run = Run(progress, callback, stop, resume, save, save_every)
     start, obs = run.start(env, seed, rng=rng, agent=agent, buffer=buffer, window=window)
     hint = f"; the learning rate ({config.lr}) is probably too high" + (
         "" if config.grad_clip else ", and gradient clipping is off (grad_clip=0)")

@@ -49,12 +49,22 @@ def _tabular_env(config, render_mode=None):
     return env
 
 
+MAX_BYTES = 4 * 2**30             # refuse a replay buffer or network larger than this
+
+
 def _dqn_env(config, render_mode=None):
     if config.learning_starts >= config.steps:
         raise ValueError(f"learning_starts={config.learning_starts} >= steps={config.steps}: "
                          "nothing would be learned; lower --learning-starts or raise --steps")
     env = make(config.env, config.env_kwargs, render_mode=render_mode)
-    dqn.check_spaces(env)
+    obs_dim, n_actions = dqn.check_spaces(env)
+    sizes = [obs_dim, *config.hidden, n_actions]
+    for what, flag, n_bytes in (
+            ("replay buffer", "--buffer-size", config.buffer_size * (8 * obs_dim + 24)),
+            ("network", "--hidden", 20 * sum(a * b + b for a, b in zip(sizes, sizes[1:])))):
+        if n_bytes > MAX_BYTES:           # float32 weights x (online, target, grads, Adam m, v)
+            raise ValueError(f"the {what} would need {n_bytes / 1e9:.1f} GB of memory; "
+                             f"make it smaller ({flag})")
     return env
 
 
@@ -148,18 +158,28 @@ class Progress:
               file=self.stream, flush=True)
 
 
-def run_training(algo, config, env, out, log_every=None, resume=None, wall_before=0.0):
-    """Train, evaluate and write the run folder ``out``; a stop (Ctrl-C, SIGTERM) saves a
-    resumable checkpoint instead and returns 130. Divergence saves what was learned and
-    raises ``ValueError``."""
+def run_training(algo, config, env, out, log_every=None, resume=None, wall_before=0.0,
+                 save_every=60.0):
+    """Train, evaluate and write the run folder ``out``. A stop (Ctrl-C, SIGTERM) saves a
+    resumable checkpoint instead and returns 130; so does every ``save_every`` seconds of
+    training, so that a crash or kill -9 loses at most that much. Signals during the final
+    evaluation and writes are held until the run is saved. Divergence saves what was
+    learned and raises ``ValueError``."""
     spec = algorithm(algo)
     header = dict(algo=algo, env=config.env, config=to_dict(config))
     history = [] if resume is None else resume[0]["returns"].tolist()
     progress = Progress(log_every or spec.log_every, history)
     t0 = time.perf_counter()
+
+    def save(snapshot):
+        arrays, meta = snapshot
+        checkpoint.save(out / "checkpoint.npz", arrays, resume=meta,
+                        wall_seconds=wall_before + time.perf_counter() - t0, **header)
+
     with StopOnSignal() as stop:
         try:
-            result = spec.train(env, config, progress=progress, stop=stop, resume=resume)
+            result = spec.train(env, config, progress=progress, stop=stop, resume=resume,
+                                save=save, save_every=save_every)
         except TrainingDiverged as e:
             wall = wall_before + time.perf_counter() - t0
             run = e.result
@@ -201,23 +221,22 @@ def _write_history(out, algo, config, result, metrics, wall):
                             lambda f: fig.savefig(f, format="png", dpi=100))
 
 
-def start(algo, config, out=None, overwrite=False, log_every=None):
+def start(algo, config, out=None, overwrite=False, log_every=None, save_every=60.0):
     """A new run: check the env, make the folder, write ``config.json``, train."""
     env = algorithm(algo).make_env(config)                # fail on a bad env before any file
     out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
                            overwrite=overwrite)
     print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
     runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
-    return run_training(algo, config, env, out, log_every)
+    return run_training(algo, config, env, out, log_every, save_every=save_every)
 
 
-def resume(out, log_every=None):
+def resume(out, log_every=None, save_every=60.0):
     """Continue the stopped run in folder ``out`` exactly where it stopped. The config
     stored in the checkpoint is the truth; a ``config.json`` that disagrees is refused."""
     out = Path(out)
     arrays, header = checkpoint.load(out / "checkpoint.npz")
-    algo = header.get("algo")
-    config = from_dict(algorithm(algo).config, header["config"])
+    algo, config = _config_of(out / "checkpoint.npz", header)
     try:
         saved = runs.read_json(out / "config.json")
     except (OSError, ValueError) as e:
@@ -234,22 +253,38 @@ def resume(out, log_every=None):
     print(f"resuming {algo} on {config.env} (seed {config.seed}) in {out}")
     return run_training(algo, config, algorithm(algo).make_env(config), out, log_every,
                         resume=(arrays, header["resume"]),
-                        wall_before=header.get("wall_seconds", 0.0))
+                        wall_before=header.get("wall_seconds", 0.0), save_every=save_every)
+
+
+def _config_of(path, header):
+    """``(algo, config)`` from a checkpoint header, every field checked."""
+    algo = header.get("algo")
+    if algo not in ALGORITHMS:
+        raise checkpoint.CheckpointError(f"{path} holds algo={algo!r}; qlearn can load "
+                                         f"{', '.join(ALGORITHMS)}")
+    try:
+        return algo, from_dict(ALGORITHMS[algo].config, header.get("config"))
+    except (ValueError, TypeError) as e:
+        raise checkpoint.CheckpointError(f"{path} has a bad config in its header: {e}") \
+            from None
 
 
 def load_agent(path, render_mode=None):
     """``(policy, env, header, q_values)`` from a run folder or a checkpoint file;
     ``q_values(obs)`` gives the agent's Q(s, .) for pictures."""
     path = Path(path)
+    folder_algo = None
     if path.is_dir():
+        if (path / "config.json").is_file():
+            saved = runs.read_json(path / "config.json")
+            folder_algo = saved.get("algo") if isinstance(saved, dict) else None
         path = path / "checkpoint.npz"
     arrays, header = checkpoint.load(path)
-    algo = header.get("algo")
-    if algo not in ALGORITHMS:
-        raise checkpoint.CheckpointError(f"{path} holds algo={algo!r}; qlearn can load "
-                                         f"{', '.join(ALGORITHMS)}")
+    algo, config = _config_of(path, header)
+    if folder_algo not in (None, algo):
+        raise checkpoint.CheckpointError(f"{path} holds a {algo} agent but its folder's "
+                                         f"config.json says algo={folder_algo!r}")
     spec = ALGORITHMS[algo]
-    config = from_dict(spec.config, header["config"])
     env = spec.make_env(config, render_mode)
     model = spec.empty(config, env)
     try:

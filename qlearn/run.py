@@ -6,7 +6,7 @@ A loop talks to its :class:`Run` through one-line hooks::
     run.record(action, reward)          # after each env.step
     obs = run.end_episode(env, eps)     # at terminated or truncated: history, progress, reset
     run.record_loss(loss)               # raises TrainingDiverged on nan/inf
-    if run.should_stop(): break         # Ctrl-C, SIGTERM, a test's chosen step
+    if run.should_stop(): break         # Ctrl-C, SIGTERM, a test's chosen step; autosave
 
 **Stopping and resuming exactly.** When ``stop()`` says yes, the run packs everything the
 loop needs to go on into ``run.snapshot = (arrays, meta)``: the arrays of every component
@@ -23,6 +23,7 @@ comes from its ``np_random``, as gymnasium's do.
 """
 
 import math
+import time
 
 import numpy as np
 
@@ -42,11 +43,14 @@ class Run:
     ``length``, ``env_steps``, ``epsilon``; ``callback(env_steps, learner)`` at the end of every
     env step (``learner`` is the component passed first to :meth:`start`); ``stop()`` is polled
     once after every env step; ``resume`` is a snapshot from an earlier run of the same
-    settings.
+    settings; ``save(snapshot)``, if given, receives a snapshot every ``save_every``
+    seconds of training (a periodic checkpoint: a crash loses at most that much).
     """
 
-    def __init__(self, progress=None, callback=None, stop=None, resume=None):
+    def __init__(self, progress=None, callback=None, stop=None, resume=None, save=None,
+                 save_every=60.0):
         self.progress, self.callback, self.stop, self.resume = progress, callback, stop, resume
+        self.save, self.save_every, self._saved_at = save, save_every, time.monotonic()
         self.returns, self.lengths, self.losses = [], [], []
         self.env_steps = 0
         self.snapshot = None                     # (arrays, meta) once stopped early
@@ -98,6 +102,9 @@ class Run:
         says so, and the snapshot is taken then."""
         if self.callback is not None:
             self.callback(self.env_steps, self.learner)
+        if self.save is not None and time.monotonic() - self._saved_at >= self.save_every:
+            self.save(self.pack())
+            self._saved_at = time.monotonic()
         if self.stop is None or not self.stop():
             return False
         self.snapshot = self.pack()

@@ -32,8 +32,10 @@ def new_run_dir(out=None, *, algo, env, seed, overwrite=False, root="runs"):
         if out.exists() and not out.is_dir():
             raise RunExistsError(f"--out {out} is a file, not a folder")
         if out.is_dir() and any(out.iterdir()) and not overwrite:
+            hint = (f"; continue it with: python -m qlearn train --resume {out}"
+                    if (out / "checkpoint.npz").is_file() else "")
             raise RunExistsError(f"--out {out} already holds a run; choose another folder "
-                                 "or pass --overwrite to replace it")
+                                 f"or pass --overwrite to replace it{hint}")
         out.mkdir(parents=True, exist_ok=True)
         return out
     stem = f"{algo}-{env.replace('/', '_')}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"

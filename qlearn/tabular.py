@@ -69,15 +69,15 @@ class TabularResult:
 
 
 def train(env, config=None, seed=None, *, progress=None, callback=None, stop=None,
-          resume=None, **settings):
+          resume=None, save=None, save_every=60.0, **settings):
     """Q-learning on ``env`` for ``config.episodes`` episodes, epsilon-greedy.
 
     ``config`` is a :class:`TabularConfig`; keyword ``settings`` override its fields, so
     ``train(env, episodes=2000, alpha=0.5, gamma=0.9, epsilon=0.3, seed=0)`` works too.
     ``alpha`` and ``epsilon`` may be numbers, schedule specs or callables of the episode.
     ``seed`` (default ``config.seed``) seeds the first ``env.reset`` and the exploration
-    generator: same seed, same numbers. ``progress``, ``callback``, ``stop`` and ``resume``
-    are the hooks of :class:`qlearn.run.Run` (``callback(env_steps, q)``).
+    generator: same seed, same numbers. ``progress``, ``callback``, ``stop``, ``resume``,
+    ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run` (``callback(env_steps, q)``).
     """
     config = configure(TabularConfig, config, settings)
     seed = config.seed if seed is None else seed
@@ -85,7 +85,7 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
     rng = np.random.default_rng(seed)
     q = np.zeros(q_table_shape(env))                                   # (*S, A)
     visits = np.zeros(q.shape, np.int64)
-    run = Run(progress, callback, stop, resume)
+    run = Run(progress, callback, stop, resume, save, save_every)
     _, obs = run.start(env, seed, rng=rng, q=q, visits=visits)
     while len(run.returns) < config.episodes:
         episode = len(run.returns)

@@ -4,10 +4,13 @@ Read the package in this order; each module imports only what comes before it (t
 README says one line about each, and tests/test_layout.py holds the two lists together):
 
 - ``envs``: the RobotArm grid (an exactly solvable MDP) and observation wrappers
-- ``bellman``: the TD target and the tabular Q-learning update (pure functions)
+- ``bellman``: the TD targets (Q-learning, SARSA, Expected SARSA, Double) and the tabular
+  update (pure functions)
 - ``schedules``, ``config``, ``snapshot``: time-varying settings, self-documenting
   configs, and exact stop/resume
-- ``tabular``: Q-learning on a table, and value iteration for the exact Q*
+- ``dynamic_programming``: value iteration for the exact Q* and exact policy evaluation,
+  from RobotArm's ``model()``, Gymnasium's toy-text ``P`` or Blackjack's exact model
+- ``tabular``: Q-learning on a table
 - ``checkpoint``: versioned .npz files, never pickle
 - ``nn``, ``losses``, ``optim``, ``gradcheck``: a network with hand-written backprop,
   its losses, SGD and Adam, and the finite-difference check that proves them right
@@ -24,12 +27,14 @@ README says one line about each, and tests/test_layout.py holds the two lists to
 import gymnasium
 
 from qlearn import schedules
-from qlearn.bellman import double_td_target, q_update, td_target
+from qlearn.bellman import (double_td_target, epsilon_greedy_probs, expected_sarsa_target,
+                            q_update, sarsa_target, td_target, td_update)
+from qlearn.dynamic_programming import policy_evaluation, value_iteration
 from qlearn.envs import DiscretizeObservation, RobotArmEnv
 from qlearn.losses import huber_loss, mse_loss
 from qlearn.nn import MLP, Dense, DuelingHead, ReLU, Sequential
 from qlearn.optim import SGD, Adam, clip_grad_norm
-from qlearn.tabular import evaluate, greedy_policy, train, value_iteration
+from qlearn.tabular import evaluate, greedy_policy, train
 from qlearn import dqn
 
 __version__ = "0.1.0"
@@ -37,7 +42,9 @@ __version__ = "0.1.0"
 if "qlearn/RobotArm-v0" not in gymnasium.registry:
     gymnasium.register(id="qlearn/RobotArm-v0", entry_point="qlearn.envs.robot_arm:RobotArmEnv")
 
-__all__ = ["td_target", "double_td_target", "q_update", "RobotArmEnv", "DiscretizeObservation",
-           "schedules", "value_iteration", "train", "evaluate", "greedy_policy",
+__all__ = ["td_target", "double_td_target", "sarsa_target", "expected_sarsa_target",
+           "epsilon_greedy_probs", "td_update", "q_update", "RobotArmEnv",
+           "DiscretizeObservation", "schedules", "value_iteration", "policy_evaluation",
+           "train", "evaluate", "greedy_policy",
            "Dense", "ReLU", "DuelingHead", "Sequential", "MLP", "mse_loss", "huber_loss",
            "SGD", "Adam", "clip_grad_norm", "dqn"]

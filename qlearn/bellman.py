@@ -5,10 +5,13 @@ Q-learning (Watkins 1989; Sutton & Barto 2018, section 6.5) moves Q(s, a) toward
 
     y = r + gamma * (1 - terminated) * max_a' Q(s', a')
 
-Double Q-learning (van Hasselt et al. 2016) picks a' with one estimate and values it with
-another, which removes the upward bias of the max:
+Its siblings change only what the next state is worth (Sutton & Barto, sections 6.4-6.7):
 
-    y = r + gamma * (1 - terminated) * Q_target(s', argmax_a' Q_online(s', a'))
+- SARSA: ``Q(s', a')`` of the action ``a'`` actually taken next (on-policy);
+- Expected SARSA: ``sum_a pi(a | s') Q(s', a)`` under the epsilon-greedy policy;
+- Double Q-learning (van Hasselt 2010; van Hasselt et al. 2016): one estimate picks a',
+  another values it, which removes the upward bias of the max:
+  ``Q_target(s', argmax_a' Q_online(s', a'))``.
 
 ``terminated`` is required everywhere and means "the MDP ended here" (the pole fell, the
 arm reached the target). A *truncated* episode (a time limit) also ends, but the state after
@@ -16,6 +19,9 @@ it still has a future, so its target **does** bootstrap: pass ``terminated=False
 
 These are pure functions on NumPy arrays: a scalar transition or a batch with a leading
 axis. The tabular code and the deep code both call them; nothing else writes a target.
+Each refuses what it cannot compute (a reward that would broadcast to the wrong shape,
+gamma outside [0, 1], an index that would wrap around) with a few scalar comparisons, so
+the checks cost little even once per env step.
 """
 
 import numpy as np
@@ -40,9 +46,54 @@ def td_target(reward, next_q, terminated, gamma):
     array([1.5, 1. ])
     """
     next_q = np.asarray(next_q)
-    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)    # keeps float32 as float32
-    y = reward + gamma * not_done * np.max(next_q, axis=-1)
-    return y.item() if np.ndim(y) == 0 else y
+    return _target(reward, np.max(next_q, axis=-1), next_q, terminated, gamma)
+
+
+def sarsa_target(reward, next_q, next_action, terminated, gamma):
+    """``y = reward + gamma * (1 - terminated) * next_q[..., next_action]`` (SARSA, Sutton &
+    Barto section 6.4): the value of the action the behaviour policy actually takes in s'.
+
+    When ``terminated`` there is no next action; pass any valid one (it is masked out).
+
+    >>> sarsa_target(1.0, np.array([2.0, 5.0]), next_action=0, terminated=False, gamma=0.9)
+    2.8
+    >>> sarsa_target(np.array([0.0, 1.0]), np.array([[1.0, 3.0], [4.0, 2.0]]),
+    ...              np.array([0, 1]), np.array([False, True]), 0.5)
+    array([0.5, 1. ])
+    """
+    next_q = np.asarray(next_q)
+    return _target(reward, _take(next_q, next_action, "next_action"), next_q, terminated,
+                   gamma)
+
+
+def epsilon_greedy_probs(q_s, epsilon):
+    """``pi(a | s)`` of the epsilon-greedy policy on ``q_s`` (shape ``(..., n_actions)``):
+    ``epsilon / n_actions`` to every action, plus ``(1 - epsilon)`` split evenly among the
+    tied maxima (the greedy choice breaks ties at random).
+
+    >>> epsilon_greedy_probs(np.array([1.0, 3.0, 3.0, 0.0]), epsilon=0.2)
+    array([0.05, 0.45, 0.45, 0.05])
+    """
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon={epsilon!r} must be in [0, 1]")
+    q_s = np.asarray(q_s)
+    greedy = q_s == q_s.max(axis=-1, keepdims=True)                 # (..., n_actions)
+    n_best = greedy.sum(axis=-1, keepdims=True)                     # (..., 1)
+    return epsilon / q_s.shape[-1] + (1.0 - epsilon) * greedy / n_best
+
+
+def expected_sarsa_target(reward, next_q, terminated, gamma, epsilon):
+    """``y = reward + gamma * (1 - terminated) * sum_a pi(a | s') next_q[..., a]`` with ``pi``
+    epsilon-greedy on ``next_q`` (:func:`epsilon_greedy_probs`; Sutton & Barto section 6.6).
+    ``epsilon = 0`` gives :func:`td_target`; ``epsilon = 1`` the mean over actions.
+
+    >>> # pi = [0.1, 0.9]: 1 + 0.9 * (0.1 * 2 + 0.9 * 5) = 1 + 0.9 * 4.7
+    >>> expected_sarsa_target(1.0, np.array([2.0, 5.0]), False, gamma=0.9, epsilon=0.2)
+    5.23
+    """
+    next_q = np.asarray(next_q)
+    value = np.sum(epsilon_greedy_probs(next_q, epsilon) * next_q, axis=-1)   # (B,)
+    return _target(reward, value, next_q, terminated, gamma)
 
 
 def double_td_target(reward, next_q_online, next_q_target, terminated, gamma):
@@ -52,22 +103,53 @@ def double_td_target(reward, next_q_online, next_q_target, terminated, gamma):
     (van Hasselt, Guez & Silver 2016, eq. 4). When both agree on the argmax this equals
     :func:`td_target` on ``next_q_target``.
 
+    Tabular Double Q-learning (Sutton & Barto section 6.7) is the same target with two
+    tables: a coin flip picks the one that learns, which chooses, and the other values::
+
+        learn, other = (q1, q2) if rng.random() < 0.5 else (q2, q1)
+        y = double_td_target(r, learn[s_next], other[s_next], terminated, gamma)
+        td_update(learn, s, a, y, alpha)
+
     >>> double_td_target(0.0, np.array([1.0, 0.0]), np.array([3.0, 7.0]), False, 1.0)
     3.0
     >>> td_target(0.0, np.array([3.0, 7.0]), False, 1.0)  # plain DQN takes the max: 7
     7.0
     """
-    next_q_online = np.asarray(next_q_online)
+    next_q_online, next_q_target = np.asarray(next_q_online), np.asarray(next_q_target)
+    if next_q_online.shape != next_q_target.shape:
+        raise ValueError(f"next_q_online has shape {next_q_online.shape} and next_q_target "
+                         f"{next_q_target.shape}; they must be equal")
     a_star = np.argmax(next_q_online, axis=-1)                              # (B,)
-    next_q_target = np.asarray(next_q_target)
-    value = np.take_along_axis(next_q_target, np.expand_dims(a_star, -1), axis=-1)[..., 0]  # (B,)
-    not_done = 1 - np.asarray(terminated, dtype=next_q_target.dtype)
-    y = reward + gamma * not_done * value
-    return y.item() if np.ndim(y) == 0 else y
+    value = np.take_along_axis(next_q_target, np.expand_dims(a_star, -1), axis=-1)[..., 0]
+    return _target(reward, value, next_q_target, terminated, gamma)
+
+
+def td_update(q, state, action, target, alpha):
+    """``Q(s, a) <- Q(s, a) + alpha * (target - Q(s, a))``, in place on the table ``q``.
+
+    ``q`` is a float table whose leading axes index the (discrete) state and whose last
+    axis is the action; ``state`` is an int, a tuple of ints or an integer array, ``alpha``
+    in (0, 1]. Returns the TD error ``target - Q(s, a)`` measured *before* the update.
+
+    >>> q = np.zeros((2, 2))
+    >>> td_update(q, 0, 1, target=4.0, alpha=0.25)
+    4.0
+    >>> q[0]                           # 0 + 0.25 * (4 - 0)
+    array([0., 1.])
+    """
+    if not 0.0 < alpha <= 1.0:
+        raise ValueError(f"alpha={alpha!r} must be in (0, 1]")
+    if q.dtype.kind != "f":
+        raise TypeError(f"q has dtype {q.dtype}; it must be a float table (an integer "
+                        "table would round every update away)")
+    i = _index(q, state, "state") + (_check_action(q, action),)
+    td_error = target - q[i]
+    q[i] += alpha * td_error
+    return float(td_error)
 
 
 def q_update(q, state, action, reward, next_state, terminated, alpha, gamma):
-    """One tabular Q-learning step, in place:
+    """One tabular Q-learning step, in place: :func:`td_target` then :func:`td_update`,
     ``Q(s, a) <- Q(s, a) + alpha * (td_target - Q(s, a))``.
 
     ``q`` is a table whose leading axes index the (discrete) state and whose last axis is
@@ -82,13 +164,62 @@ def q_update(q, state, action, reward, next_state, terminated, alpha, gamma):
     >>> q[0]                           # 0 + 0.5 * (1 + 0.9 * 4 - 0)
     array([0. , 2.3])
     """
-    s, s_next = _index(state), _index(next_state)
-    target = td_target(reward, q[s_next], terminated, gamma)
-    td_error = target - q[s + (action,)]
-    q[s + (action,)] += alpha * td_error
-    return float(td_error)
+    target = td_target(reward, q[_index(q, next_state, "next_state")], terminated, gamma)
+    return td_update(q, state, action, target, alpha)
 
 
-def _index(state):
-    """An int, a tuple of ints or an integer array -> a tuple usable as ``q[...]``."""
-    return tuple(int(i) for i in np.atleast_1d(state))
+def _target(reward, value, next_q, terminated, gamma):
+    """``reward + gamma * (1 - terminated) * value``, refusing a bad gamma or a result that
+    does not have one entry per row of ``next_q`` (a ``(B, 1)`` reward would give ``(B, B)``)."""
+    if isinstance(gamma, (float, int)):                     # the common case: 2 comparisons
+        ok = 0.0 <= gamma <= 1.0                            # False for nan
+    else:
+        g = np.asarray(gamma, dtype=np.float64)             # per-sample gamma^m (n-step)
+        ok = bool(np.all((g >= 0.0) & (g <= 1.0)))
+    if not ok:
+        raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
+    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)    # keeps float32 as float32
+    y = reward + gamma * not_done * value
+    if np.shape(y) != next_q.shape[:-1]:
+        raise ValueError(f"reward {np.shape(reward)}, terminated {np.shape(terminated)} and "
+                         f"gamma {np.shape(gamma)} must each be a scalar or shaped "
+                         f"{next_q.shape[:-1]} (one per row of next_q {next_q.shape})")
+    return y.item() if np.ndim(y) == 0 else y
+
+
+def _take(next_q, action, name):
+    """``next_q[..., action]`` per row; an action outside [0, n_actions) is refused."""
+    n_actions = next_q.shape[-1]
+    if np.ndim(action) == 0:
+        if not (isinstance(action, (int, np.integer)) and 0 <= action < n_actions):
+            raise ValueError(f"{name}={action!r} must be an integer in [0, {n_actions})")
+        return next_q[..., action]
+    action = np.asarray(action)
+    if action.dtype.kind not in "iu" or action.min() < 0 or action.max() >= n_actions:
+        raise ValueError(f"{name} must hold integers in [0, {n_actions}); got {action}")
+    return np.take_along_axis(next_q, action[..., None], axis=-1)[..., 0]      # (B,)
+
+
+def _check_action(q, action):
+    n_actions = q.shape[-1]
+    if not (isinstance(action, (int, np.integer)) and 0 <= action < n_actions):
+        raise ValueError(f"action={action!r} must be an integer in [0, {n_actions})")
+    return action
+
+
+def _index(q, state, name):
+    """An int, a tuple of ints or an integer array -> a tuple usable as ``q[...]``, each
+    index an integer inside its axis (-1 would wrap around, 1.7 would be truncated)."""
+    s = state.tolist() if isinstance(state, np.ndarray) else state
+    s = tuple(s) if isinstance(s, (tuple, list)) else (s,)
+    axes = q.shape[:-1]
+    if len(s) != len(axes):
+        raise ValueError(f"{name}={state!r} has {len(s)} indices; the table {q.shape} "
+                         f"needs {len(axes)}")
+    for i, n in zip(s, axes):
+        if not isinstance(i, (int, np.integer)):
+            raise TypeError(f"{name}={state!r} must hold integers; got {i!r}")
+        if not 0 <= i < n:
+            raise ValueError(f"{name}={state!r} is outside the table: each index must be "
+                             f"in [0, n) for n in {axes}")
+    return s

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from qlearn.bellman import double_td_target, q_update, td_target
+from qlearn.bellman import (double_td_target, epsilon_greedy_probs, expected_sarsa_target,
+                            q_update, sarsa_target, td_target, td_update)
+from qlearn.dynamic_programming import value_iteration
 from qlearn.envs import RobotArmEnv
-from qlearn.tabular import value_iteration
 
 
 def test_td_target_hand_worked_scalar():
@@ -75,11 +76,13 @@ def test_q_update_hand_worked_and_returns_td_error():
     assert q[0, 0, 0] == pytest.approx(1.0)             # 0 + 0.25 * 4
 
 
-def test_q_update_alpha_zero_changes_nothing():
+def test_q_update_alpha_zero_is_refused_and_leaves_the_table_alone():
+    # alpha = 0 would learn nothing, silently: refused like any alpha outside (0, 1].
     rng = np.random.default_rng(1)
     q = rng.normal(size=(5, 2))
     before = q.copy()
-    q_update(q, 3, 1, 1.0, 4, False, alpha=0.0, gamma=0.9)
+    with pytest.raises(ValueError, match=r"alpha=0.0 must be in \(0, 1\]"):
+        q_update(q, 3, 1, 1.0, 4, False, alpha=0.0, gamma=0.9)
     np.testing.assert_array_equal(q, before)
 
 
@@ -110,3 +113,161 @@ def test_q_update_is_a_no_op_at_q_star():
                             terminated[x, y, a], alpha=1.0, gamma=0.9)
         assert abs(td_error) < 1e-8, f"TD error {td_error} at Q*({x},{y},{a})"
     np.testing.assert_allclose(q, q_star, atol=1e-8)
+
+
+# --- SARSA, Expected SARSA, the epsilon-greedy probabilities, td_update ---------------------
+
+def test_sarsa_target_uses_the_action_taken_next_not_the_max():
+    next_q = np.array([2.0, 5.0, -1.0])
+    # r + gamma * Q(s', a') with a' = 2: -1 + 0.5 * -1 = -1.5 (Q-learning would use 5: 1.5)
+    assert sarsa_target(-1.0, next_q, 2, False, 0.5) == pytest.approx(-1.5)
+    assert td_target(-1.0, next_q, False, 0.5) == pytest.approx(1.5)
+    batch = sarsa_target(np.array([1.0, 0.0]), np.array([[1.0, 3.0], [4.0, 2.0]]),
+                         np.array([1, 1]), np.array([False, False]), 0.5)
+    np.testing.assert_allclose(batch, [1.0 + 0.5 * 3.0, 0.0 + 0.5 * 2.0])
+
+
+def test_sarsa_terminated_masks_and_truncated_bootstraps():
+    next_q = np.array([2.0, 5.0])
+    assert sarsa_target(1.0, next_q, 1, terminated=True, gamma=0.9) == 1.0
+    # a time limit is terminated=False: 1 + 0.9 * 5
+    assert sarsa_target(1.0, next_q, 1, terminated=False, gamma=0.9) == pytest.approx(5.5)
+
+
+def test_epsilon_greedy_probs_hand_worked_with_ties():
+    # 4 actions, epsilon 0.4: 0.1 each for exploring; the greedy 0.6 split over the two maxima.
+    pi = epsilon_greedy_probs(np.array([3.0, 1.0, 3.0, 2.0]), 0.4)
+    np.testing.assert_allclose(pi, [0.1 + 0.3, 0.1, 0.1 + 0.3, 0.1])
+    batch = epsilon_greedy_probs(np.array([[0.0, 0.0], [1.0, 0.0]]), 0.0)
+    np.testing.assert_allclose(batch, [[0.5, 0.5], [1.0, 0.0]])
+    np.testing.assert_allclose(epsilon_greedy_probs(np.array([9.0, 0.0, 0.0]), 1.0), [1 / 3] * 3)
+
+
+def test_epsilon_greedy_probs_match_the_sampling_rule_of_tabular_epsilon_greedy():
+    # The same policy as qlearn.tabular.epsilon_greedy (ties at random), sampled 40,000 times.
+    from qlearn.tabular import epsilon_greedy
+    rng = np.random.default_rng(0)
+    q_s = np.array([1.0, 3.0, 3.0, 0.0])
+    picks = np.array([epsilon_greedy(q_s, 0.3, rng) for _ in range(40_000)])
+    freq = np.bincount(picks, minlength=4) / picks.size
+    pi = epsilon_greedy_probs(q_s, 0.3)
+    se = np.sqrt(pi * (1 - pi) / picks.size)
+    assert np.all(np.abs(freq - pi) < 4 * se), f"sampled {freq} vs pi {pi}"
+
+
+def test_expected_sarsa_target_hand_worked():
+    # next_q = [2, 5, 5]: epsilon 0.3 -> pi = [0.1, 0.45, 0.45]; E[Q] = 0.2 + 2.25 + 2.25 = 4.7
+    next_q = np.array([2.0, 5.0, 5.0])
+    assert expected_sarsa_target(1.0, next_q, False, 0.5, 0.3) == pytest.approx(1 + 0.5 * 4.7)
+    assert expected_sarsa_target(1.0, next_q, True, 0.5, 0.3) == 1.0      # terminated
+    y = expected_sarsa_target(np.array([0.0, 1.0]), np.array([[2.0, 4.0], [6.0, 0.0]]),
+                              np.array([False, False]), 1.0, 0.5)
+    # pi = [0.25, 0.75] and [0.75, 0.25]: 0.5 + 3 = 3.5 and 1 + 4.5 = 5.5
+    np.testing.assert_allclose(y, [3.5, 5.5])
+
+
+def test_expected_sarsa_is_q_learning_at_epsilon_0_and_the_mean_at_epsilon_1():
+    rng = np.random.default_rng(4)
+    reward, next_q, term = rng.normal(size=8), rng.normal(size=(8, 3)), rng.random(8) < 0.3
+    np.testing.assert_allclose(expected_sarsa_target(reward, next_q, term, 0.9, 0.0),
+                               td_target(reward, next_q, term, 0.9))
+    np.testing.assert_allclose(expected_sarsa_target(reward, next_q, term, 0.9, 1.0),
+                               reward + 0.9 * ~term * next_q.mean(axis=1))
+
+
+def test_td_update_hand_worked_and_q_update_is_td_target_then_td_update():
+    q = np.zeros((3, 2))
+    q[0, 1] = 2.0
+    assert td_update(q, 0, 1, target=6.0, alpha=0.25) == pytest.approx(4.0)   # 6 - 2
+    assert q[0, 1] == pytest.approx(3.0)                                     # 2 + 0.25 * 4
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(4, 3))
+    b = a.copy()
+    e1 = q_update(a, 1, 2, 0.5, 3, False, alpha=0.5, gamma=0.9)
+    e2 = td_update(b, 1, 2, td_target(0.5, b[3], False, 0.9), alpha=0.5)
+    assert e1 == e2
+    np.testing.assert_array_equal(a, b)
+
+
+def test_tabular_double_q_learning_step_as_in_the_docstring():
+    # Sutton & Barto 6.7: the learning table picks argmax at s', the other table values it.
+    q1, q2 = np.zeros((2, 2)), np.zeros((2, 2))
+    q1[1], q2[1] = [1.0, 0.0], [3.0, 7.0]
+    y = double_td_target(0.5, q1[1], q2[1], False, 0.9)           # q1 learns: 0.5 + 0.9 * 3
+    td_update(q1, 0, 0, y, alpha=0.5)
+    assert q1[0, 0] == pytest.approx(0.5 * (0.5 + 0.9 * 3.0))
+    y = double_td_target(0.5, q2[1], q1[1], False, 0.9)           # q2 learns: 0.5 + 0.9 * 0
+    td_update(q2, 0, 0, y, alpha=0.5)
+    assert q2[0, 0] == pytest.approx(0.5 * 0.5)
+
+
+# --- refusals (issue 13, item 5): each names the argument and what is valid -------------------
+
+def test_reward_shaped_b_by_1_is_refused_instead_of_broadcasting_to_b_by_b():
+    with pytest.raises(ValueError, match=r"reward \(4, 1\).*shaped \(4,\)"):
+        td_target(np.ones((4, 1)), np.ones((4, 2)), np.zeros(4), 0.9)
+    with pytest.raises(ValueError, match="terminated"):
+        td_target(np.ones(4), np.ones((4, 2)), np.zeros((4, 1)), 0.9)
+    with pytest.raises(ValueError, match="reward"):
+        expected_sarsa_target(np.ones((4, 1)), np.ones((4, 2)), np.zeros(4), 0.9, 0.1)
+
+
+def test_double_td_target_refuses_mismatched_shapes():
+    with pytest.raises(ValueError, match=r"next_q_online has shape \(5, 2\).*\(5, 3\)"):
+        double_td_target(np.ones(5), np.ones((5, 2)), np.ones((5, 3)), np.zeros(5), 0.9)
+
+
+@pytest.mark.parametrize("gamma", [2.0, -0.1, float("nan"), np.array([0.9, 1.5])])
+def test_gamma_outside_0_1_or_nan_is_refused_by_every_target(gamma):
+    next_q, r, t = np.ones((2, 3)), np.ones(2), np.zeros(2)
+    for call in (lambda: td_target(r, next_q, t, gamma),
+                 lambda: sarsa_target(r, next_q, np.array([0, 1]), t, gamma),
+                 lambda: expected_sarsa_target(r, next_q, t, gamma, 0.1),
+                 lambda: double_td_target(r, next_q, next_q, t, gamma),
+                 lambda: q_update(np.zeros((2, 3)), 0, 0, 1.0, 1, False, 0.5, gamma)):
+        with pytest.raises(ValueError, match=r"gamma=.* must be in \[0, 1\]"):
+            call()
+
+
+@pytest.mark.parametrize("kwargs, error, fragment", [
+    ({"state": -1}, ValueError, r"state=-1 is outside the table"),
+    ({"state": 3}, ValueError, r"state=3 is outside the table"),
+    ({"next_state": -1}, ValueError, r"next_state=-1 is outside the table"),
+    ({"next_state": 3}, ValueError, r"next_state=3 is outside"),
+    ({"state": 1.7}, TypeError, r"state=1.7 must hold integers"),
+    ({"state": np.array([1.0])}, TypeError, r"must hold integers"),
+    ({"state": (1, 0)}, ValueError, r"has 2 indices; the table \(3, 2\) needs 1"),
+    ({"action": -1}, ValueError, r"action=-1 must be an integer in \[0, 2\)"),
+    ({"action": 2}, ValueError, r"action=2 must be an integer in \[0, 2\)"),
+    ({"action": 1.0}, ValueError, r"action=1.0 must be an integer"),
+    ({"alpha": -1.0}, ValueError, r"alpha=-1.0 must be in \(0, 1\]"),
+    ({"alpha": 1.5}, ValueError, r"alpha=1.5"),
+    ({"alpha": float("nan")}, ValueError, r"alpha=nan"),
+])
+def test_q_update_refuses_indices_that_would_wrap_or_truncate_and_bad_alpha(kwargs, error,
+                                                                             fragment):
+    q = np.arange(6.0).reshape(3, 2)
+    before = q.copy()
+    args = dict(state=0, action=1, reward=1.0, next_state=2, terminated=False, alpha=0.5,
+                gamma=0.9) | kwargs
+    with pytest.raises(error, match=fragment):
+        q_update(q, **args)
+    np.testing.assert_array_equal(q, before)        # nothing was written
+
+
+def test_td_update_refuses_an_integer_table_and_bad_indices():
+    with pytest.raises(TypeError, match="q has dtype int64; it must be a float table"):
+        td_update(np.zeros((3, 2), np.int64), 0, 0, target=0.4, alpha=0.5)
+    with pytest.raises(ValueError, match="state=-1"):
+        td_update(np.zeros((3, 2)), -1, 0, target=1.0, alpha=0.5)
+    with pytest.raises(ValueError, match=r"state=array\(\[0, 5\]\) is outside"):
+        td_update(np.zeros((3, 4, 2)), np.array([0, 5]), 0, target=1.0, alpha=0.5)
+
+
+def test_sarsa_refuses_a_next_action_outside_the_actions_and_bad_epsilon():
+    with pytest.raises(ValueError, match=r"next_action=-1 must be an integer in \[0, 2\)"):
+        sarsa_target(1.0, np.array([1.0, 2.0]), -1, False, 0.9)
+    with pytest.raises(ValueError, match=r"next_action must hold integers in \[0, 2\)"):
+        sarsa_target(np.ones(2), np.ones((2, 2)), np.array([0, 2]), np.zeros(2), 0.9)
+    with pytest.raises(ValueError, match=r"epsilon=1.5 must be in \[0, 1\]"):
+        expected_sarsa_target(1.0, np.array([1.0, 2.0]), False, 0.9, 1.5)

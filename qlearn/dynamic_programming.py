@@ -4,8 +4,8 @@ Sutton & Barto 2018, chapter 4. Value iteration (section 4.4) applies the Bellma
 optimality backup to every state-action at once, with the model's probabilities in place
 of samples, until nothing changes:
 
-    Q(s, a) <- sum_k prob[s, a, k] * (reward[s, a, k]
-                                      + gamma * (1 - terminated[s, a, k]) * max_a' Q(next_state[s, a, k], a'))
+    Q(s, a) <- sum_k prob[s, a, k] * (reward[s, a, k] + gamma * (1 - terminated[s, a, k])
+                                                   * max_a' Q(next_state[s, a, k], a'))
 
 Policy evaluation (section 4.1) solves the linear Bellman equation of one fixed policy,
 ``V = r_pi + gamma * P_pi V``, exactly.
@@ -33,6 +33,9 @@ import numpy as np
 from gymnasium import spaces
 
 from qlearn.bellman import td_target
+
+CARDS = np.arange(1, 11)                                 # Blackjack: ace = 1, ten-valued = 10
+P_CARD = np.where(CARDS == 10, 4 / 13, 1 / 13)           # (10,) an infinite deck
 
 
 def tabular_model(env):
@@ -80,15 +83,12 @@ def blackjack_model(env):
     (21, d, 1) as a soft 21 reached by hitting; with ``sab=True`` (the registered default) a
     natural that sticks wins +1 unless the dealer has one too, and with ``natural=True`` its
     win pays 1.5: worth more than Q* says there, with the same best action (stick)."""
-    cards = np.arange(1, 11)
-    p_card = np.where(cards == 10, 4 / 13, 1 / 13)                          # (10,)
-    shape = (32, 11, 2, 2)
-    n_s = 32 * 11 * 2
+    shape, n_s = (32, 11, 2, 2), 32 * 11 * 2
     prob, reward = np.zeros((n_s, 2, 10)), np.zeros((n_s, 2, 10))
     next_state = np.tile(np.arange(n_s)[:, None, None], (1, 2, 10))         # unused if terminal
     terminated = np.ones((n_s, 2, 10), bool)
     prob[:, :, 0] = 1.0                                                     # the default: an end
-    finals = [None] + [_dealer_final(d, d == 1, cards, p_card) for d in range(1, 11)]
+    finals = [None] + [_dealer_final(d, d == 1) for d in range(1, 11)]
     for s in range(n_s):
         total, dealer, usable = np.unravel_index(s, shape[:-1])
         if dealer == 0 or total > 21 or (usable and total < 12):
@@ -98,18 +98,18 @@ def blackjack_model(env):
         ties = final[total - 17] if total >= 17 else 0.0
         prob[s, 0, :3] = [beats, ties, 1.0 - beats - ties]                  # stick
         reward[s, 0, :3] = [1.0, 0.0, -1.0]
-        raw = total - 10 * usable + cards                                   # (10,) hit: ace as 1
-        soft = (usable | (cards == 1)) & (raw + 10 <= 21)
+        raw = total - 10 * usable + CARDS                                   # (10,) hit: ace as 1
+        soft = (usable | (CARDS == 1)) & (raw + 10 <= 21)
         new_total = np.where(soft, raw + 10, raw)
-        prob[s, 1] = p_card
+        prob[s, 1] = P_CARD
         next_state[s, 1] = np.ravel_multi_index((new_total, dealer, soft.astype(int)),
                                                 shape[:-1])
-        terminated[s, 1] = new_total > 21
-        reward[s, 1] = -1.0 * (new_total > 21)
+        terminated[s, 1] = bust = new_total > 21
+        reward[s, 1] = -1.0 * bust
     return shape, prob, next_state, reward, terminated
 
 
-def _dealer_final(raw, ace, cards, p_card):
+def _dealer_final(raw, ace):
     """P(the dealer ends on 17, 18, 19, 20, 21, bust) from a raw total (aces as 1), drawing
     while the total, with a usable ace as 11, is below 17 (so a soft 17 stands)."""
     total = raw + 10 if ace and raw + 10 <= 21 else raw
@@ -117,8 +117,7 @@ def _dealer_final(raw, ace, cards, p_card):
         return np.eye(6)[5]
     if total >= 17:
         return np.eye(6)[total - 17]
-    return sum(p * _dealer_final(raw + c, ace or c == 1, cards, p_card)
-               for c, p in zip(cards.tolist(), p_card))
+    return sum(p * _dealer_final(raw + c, ace or c == 1) for c, p in zip(CARDS.tolist(), P_CARD))
 
 
 def value_iteration(env, gamma, tol=1e-10, max_iterations=100_000):
@@ -162,24 +161,24 @@ def policy_evaluation(env, policy, gamma, horizon=None):
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
     shape, prob, next_state, reward, terminated = tabular_model(env)
     n_s = prob.shape[0]
-    actions = _actions(env, policy, shape, n_s)                             # (S,)
-    p, nxt = prob[np.arange(n_s), actions], next_state[np.arange(n_s), actions]   # (S, K)
-    cont = p * ~terminated[np.arange(n_s), actions]
+    rows, actions = np.arange(n_s), _actions(env, policy, shape, n_s)            # (S,), (S,)
+    p, nxt, r = prob[rows, actions], next_state[rows, actions], reward[rows, actions]  # (S, K)
     p_pi = np.zeros((n_s, n_s))
-    np.add.at(p_pi, (np.repeat(np.arange(n_s), nxt.shape[1]), nxt.ravel()), cont.ravel())
-    r_pi = np.sum(p * reward[np.arange(n_s), actions], axis=-1)             # (S,)
-    if horizon is not None:
-        v = v_before = np.zeros(n_s)
-        for _ in range(horizon):
-            v_before, v = v, r_pi + gamma * p_pi @ v
+    np.add.at(p_pi, (np.repeat(rows, nxt.shape[1]), nxt.ravel()),
+              (p * ~terminated[rows, actions]).ravel())                       # (S, S)
+    r_pi = np.sum(p * r, axis=-1)                                             # (S,)
+    if horizon is None:
+        v = v_prev = _solve(p_pi, r_pi, gamma, earns=np.any((p > 0) & (r != 0), axis=-1))
     else:
-        v = _solve(p_pi, r_pi, gamma, reward[np.arange(n_s), actions])
-        v_before = v
-    q = np.sum(prob * (reward + gamma * ~terminated * v_before[next_state]), axis=-1)
+        v = v_prev = np.zeros(n_s)
+        for _ in range(horizon):
+            v_prev, v = v, r_pi + gamma * p_pi @ v
+    q = np.sum(prob * (reward + gamma * ~terminated * v_prev[next_state]), axis=-1)  # (S, A)
     return v.reshape(shape[:-1]), q.reshape(shape)
 
 
-def _solve(p_pi, r_pi, gamma, rewards):
+def _solve(p_pi, r_pi, gamma, earns):
+    """V from ``(I - gamma * P_pi) V = r_pi``; at gamma = 1 only on the states that end."""
     n_s = len(r_pi)
     if gamma < 1.0:
         return np.linalg.solve(np.eye(n_s) - gamma * p_pi, r_pi)
@@ -189,8 +188,8 @@ def _solve(p_pi, r_pi, gamma, rewards):
         if np.array_equal(more, ends):
             break
         ends = more
-    if np.any(rewards[~ends] != 0):
-        s = int(np.flatnonzero(~ends & np.any(rewards != 0, axis=-1))[0])
+    if np.any(earns & ~ends):
+        s = int(np.flatnonzero(earns & ~ends)[0])
         raise ValueError(f"with gamma=1 the policy never ends from state {s} and collects "
                          "nonzero rewards there: V^pi diverges; use gamma < 1 or horizon=")
     v = np.zeros(n_s)

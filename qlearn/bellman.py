@@ -46,7 +46,10 @@ def td_target(reward, next_q, terminated, gamma):
     array([1.5, 1. ])
     """
     next_q = np.asarray(next_q)
-    return _target(reward, np.max(next_q, axis=-1), next_q, terminated, gamma)
+    _check_gamma(gamma)
+    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)    # keeps float32 as float32
+    y = reward + gamma * not_done * np.max(next_q, axis=-1)
+    return _checked(y, next_q, reward, terminated, gamma)
 
 
 def sarsa_target(reward, next_q, next_action, terminated, gamma):
@@ -62,8 +65,10 @@ def sarsa_target(reward, next_q, next_action, terminated, gamma):
     array([0.5, 1. ])
     """
     next_q = np.asarray(next_q)
-    return _target(reward, _take(next_q, next_action, "next_action"), next_q, terminated,
-                   gamma)
+    _check_gamma(gamma)
+    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)
+    y = reward + gamma * not_done * _take(next_q, next_action, "next_action")
+    return _checked(y, next_q, reward, terminated, gamma)
 
 
 def epsilon_greedy_probs(q_s, epsilon):
@@ -92,8 +97,11 @@ def expected_sarsa_target(reward, next_q, terminated, gamma, epsilon):
     5.23
     """
     next_q = np.asarray(next_q)
-    value = np.sum(epsilon_greedy_probs(next_q, epsilon) * next_q, axis=-1)   # (B,)
-    return _target(reward, value, next_q, terminated, gamma)
+    _check_gamma(gamma)
+    pi = epsilon_greedy_probs(next_q, epsilon)                               # (B, n_actions)
+    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)
+    y = reward + gamma * not_done * np.sum(pi * next_q, axis=-1)
+    return _checked(y, next_q, reward, terminated, gamma)
 
 
 def double_td_target(reward, next_q_online, next_q_target, terminated, gamma):
@@ -119,9 +127,12 @@ def double_td_target(reward, next_q_online, next_q_target, terminated, gamma):
     if next_q_online.shape != next_q_target.shape:
         raise ValueError(f"next_q_online has shape {next_q_online.shape} and next_q_target "
                          f"{next_q_target.shape}; they must be equal")
+    _check_gamma(gamma)
     a_star = np.argmax(next_q_online, axis=-1)                              # (B,)
-    value = np.take_along_axis(next_q_target, np.expand_dims(a_star, -1), axis=-1)[..., 0]
-    return _target(reward, value, next_q_target, terminated, gamma)
+    value = np.take_along_axis(next_q_target, np.expand_dims(a_star, -1), axis=-1)[..., 0]  # (B,)
+    not_done = 1 - np.asarray(terminated, dtype=next_q_target.dtype)
+    y = reward + gamma * not_done * value
+    return _checked(y, next_q_target, reward, terminated, gamma)
 
 
 def td_update(q, state, action, target, alpha):
@@ -168,9 +179,7 @@ def q_update(q, state, action, reward, next_state, terminated, alpha, gamma):
     return td_update(q, state, action, target, alpha)
 
 
-def _target(reward, value, next_q, terminated, gamma):
-    """``reward + gamma * (1 - terminated) * value``, refusing a bad gamma or a result that
-    does not have one entry per row of ``next_q`` (a ``(B, 1)`` reward would give ``(B, B)``)."""
+def _check_gamma(gamma):
     if isinstance(gamma, (float, int)):                     # the common case: 2 comparisons
         ok = 0.0 <= gamma <= 1.0                            # False for nan
     else:
@@ -178,13 +187,16 @@ def _target(reward, value, next_q, terminated, gamma):
         ok = bool(np.all((g >= 0.0) & (g <= 1.0)))
     if not ok:
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
-    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)    # keeps float32 as float32
-    y = reward + gamma * not_done * value
-    if np.shape(y) != next_q.shape[:-1]:
+
+
+def _checked(y, next_q, reward, terminated, gamma):
+    """``y`` as a float or an array, refused unless it has one entry per row of ``next_q``
+    (a ``(B, 1)`` reward against ``(B, n_actions)`` would broadcast to ``(B, B)``)."""
+    if y.shape != next_q.shape[:-1]:                        # y is a NumPy scalar or array
         raise ValueError(f"reward {np.shape(reward)}, terminated {np.shape(terminated)} and "
                          f"gamma {np.shape(gamma)} must each be a scalar or shaped "
                          f"{next_q.shape[:-1]} (one per row of next_q {next_q.shape})")
-    return y.item() if np.ndim(y) == 0 else y
+    return y.item() if y.ndim == 0 else y
 
 
 def _take(next_q, action, name):

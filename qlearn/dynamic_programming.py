@@ -127,6 +127,8 @@ def value_iteration(env, gamma, tol=1e-10, max_iterations=100_000):
                                                    terminated[s, a, k], gamma)
 
     until the largest change is below ``tol``. Returns an array shaped like the Q-table.
+    A TimeLimit is no part of the model (truncation does not end the MDP): this is the
+    infinite-horizon Q*; :func:`policy_evaluation` with ``horizon`` counts the limit.
     """
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")

@@ -89,13 +89,16 @@ def test_value_iteration_two_state_stochastic_mdp_worked_by_hand():
     np.testing.assert_allclose(q, expected, atol=1e-9, err_msg=f"mine {q} vs hand {expected}")
 
 
-def test_bellman_optimality_equation_holds_on_slippery_frozen_lake():
-    env = gymnasium.make("FrozenLake-v1", is_slippery=True)
-    gamma = 0.99
+@pytest.mark.parametrize("env_id, kwargs, gamma", [
+    ("FrozenLake-v1", {"is_slippery": True}, 0.99), ("FrozenLake-v1", {"is_slippery": True}, 1.0),
+    ("FrozenLake-v1", {"is_slippery": False}, 1.0), ("FrozenLake8x8-v1", {}, 0.99),
+    ("CliffWalkingSlippery-v1", {}, 0.9), ("Taxi-v4", {}, 0.99)])
+def test_bellman_optimality_equation_holds_on_toy_text_models(env_id, kwargs, gamma):
+    env = gymnasium.make(env_id, **kwargs)
     q = value_iteration(env, gamma)
     P, worst = env.unwrapped.P, 0.0
-    for s in range(16):                                  # written out, independent of the code
-        for a in range(4):
+    for s in range(q.shape[0]):                          # written out, independent of the code
+        for a in range(q.shape[1]):
             rhs = 0.0
             for p, s_next, r, terminated in P[s][a]:
                 rhs += p * (r + (0.0 if terminated else gamma * max(q[s_next])))

@@ -81,7 +81,7 @@ def load(path, *, algo=None, env=None):
     except ValueError as e:                       # numpy refuses object arrays
         raise CheckpointError(f"{path} contains pickled Python objects; qlearn never "
                               f"unpickles (allow_pickle=False): {e}") from None
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError) as e:
+    except (zipfile.BadZipFile, EOFError, OSError, KeyError, SyntaxError, TypeError) as e:
         raise CheckpointError(f"{path} is truncated or corrupted "
                               f"({type(e).__name__}: {e})") from None
     if _HEADER not in arrays:

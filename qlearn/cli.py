@@ -50,8 +50,9 @@ def _parse_field(f):
             try:
                 value = json.loads(text if f.type is dict or text.startswith("[")
                                    else f"[{text}]")
-            except json.JSONDecodeError as e:
-                raise argparse.ArgumentTypeError(f"{text!r} is not valid JSON: {e}")
+            except (json.JSONDecodeError, RecursionError) as e:
+                raise argparse.ArgumentTypeError(f"{text[:40]!r} is not valid JSON: "
+                                                 f"{e if isinstance(e, ValueError) else 'nested too deeply'}") from None
             return value
         return parse
     return str
@@ -247,6 +248,9 @@ def main(argv=None):
         return 2
     except OSError as e:                        # a full disk, a read-only place, ...
         where = f"{e.filename}: " if e.filename else ""
-        print(f"qlearn: error: could not write or read {where}{e.strerror or e}; the last "
-              "good checkpoint, if any, is untouched", file=sys.stderr)
+        print(f"qlearn: error: {where}{e.strerror or e} (files already saved are untouched)",
+              file=sys.stderr)
         return 1
+    except KeyboardInterrupt:                   # outside training, where nothing is at stake
+        print("qlearn: interrupted", file=sys.stderr)
+        return 130

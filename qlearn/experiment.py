@@ -11,6 +11,7 @@ evaluation on seeds training never used; the run folder (:mod:`qlearn.runs`).
 import signal
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -108,6 +109,20 @@ def resolve_config(algo, file_values=None, flags=None):
     return from_dict(cls, values, base=algorithm(algo).default_config(env_id))
 
 
+SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextmanager
+def _signals_held():
+    """Hold Ctrl-C and SIGTERM from the moment a run folder is made until training can
+    stop cleanly (:class:`StopOnSignal`), so that no signal leaves a half-made folder."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
 class StopOnSignal:
     """``stop()`` for a training loop: True once Ctrl-C (SIGINT) or SIGTERM arrived. The
     loop then saves and ends after the current step; further signals are ignored until
@@ -122,8 +137,9 @@ class StopOnSignal:
                 print(f"\n{signal.Signals(signum).name}: stopping after this step and "
                       "saving", flush=True)
             self.requested = True
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in SIGNALS:
             self._previous[sig] = signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)    # one held since start() lands now
         return self
 
     def __exit__(self, *exc):
@@ -224,11 +240,12 @@ def _write_history(out, algo, config, result, metrics, wall):
 def start(algo, config, out=None, overwrite=False, log_every=None, save_every=60.0):
     """A new run: check the env, make the folder, write ``config.json``, train."""
     env = algorithm(algo).make_env(config)                # fail on a bad env before any file
-    out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
-                           overwrite=overwrite)
-    print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
-    runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
-    return run_training(algo, config, env, out, log_every, save_every=save_every)
+    with _signals_held():
+        out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
+                               overwrite=overwrite)
+        print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
+        runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
+        return run_training(algo, config, env, out, log_every, save_every=save_every)
 
 
 def resume(out, log_every=None, save_every=60.0):

@@ -54,8 +54,14 @@ def write_json(path, obj):
 
 
 def read_json(path):
+    """The JSON in ``path``; malformed JSON is a ``ValueError`` naming the file."""
     with open(path) as f:
-        return json.load(f)
+        try:
+            return json.load(f)
+        except (json.JSONDecodeError, RecursionError, UnicodeDecodeError) as e:
+            raise ValueError(f"{path} is not valid JSON: "
+                             f"{'nested too deeply' if isinstance(e, RecursionError) else e}") \
+                from None
 
 
 def write_returns_csv(path, returns, lengths):

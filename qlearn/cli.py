@@ -13,7 +13,6 @@ repeats the run. Bad input prints one line naming the bad value and exits with c
 import argparse
 import dataclasses
 import json
-import shlex
 import sys
 import time
 
@@ -143,9 +142,14 @@ def build_parser():
     py.set_defaults(func=cmd_play)
 
     ck = sub.add_parser("check", help="check an exercise you wrote yourself",
-                        description="Run the tests behind a lesson exercise and say PASS or "
-                        "FAIL. Exercises: " + ", ".join(sorted(teaching.CHECKS)))
+                        description="Check a lesson exercise and say PASS or FAIL: the "
+                        "functions in your own file (--file), or the library's code if you "
+                        "edited it in place. --template writes a starter file. Exercises: "
+                        + ", ".join(sorted(teaching.EXERCISES)))
     ck.add_argument("exercise", nargs="?", help="the exercise; omit it to list them all")
+    ck.add_argument("--file", help="your answer, e.g. my_adam.py (the library is not touched)")
+    ck.add_argument("--template", action="store_true", help="write a starter file (to --file "
+                    "or my_EXERCISE.py) with the signatures and docstrings; never overwrites")
     ck.set_defaults(func=cmd_check)
     return parser
 
@@ -371,10 +375,19 @@ def cmd_play(args):
 
 def cmd_check(args):
     if args.exercise is None:
-        for name, (where, *_) in sorted(teaching.CHECKS.items()):
-            print(f"{name:20s} {where:55s} pytest {shlex.join(teaching.pytest_args(name))}")
+        if args.file or args.template:
+            raise ValueError("name the exercise, e.g. python -m qlearn check adam --template")
+        for name, (_, _, _, lesson) in teaching.EXERCISES.items():
+            print(f"{name:20s} lesson {lesson:2d}  write {teaching.what_to_write(name)}")
+        print("\npython -m qlearn check NAME --template   writes my_NAME.py to fill in\n"
+              "python -m qlearn check NAME --file my_NAME.py   checks your file")
         return 0
-    return 0 if teaching.check(args.exercise) == 0 else 1         # pytest's code: 0 = pass
+    if args.template:
+        path = teaching.write_template(args.exercise, args.file)
+        print(f"wrote {path}: fill in the bodies, then run: python -m qlearn check "
+              f"{args.exercise} --file {path}")
+        return 0
+    return teaching.check(args.exercise, args.file)
 
 
 def main(argv=None):

@@ -4,41 +4,21 @@
   with it (the test suite runs every lesson that way), never by editing the file.
 - :func:`show` saves a figure under ``$QLEARN_FIGURES`` (default ``runs/figures/``, which
   git ignores) and also opens it when matplotlib has a window to open it in.
-- :data:`CHECKS` maps each "write it yourself" exercise to ``(function, test file, -k
-  expression)``: the tests that check it, for ``python -m qlearn check NAME``.
+- :func:`check` runs a "write it yourself" exercise's checks (``qlearn/exercises/``) on
+  the learner's own file, or on the library's code; :func:`write_template` writes a
+  starter file. Both are ``python -m qlearn check NAME [--file F | --template]``.
 """
 
+import importlib
+import importlib.util
+import inspect
 import os
-import shlex
-import subprocess
 import sys
+import textwrap
+import traceback
 from pathlib import Path
 
-CHECKS = {          # exercise: (the function to write, its test file, pytest -k expression)
-    "td_target": ("qlearn/bellman.py::td_target", "tests/test_bellman.py", "td_target"),
-    "q_update": ("qlearn/bellman.py::q_update", "tests/test_bellman.py", "q_update"),
-    "double_td_target": ("qlearn/bellman.py::double_td_target", "tests/test_bellman.py",
-                         "double"),
-    "value_iteration": ("qlearn/tabular.py::value_iteration", "tests/test_tabular.py",
-                        "value_iteration"),
-    "epsilon_greedy": ("qlearn/tabular.py::epsilon_greedy, greedy_action",
-                       "tests/test_tabular.py", "greedy"),
-    "discretize": ("qlearn/envs/wrappers.py::DiscretizeObservation.observation",
-                   "tests/test_wrappers.py", None),
-    "dense_backward": ("qlearn/nn.py::Dense.backward", "tests/test_nn.py", "dense or mlp"),
-    "relu_backward": ("qlearn/nn.py::ReLU.backward", "tests/test_nn.py", "relu or mlp"),
-    "huber_loss": ("qlearn/losses.py::huber_loss", "tests/test_losses.py", "huber"),
-    "adam": ("qlearn/optim.py::Adam.step", "tests/test_optim.py", "adam"),
-    "dueling_head": ("qlearn/nn.py::DuelingHead", "tests/test_nn.py", "dueling"),
-    "sum_tree": ("qlearn/prioritized.py::SumTree.find, SumTree.update",
-                 "tests/test_prioritized.py", "sum_tree"),
-    "importance_weights": ("qlearn/prioritized.py::PrioritizedReplayBuffer.sample",
-                           "tests/test_prioritized.py", "weights or frequencies"),
-    "dqn_targets": ("qlearn/dqn.py::DQNAgent.targets", "tests/test_dqn.py",
-                    "targets or bootstrap"),
-    "n_step": ("qlearn/replay.py::NStep.push", "tests/test_dqn.py", "n_step"),
-}
-
+from qlearn.exercises import memory, networks, tables
 
 def fast_mode():
     """True when ``QLEARN_FAST=1``: run a lesson in seconds, with smaller counts."""
@@ -65,20 +45,186 @@ def show(fig, name):
     return path
 
 
-def pytest_args(name):
-    """The pytest arguments that check exercise ``name``."""
-    if name not in CHECKS:
-        raise ValueError(f"no check called {name!r}; valid: {', '.join(sorted(CHECKS))}")
-    _, path, keyword = CHECKS[name]
-    return [path] + (["-k", keyword] if keyword else [])
+# exercise: (module holding the library's version, what your file defines, the methods you
+# write (none: a function), lesson). Writing __init__ means writing the whole class; else
+# the template subclasses the library's class and you write only the named methods.
+EXERCISES = {
+    "td_target": ("qlearn.bellman", ("td_target",), (), 1),
+    "q_update": ("qlearn.bellman", ("q_update",), (), 1),
+    "double_td_target": ("qlearn.bellman", ("double_td_target",), (), 9),
+    "value_iteration": ("qlearn", ("value_iteration",), (), 2),
+    "epsilon_greedy": ("qlearn.tabular", ("greedy_action", "epsilon_greedy"), (), 3),
+    "discretize": ("qlearn.envs.wrappers", ("DiscretizeObservation",), ("observation",), 5),
+    "dense_backward": ("qlearn.nn", ("Dense",), ("backward",), 6),
+    "relu_backward": ("qlearn.nn", ("ReLU",), ("backward",), 6),
+    "adam": ("qlearn.optim", ("Adam",), ("__init__", "step"), 7),
+    "huber_loss": ("qlearn.losses", ("huber_loss",), (), 8),
+    "dqn_targets": ("qlearn.dqn", ("DQNAgent",), ("targets",), 8),
+    "n_step": ("qlearn.replay", ("NStep",), ("push",), 8),
+    "dueling_head": ("qlearn.nn", ("DuelingHead",), ("forward", "backward"), 10),
+    "sum_tree": ("qlearn.prioritized", ("SumTree",), ("update", "find"), 11),
+    "importance_weights": ("qlearn.prioritized", ("PrioritizedReplayBuffer",), ("sample",), 11),
+}
+CHECKS = tables.CHECKS | networks.CHECKS | memory.CHECKS      # exercise: [check functions]
+TEMPLATE_IMPORTS = {"q_update": "from qlearn.bellman import td_target",
+                    "value_iteration": "from qlearn.bellman import td_target",
+                    "dqn_targets": "from qlearn.bellman import double_td_target, td_target"}
+METHOD_DOCS = {       # what a method must do, where the library's own docstring is silent
+    "Adam.__init__": "Keep ``params`` (the caller's arrays, updated in place) and the "
+                     "settings;\nm and v start at 0 for each array, and the step count t at 0.",
+    "Adam.step": "One step of Algorithm 1 (above) for every array in ``params``, in place\n"
+                 "(``p -= ...``): ``grads[i]`` is the gradient of ``params[i]``.",
+    "Dense.backward": "``dy = dL/dy`` (B, out) -> ``dx`` (B, in). ``forward`` kept its input "
+                      "as ``self.x``.\nSet ``self.dW`` and ``self.db`` in place (``[...] =`` "
+                      "or ``out=``): ``self.grads`` holds them.",
+    "ReLU.backward": "``dy = dL/dy`` -> ``dx``; ``forward`` kept its output as ``self.y``.",
+    "DuelingHead.forward": "``h`` (B, in) -> Q (B, n_actions) from ``self.value`` and "
+                           "``self.advantage`` (two Dense layers).",
+    "DuelingHead.backward": "``dq = dL/dQ`` (B, n_actions) -> ``dh`` (B, in), through both "
+                            "streams' ``backward``.",
+    "PrioritizedReplayBuffer.sample": "``batch_size`` transitions drawn with probability P(i) "
+                                      "(stratified, ``self.tree``),\nreturned as "
+                                      "``self._batch(idx, weights)`` with float32 weights w_i.",
+    "DiscretizeObservation.observation": "The bin index of each dimension of ``observation``, "
+                                         "as int64; ``self.low``,\n``self.high`` and "
+                                         "``self.bins`` are arrays, one entry per dimension.",
+}
 
 
-def check(name):
-    """Run the tests behind exercise ``name``; returns pytest's exit code (0 = pass)."""
-    args = pytest_args(name)
-    cmd = [sys.executable, "-m", "pytest", "-q", "--no-header", "-p", "no:cacheprovider", *args]
-    print(f"checking {CHECKS[name][0]} with: pytest {shlex.join(args)}")
-    code = subprocess.call(cmd)
-    print(f"\n{name}: {'PASS' if code == 0 else 'FAIL'}"
-          + ("" if code == 0 else " (the first failure above names mine vs the reference)"))
-    return code
+def exercise(name):
+    if name not in EXERCISES:
+        raise ValueError(f"no exercise called {name!r}; valid: {', '.join(sorted(EXERCISES))}")
+    return EXERCISES[name]
+
+
+def what_to_write(name):
+    """``"Adam.__init__, Adam.step"`` or ``"td_target"``: the definitions you write."""
+    _, names, methods, _ = exercise(name)
+    return ", ".join(f"{n}.{m}" for n in names for m in methods) if methods else ", ".join(names)
+
+
+def library_answers(name):
+    """The library's own objects for exercise ``name``, by the names a learner's file uses."""
+    module, names, _, _ = exercise(name)
+    return {n: getattr(importlib.import_module(module), n) for n in names}
+
+
+def load_answers(name, path):
+    """Import the learner's file ``path`` (not the library) and take the exercise's names."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"--file {path}: no such file (python -m qlearn check {name} "
+                         "--template writes a starter)")
+    spec = importlib.util.spec_from_file_location(f"qlearn_answer_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(path.resolve().parent))       # its own helper files import too
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.pop(0)
+    names = exercise(name)[1]
+    missing = [n for n in names if not hasattr(module, n)]
+    if missing:
+        raise ValueError(f"{path} defines no {', '.join(missing)}; the {name} check needs "
+                         f"{', '.join(names)}")
+    return {n: getattr(module, n) for n in names}
+
+
+def _doc(obj, indent):
+    doc = METHOD_DOCS.get(obj.__qualname__) or inspect.cleandoc(obj.__doc__ or "")
+    quotes = 'r"""' if "\\" in doc else '"""'
+    return textwrap.indent(f"{quotes}{doc}\n" + '"""' if "\n" in doc else f'{quotes}{doc}"""',
+                           indent)
+
+
+def _stub(name, obj, indent):
+    signature = inspect.signature(obj)
+    return (f"{indent}def {name}{signature}:\n{_doc(obj, indent + '    ')}\n"
+            f'{indent}    raise NotImplementedError("write {obj.__qualname__}")\n')
+
+
+def template_text(name):
+    """A starter file: the signatures and docstrings, each body ``raise NotImplementedError``."""
+    module, names, methods, lesson = exercise(name)
+    lib = library_answers(name)
+    parts = [f'"""Exercise {name} (lesson {lesson}): write {what_to_write(name)} yourself.\n\n'
+             f"Check it with:  python -m qlearn check {name} --file THIS_FILE.py\n"
+             'The library is not touched: the check imports this file.\n"""\n\n'
+             "import numpy as np\n"]
+    if name in TEMPLATE_IMPORTS:
+        parts.append(TEMPLATE_IMPORTS[name] + "\n")
+    subclass = methods and "__init__" not in methods
+    if subclass:
+        parts.append(f"from {lib[names[0]].__module__} import {names[0]} as Library{names[0]}\n")
+    for n in names:
+        obj = lib[n]
+        if not methods:
+            parts.append("\n\n" + _stub(n, obj, ""))
+            continue
+        doc = obj.__doc__ or ""
+        if name in ("adam", "sum_tree", "importance_weights"):   # the math is in the module
+            doc += "\n\n" + inspect.cleandoc(inspect.getmodule(obj).__doc__)
+        parts.append(f"\n\nclass {n}{f'(Library{n})' if subclass else ''}:\n"
+                     f"{_doc(type(n, (), {'__doc__': doc}), '    ')}\n")
+        parts += ["\n" + _stub(m, getattr(obj, m), "    ") for m in methods]
+    return "".join(parts)
+
+
+def write_template(name, path=None):
+    """Write :func:`template_text` to ``path`` (default ``my_NAME.py``); never overwrites."""
+    path = Path(path or f"my_{name}.py")
+    text = template_text(name)
+    try:
+        with open(path, "x") as f:                         # "x": fails if the file exists
+            f.write(text)
+    except FileExistsError:
+        raise ValueError(f"{path} already exists; not overwriting it (remove it, or "
+                         "choose another file with --file)") from None
+    except OSError as e:
+        raise ValueError(f"cannot write {path}: {e.strerror}") from None
+    return path
+
+
+def _where_it_broke(error, path):
+    """The last line of the learner's file in the traceback, or the error's last frame."""
+    frames = traceback.extract_tb(error.__traceback__)
+    mine = [f for f in frames if path and Path(f.filename).resolve() == Path(path).resolve()]
+    f = (mine or frames)[-1]
+    return f"{Path(f.filename).name} line {f.lineno}: {f.line}"
+
+
+def check(name, file=None, stream=sys.stdout):
+    """Run exercise ``name``'s checks on the objects in ``file`` (the learner's own file)
+    or, without ``file``, on the library's code; print each, return 0 if all pass else 1."""
+    def say(text):
+        print(text, file=stream, flush=True)
+
+    exercise(name)
+    try:
+        answers = load_answers(name, file) if file else library_answers(name)
+    except ValueError:
+        raise
+    except Exception as e:                                  # the file does not even import
+        say(f"FAIL: {file} does not run: {type(e).__name__}: {e} ({_where_it_broke(e, file)})")
+        return 1
+    where = file or f"the library ({exercise(name)[0]})"
+    say(f"checking {what_to_write(name)} from {where}")
+    failed = 0
+    for fn in CHECKS[name]:
+        title = " ".join(fn.__doc__.split())
+        try:
+            fn(**{p: answers[p] for p in inspect.signature(fn).parameters})
+            say(f"  ok    {title}")
+        except AssertionError as e:
+            failed += 1
+            say(f"  FAIL  {title}\n        {e}")
+        except NotImplementedError as e:
+            failed += 1
+            say(f"  FAIL  {title}\n        {e or 'NotImplementedError'}: not written yet")
+        except Exception as e:
+            failed += 1
+            say(f"  FAIL  {title}\n        {type(e).__name__}: {e} "
+                f"({_where_it_broke(e, file)})")
+    total = len(CHECKS[name])
+    say(f"\n{name}: " + ("PASS" if not failed else f"FAIL ({failed} of {total} checks)"))
+    return 1 if failed else 0

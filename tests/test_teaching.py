@@ -1,72 +1,203 @@
-"""The "write it yourself" checks really fail on a wrong answer.
+"""The "write it yourself" checks: each passes the library's code (in place and copied into
+a learner's file), fails its template, and fails a planted typical mistake with a message
+that names it. Any correct answer passes, e.g. a textbook Adam that shares no layout with
+the library's."""
 
-Each case copies the package and its tests into a temporary folder, plants a typical
-learner's mistake in one function, and runs that exercise's check there: it must fail.
-The unmodified copy must pass, so a failure is the mistake's doing."""
-
-import shutil
+import importlib
+import inspect
+import io
+import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from qlearn.teaching import CHECKS, pytest_args
+from qlearn import teaching
 
 ROOT = Path(__file__).resolve().parent.parent
 
 MISTAKES = {
-    # exercise: (file, correct text, mistaken text)
-    "td_target": ("qlearn/bellman.py",
-                  "y = reward + gamma * not_done * np.max(next_q, axis=-1)",
-                  "y = reward + gamma * np.max(next_q, axis=-1)"),          # bootstraps terminals
-    "dense_backward": ("qlearn/nn.py",
-                       "np.matmul(self.x.T, dy, out=self.dW)",
-                       "np.matmul(self.x.T, dy, out=self.dW); self.dW *= 0.5"),
-    "relu_backward": ("qlearn/nn.py", "return dy * (self.y > 0)", "return dy"),
-    "dueling_head": ("qlearn/nn.py",
-                     "return self.v + self.a - self.a.mean(axis=-1, keepdims=True)",
-                     "return self.v + self.a - self.a.mean()"),            # the batch-mean bug
-    "adam": ("qlearn/optim.py",
-             "c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t",
-             "c1, c2 = 1.0, 1.0"),                                           # no bias correction
-    "sum_tree": ("qlearn/prioritized.py", "go_right = u >= left", "go_right = u > left + 1e-3"),
-    "huber_loss": ("qlearn/losses.py", "grad = np.clip(d, -delta, delta)", "grad = d"),
-    "n_step": ("qlearn/replay.py", "self.gamma ** m))", "self.gamma ** self.n))"),   # wrong gamma^m
+    # exercise: [(correct text in the library, a learner's mistake, what the message says)]
+    "td_target": [("y = reward + gamma * not_done * np.max(next_q, axis=-1)",
+                   "y = reward + gamma * np.max(next_q, axis=-1)", "(1 - terminated)")],
+    "q_update": [("q[s + (action,)] += alpha * td_error", "q[s + (action,)] += td_error",
+                  "alpha * td_error")],
+    "double_td_target": [("a_star = np.argmax(next_q_online, axis=-1)",
+                          "a_star = np.argmax(next_q_target, axis=-1)",
+                          "argmax of next_q_online")],
+    "value_iteration": [("td_target(reward, q[next_index], terminated, gamma)",
+                         "td_target(reward, q[next_index], False, gamma)", "(1 - terminated)")],
+    "epsilon_greedy": [("return int(best[0]) if best.size == 1 else int(rng.choice(best))",
+                        "return int(best[0])", "break ties with rng.choice"),
+                       ("return int(rng.integers(q_s.shape[-1]))",
+                        "return int(rng.choice(np.flatnonzero(q_s < q_s.max())))",
+                        "over ALL actions")],
+    "discretize": [("return np.clip(index, 0, self.bins - 1).astype(np.int64)",
+                    "return index.astype(np.int64)", "edge bins (clip)"),
+                   ("index = np.floor(", "index = np.round(", "floor, not round")],
+    "dense_backward": [("np.matmul(self.x.T, dy, out=self.dW)",
+                        "np.matmul(self.x.T, dy, out=self.dW); self.dW *= 0.5", "grads for W"),
+                       ("np.matmul(self.x.T, dy, out=self.dW)", "self.dW = self.x.T @ dy",
+                        "write into the existing array"),
+                       ("np.sum(dy, axis=0, out=self.db)", "self.db += dy.sum(0)",
+                        "must not add to them")],
+    "relu_backward": [("return dy * (self.y > 0)", "return dy", "dx = dy * (x > 0)")],
+    "adam": [("c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t", "c1, c2 = 1.0, 1.0",
+              "bias-correct m_hat")],
+    "huber_loss": [("grad = np.clip(d, -delta, delta)", "grad = d", "slope is +-delta")],
+    "dqn_targets": [("gamma = self.config.gamma if batch.discount is None else batch.discount",
+                     "gamma = self.config.gamma", "batch.discount = gamma^m"),
+                    ("next_q_target = self.target.forward(batch.next_obs)",
+                     "next_q_target = self.online.forward(batch.next_obs)",
+                     "with the target network")],
+    "n_step": [("self.gamma ** m))", "self.gamma ** self.n))", "gamma^m with m the steps")],
+    "dueling_head": [("return self.v + self.a - self.a.mean(axis=-1, keepdims=True)",
+                      "return self.v + self.a - self.a.mean()", "mean over actions")],
+    "sum_tree": [("go_right = u >= left", "go_right = u > left", "go right when u >= left")],
+    "importance_weights": [("weights = (self.size * prob) ** (-beta)",
+                            "weights = (self.size * prob) ** beta", "(N P(i))^(-beta)"),
+                           ("(weights / weights.max()).astype", "weights.astype",
+                            "divided by the largest w")],
 }
 
 
-def copy_project(dest):
-    for name in ("qlearn", "tests"):
-        shutil.copytree(ROOT / name, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", dest / "pyproject.toml")
+def library_source_as_answer(exercise):
+    """A learner's file holding the library's own code for ``exercise``: its module's names
+    (helpers like ``_index``), then the source of each definition."""
+    names, text = teaching.EXERCISES[exercise][1], []
+    for name in names:
+        obj = teaching.library_answers(exercise)[name]
+        text.append(inspect.getsource(obj))
+    module = inspect.getmodule(teaching.library_answers(exercise)[names[0]]).__name__
+    return (f"import numpy as np\nimport {module} as _library\n"
+            "globals().update({k: v for k, v in vars(_library).items() if k[:2] != '__'})\n\n"
+            + "\n\n".join(text))
 
 
-def run_check(folder, exercise):
-    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
-           *pytest_args(exercise)]
-    return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
+def run(exercise, file=None):
+    out = io.StringIO()
+    code = teaching.check(exercise, file, stream=out)
+    return code, out.getvalue()
 
 
-def test_every_mistake_names_a_known_exercise():
-    assert set(MISTAKES) <= set(CHECKS)
+def test_every_exercise_has_checks_and_a_planted_mistake():
+    assert set(teaching.CHECKS) == set(teaching.EXERCISES) == set(MISTAKES)
 
 
-@pytest.fixture(scope="module")
-def pristine(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("pristine")
-    copy_project(folder)
-    return folder
+@pytest.mark.parametrize("exercise", sorted(teaching.EXERCISES))
+def test_the_library_passes_in_place_and_from_a_learners_file(exercise, tmp_path):
+    code, out = run(exercise)
+    assert code == 0, out
+    answer = tmp_path / "answer.py"
+    answer.write_text(library_source_as_answer(exercise))
+    code, out = run(exercise, answer)
+    assert code == 0, out
+    assert f"{exercise}: PASS" in out
 
 
-@pytest.mark.parametrize("exercise", sorted(MISTAKES))
-def test_check_passes_on_the_real_code_and_fails_on_a_typical_mistake(exercise, pristine,
-                                                                       tmp_path):
-    assert run_check(pristine, exercise).returncode == 0, f"{exercise} fails unmodified"
-    copy_project(tmp_path)
-    file, right, wrong = MISTAKES[exercise]
-    source = (tmp_path / file).read_text()
-    assert right in source, f"{file} no longer contains {right!r}; update MISTAKES"
-    (tmp_path / file).write_text(source.replace(right, wrong))
-    result = run_check(tmp_path, exercise)
-    assert result.returncode != 0, f"the {exercise} check passed a wrong answer:\n{result.stdout}"
+@pytest.mark.parametrize("exercise", sorted(teaching.EXERCISES))
+def test_the_template_fails_as_not_written_yet(exercise, tmp_path):
+    path = teaching.write_template(exercise, tmp_path / f"my_{exercise}.py")
+    code, out = run(exercise, path)
+    assert code == 1, out
+    assert "not written yet" in out and f"{exercise}: FAIL" in out
+
+
+@pytest.mark.parametrize("exercise, right, wrong, message",
+                         [(e, *m) for e, ms in sorted(MISTAKES.items()) for m in ms])
+def test_a_planted_mistake_fails_with_a_message_that_names_it(exercise, right, wrong, message,
+                                                              tmp_path):
+    source = library_source_as_answer(exercise)
+    assert right in source, f"the library no longer contains {right!r}; update MISTAKES"
+    answer = tmp_path / "answer.py"
+    answer.write_text(source.replace(right, wrong))
+    code, out = run(exercise, answer)
+    assert code == 1, f"the {exercise} check passed a wrong answer ({wrong!r}):\n{out}"
+    assert message in out, f"the failure does not say {message!r}:\n{out}"
+
+
+TEXTBOOK_ADAM = '''
+import numpy as np
+
+class Adam:
+    """Kingma & Ba 2015, Algorithm 1, one m and v per parameter array."""
+
+    def __init__(self, params, lr=0.001, beta1=0.9, beta2=0.999, eps=1e-8):
+        self.params, self.lr, self.beta1, self.beta2, self.eps = params, lr, beta1, beta2, eps
+        self.m = [np.zeros_like(p) for p in params]
+        self.v = [np.zeros_like(p) for p in params]
+        self.t = 0
+
+    def step(self, grads):
+        self.t += 1
+        for p, g, m, v in zip(self.params, grads, self.m, self.v):
+            m[...] = self.beta1 * m + (1 - self.beta1) * g
+            v[...] = self.beta2 * v + (1 - self.beta2) * g ** 2
+            m_hat = m / (1 - self.beta1 ** self.t)
+            v_hat = v / (1 - self.beta2 ** self.t)
+            p -= self.lr * m_hat / (np.sqrt(v_hat) + self.eps)
+'''
+
+
+def test_a_textbook_adam_with_its_own_layout_passes(tmp_path):
+    answer = tmp_path / "textbook_adam.py"
+    answer.write_text(TEXTBOOK_ADAM)
+    code, out = run("adam", answer)
+    assert code == 0, out
+
+
+def test_an_adam_that_rebinds_params_instead_of_updating_them_fails(tmp_path):
+    answer = tmp_path / "rebinding_adam.py"
+    answer.write_text(TEXTBOOK_ADAM.replace("p -= self.lr", "p = p - self.lr"))
+    code, out = run("adam", answer)
+    assert code == 1 and "update the caller's arrays in place" in out, out
+
+
+def test_template_names_the_signature_and_refuses_to_overwrite(tmp_path):
+    path = teaching.write_template("td_target", tmp_path / "mine.py")
+    text = path.read_text()
+    assert "def td_target(reward, next_q, terminated, gamma):" in text
+    assert "raise NotImplementedError" in text and "y = reward + gamma" in text
+    path.write_text("my work")
+    with pytest.raises(ValueError, match="mine.py already exists"):
+        teaching.write_template("td_target", path)
+    assert path.read_text() == "my work"
+
+
+def test_a_file_that_does_not_run_fails_naming_its_line(tmp_path):
+    answer = tmp_path / "broken.py"
+    answer.write_text("import numpy as np\n\ndef td_target(reward, next_q, terminated, gamma):\n"
+                      "    return reward + gamma * next_q.max(-1) * undefined_name\n")
+    code, out = run("td_target", answer)
+    assert code == 1 and "NameError" in out and "broken.py line 4" in out, out
+
+
+def test_a_file_without_the_definition_is_refused_naming_it(tmp_path):
+    answer = tmp_path / "empty.py"
+    answer.write_text("x = 1\n")
+    with pytest.raises(ValueError, match="empty.py defines no greedy_action, epsilon_greedy"):
+        run("epsilon_greedy", answer)
+
+
+def test_check_runs_from_any_folder_through_the_command_line(tmp_path):
+    env = os.environ | {"PYTHONPATH": str(ROOT)}       # importable; the cwd is elsewhere
+    def qlearn(*args):
+        return subprocess.run([sys.executable, "-m", "qlearn", "check", *args], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, timeout=120)
+    made = qlearn("huber_loss", "--template")
+    assert made.returncode == 0 and (tmp_path / "my_huber_loss.py").exists(), made.stderr
+    again = qlearn("huber_loss", "--template")
+    assert again.returncode == 2 and again.stderr.count("\n") == 1, again.stderr
+    assert "my_huber_loss.py already exists" in again.stderr
+    failed = qlearn("huber_loss", "--file", "my_huber_loss.py")
+    assert failed.returncode == 1 and "huber_loss: FAIL" in failed.stdout, failed.stdout
+    passed = qlearn("huber_loss")
+    assert passed.returncode == 0 and "huber_loss: PASS" in passed.stdout, passed.stdout
+
+
+def test_value_iteration_exercise_checks_the_function_qlearn_exports():
+    assert teaching.library_answers("value_iteration")["value_iteration"] is \
+        importlib.import_module("qlearn").value_iteration
+    assert np.isfinite(1.0)

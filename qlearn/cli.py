@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from qlearn import checkpoint, dqn, play, runs, tabular, teaching
+from qlearn import checkpoint, dqn, play, plots, runs, tabular, teaching
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
-from qlearn.plots import plot_learning_curve, plot_runs
+from qlearn.plots import plot_learning_curve
 from qlearn.snapshot import StopOnInterrupt, TrainingDiverged
 
 ALGOS = {"tabular": (tabular.TabularConfig, tabular.default_config),
@@ -122,8 +122,10 @@ def build_parser():
     ev.set_defaults(func=cmd_evaluate)
 
     pl = sub.add_parser("plot", help="learning curves of several runs on one figure",
-                        description="Learning curves (100-episode moving mean) of run folders; "
-                        "runs of the same algorithm and env are averaged, with their spread.")
+                        description="Learning curves (moving mean of the return) of run "
+                        "folders, each labelled by the setting that sets it apart (or its "
+                        "folder); runs that differ only in the seed are averaged, with their "
+                        "spread; the env's reference returns are drawn as lines.")
     pl.add_argument("runs", nargs="+", help="run folders")
     pl.add_argument("--out", required=True, help="the .png to write")
     pl.add_argument("--window", type=int, default=100, help="moving-mean window [default: 100]")
@@ -132,13 +134,13 @@ def build_parser():
     py = sub.add_parser("play", help="watch a trained agent; optionally save a GIF",
                         description="Run greedy episodes of a trained agent, printing each "
                         "step's Q-values; with --gif, save the first episode's frames beside "
-                        "its Q-values as an animation.")
+                        "its Q-values as an animation (the whole episode unless --max-frames).")
     py.add_argument("run", help="a run folder or its checkpoint.npz")
     py.add_argument("--episodes", type=int, default=1, help="episodes to run [default: 1]")
     py.add_argument("--seed", type=int, default=0, help="seed of the first reset [default: 0]")
     py.add_argument("--gif", help="write the first episode as this .gif")
-    py.add_argument("--max-frames", type=int, default=300,
-                    help="frames in the GIF at most [default: 300]")
+    py.add_argument("--max-frames", type=int, default=None,
+                    help="stop the GIF after this many steps [default: the whole episode]")
     py.set_defaults(func=cmd_play)
 
     ck = sub.add_parser("check", help="check an exercise you wrote yourself",
@@ -325,39 +327,68 @@ def cmd_evaluate(args):
 
 
 def cmd_plot(args):
-    curves = {}
+    if args.window < 1:
+        raise ValueError(f"--window {args.window} must be a positive integer")
+    out = plots.check_output_path(args.out, ".png", "--out")
+    configs, curves = [], []
     for run in map(Path, args.runs):
         try:
-            config = runs.read_json(run / "config.json")
-            returns = runs.read_returns_csv(run / "returns.csv")
+            configs.append(runs.read_json(run / "config.json"))
+            curves.append(runs.read_returns_csv(run / "returns.csv"))
         except (OSError, KeyError, ValueError) as e:
             raise ValueError(f"{run} is not a readable run folder ({e})") from None
-        variants = "+".join(f for f in ("double", "dueling", "prioritized") if config.get(f))
-        label = f"{config['algo']}{'-' + variants if variants else ''} {config['env']}"
-        curves.setdefault(label, []).append(returns)
-    out = Path(args.out)
-    if out.suffix.lower() != ".png":
-        raise ValueError(f"--out {out} must end in .png")
-    fig = plot_runs(curves, window=args.window)
-    checkpoint.atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))
-    print(f"wrote {out} ({sum(len(v) for v in curves.values())} runs, {len(curves)} curves)")
+    labels, title = plots.describe_runs(configs, [Path(r).name or r for r in args.runs])
+    grouped = {}
+    for label, returns in zip(labels, curves):
+        grouped.setdefault(label, []).append(returns)
+    reference = None
+    if len({c.get("env") for c in configs}) == 1:                 # draw what good is
+        c = configs[0]
+        gammas = {x.get("gamma") for x in configs}
+        env = make(c["env"], c.get("env_kwargs") or {})
+        reference = plots.reference_lines(c["env"], env, gammas.pop() if len(gammas) == 1
+                                          else None)
+    fig = plots.plot_runs(grouped, window=args.window, title=title, reference=reference)
+    try:
+        checkpoint.atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))
+    except OSError as e:
+        raise ValueError(f"--out {out}: {e.strerror}") from None
+    print(f"wrote {out} ({len(configs)} runs, {len(grouped)} curves)")
     return 0
 
 
 def cmd_play(args):
     if args.episodes < 1:
         raise ValueError(f"--episodes {args.episodes} must be a positive integer")
+    if args.max_frames is not None and args.max_frames < 1:
+        raise ValueError(f"--max-frames {args.max_frames} must be a positive integer "
+                         "(omit it to record the whole episode)")
+    if args.gif:
+        plots.check_output_path(args.gif, ".gif", "--gif")
     policy, env, header, q_values = load_agent(args.run,
                                                render_mode="rgb_array" if args.gif else None)
     if not args.gif and "ansi" in env.unwrapped.metadata.get("render_modes", []):
         config = from_dict(ALGOS[header["algo"]][0], header["config"])
         env = make_env(header["algo"], config, render_mode="ansi")   # RobotArm: text frames
+    names = play.action_names(env)
     for episode in range(args.episodes):
         seed = args.seed + episode
         if args.gif and episode == 0:
             frames, qs, ret = play.record_episode(policy, q_values, env, seed, args.max_frames)
-            play.write_gif(args.gif, frames, qs)
-            print(f"wrote {args.gif} ({len(frames)} frames)")
+            flags = [f for f in ("double", "dueling", "prioritized") if header["config"].get(f)]
+            title = (f"{plots.curve_title(header['env'], header['algo'], flags)}: greedy episode "
+                     f"(reset seed {seed}), return {ret:.2f}")
+            try:
+                play.write_gif(args.gif, frames, qs, names, title=title,
+                               legend=play.frame_legend(env))
+            except OSError as e:
+                raise ValueError(f"--gif {args.gif}: {e.strerror}") from None
+            if len(frames) < len(qs):
+                print(f"wrote {args.gif}: the first {len(frames)} of the episode's {len(qs)} "
+                      f"steps (stopped early by --max-frames {args.max_frames}; omit it for "
+                      "the whole episode)")
+            else:
+                print(f"wrote {args.gif}: the whole episode, {len(frames)} steps")
         else:
             obs, _ = env.reset(seed=seed)
             ret, done, t = 0.0, False, 0
@@ -366,7 +397,8 @@ def cmd_play(args):
                 if args.episodes == 1 and t < 20:
                     if env.render_mode == "ansi":
                         print(env.render(), "\n")
-                    print(f"  step {t:3d}  Q = {np.round(q_values(obs), 3)}  action {action}")
+                    print(f"  step {t:3d}  Q = {np.round(q_values(obs), 3)}  "
+                          f"action {action} ({names[action]})")
                 obs, reward, terminated, truncated, _ = env.step(action)
                 ret, done, t = ret + reward, terminated or truncated, t + 1
         print(f"episode {episode + 1}: return {ret:.2f}")

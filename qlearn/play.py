@@ -47,9 +47,12 @@ def action_names(env):
 
 
 def frame(env):
-    """The env's ``rgb_array`` image; for CartPole without pygame, its state to draw."""
+    """The env's ``rgb_array`` image (every other pixel if wider than 600), or for CartPole
+    without pygame its state to draw."""
     try:
-        return env.render()
+        image = env.render()                                   # (H, W, 3)
+        step = max(1, image.shape[1] // 300)       # <= ~300 px wide: 500 frames fit in memory
+        return image[::step, ::step]
     except DependencyNotInstalled:
         if env.spec is None or not env.spec.id.startswith("CartPole"):
             raise ValueError(f"rendering {env.spec.id if env.spec else env} needs "

@@ -232,3 +232,42 @@ def test_dqn_cli_on_another_env(tmp_path):
     qlearn("train", "dqn", "--env", "Acrobot-v1", "--steps", "400", "--learning-starts", "100",
            "--hidden", "8", "--eval-episodes", "1", "--out", "acro", cwd=tmp_path)
     assert json.loads((tmp_path / "acro" / "metrics.json").read_text())["env_steps"] == 400
+
+
+# ---- check, plot and play ------------------------------------------------------------------
+
+@pytest.mark.parametrize("args, fragment", [
+    (["plot", "{tab}", "--window", "-1", "--out", "c.png"], "--window -1 must be a positive"),
+    (["plot", "{tab}", "--out", "/etc/passwd/x.png"], "/etc/passwd is a file, not a folder"),
+    (["plot", "{tab}", "--out", "c.jpg"], "--out c.jpg must end in .png"),
+    (["play", "{tab}", "--max-frames", "0", "--gif", "a.gif"], "--max-frames 0 must be a"),
+    (["play", "{tab}", "--gif", "/etc/passwd/x.gif"], "/etc/passwd is a file, not a folder"),
+    (["play", "{tab}", "--gif", "a.png"], "--gif a.png must end in .gif"),
+    (["check", "no_such"], "no exercise called 'no_such'"),
+    (["check", "adam", "--file", "missing.py"], "--file missing.py: no such file"),
+])
+def test_bad_plot_play_check_input_is_one_line_exit_2_and_writes_nothing(args, fragment,
+                                                                         tabular_run, tmp_path):
+    args = [a.format(tab=tabular_run[1]) for a in args]
+    result = qlearn(*args, cwd=tmp_path, check=False)
+    assert_refused(result, fragment)
+    assert result.stderr.count("\n") == 1, result.stderr
+    assert list(tmp_path.iterdir()) == [], "a refused command must not write anything"
+
+
+def test_play_gif_holds_the_whole_episode_unless_capped_and_then_says_so(dqn_run, tmp_path):
+    from PIL import Image
+    out = qlearn("play", dqn_run[1], "--gif", "whole.gif", cwd=tmp_path).stdout
+    steps = int(out.split("the whole episode, ")[1].split(" steps")[0])
+    assert f"episode 1: return {steps:.2f}" in out           # CartPole: return = steps
+    with Image.open(tmp_path / "whole.gif") as gif:
+        assert gif.n_frames == steps
+    out = qlearn("play", dqn_run[1], "--gif", "cut.gif", "--max-frames", "5", cwd=tmp_path).stdout
+    assert f"the first 5 of the episode's {steps} steps" in out and "--max-frames" in out, out
+    with Image.open(tmp_path / "cut.gif") as gif:
+        assert gif.n_frames == 5
+
+
+def test_play_names_the_actions(tabular_run, tmp_path):
+    out = qlearn("play", tabular_run[1], cwd=tmp_path).stdout
+    assert any(f"({name})" in out for name in ("up", "right", "down", "left")), out

@@ -12,6 +12,7 @@ figure works on a headless machine and never touches pyplot's global state.
 
 import os
 
+import gymnasium as gym
 import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
@@ -55,12 +56,16 @@ def model_optimum(env, gamma, episodes=100, seed=0):
 
 def reference_lines(env_id, env=None, gamma=None):
     """``[(return, label)]`` worth drawing on ``env_id``'s learning curve: the known maximum
-    and solved threshold, else (given ``env`` with a model and ``gamma``) the optimum."""
+    and solved threshold; else, given ``env`` with a model and ``gamma``, the optimum; else
+    the ``reward_threshold`` of the env's gymnasium spec, if it has one."""
     if env_id in REFERENCE_RETURNS:
         return list(REFERENCE_RETURNS[env_id])
     if env is not None and gamma is not None and hasattr(env.unwrapped, "model"):
         y = model_optimum(env, gamma)
         return [(y, f"optimal policy ({y:.2f}, value iteration)")]
+    spec = gym.registry.get(env_id)                          # other envs: their own threshold
+    if spec is not None and spec.reward_threshold is not None:
+        return [(float(spec.reward_threshold), f"solved ({spec.reward_threshold:g})")]
     return []
 
 

@@ -55,6 +55,11 @@ def test_known_solved_thresholds(env_id, y):
     assert list(horizontal_lines(plot_learning_curve([0.0], env=env_id).axes[0]).values()) == [y]
 
 
+def test_other_envs_fall_back_to_their_gymnasium_threshold():
+    assert reference_lines("FrozenLake-v1") == [(0.7, "solved (0.7)")]      # its spec's 0.70
+    assert reference_lines("Pendulum-v1") == []                              # none known
+
+
 def test_robot_arm_reference_is_the_optimal_return_worked_by_hand():
     # From (0, 0) to (5, 5), up and right in turn: each step's reward is -distance left.
     cells = [(1, 0), (1, 1), (2, 1), (2, 2), (3, 2), (3, 3), (4, 3), (4, 4), (5, 4), (5, 5)]

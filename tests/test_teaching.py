@@ -11,7 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from qlearn import teaching
@@ -155,6 +154,32 @@ def test_an_adam_that_rebinds_params_instead_of_updating_them_fails(tmp_path):
     assert code == 1 and "update the caller's arrays in place" in out, out
 
 
+SCRATCH_DENSE = '''
+import numpy as np
+
+class Dense:
+    def __init__(self, n_in, n_out, *, rng, dtype=np.float32):
+        self.params = [rng.normal(size=(n_in, n_out)).astype(dtype), np.zeros(n_out, dtype)]
+        self.grads = [np.zeros_like(p) for p in self.params]
+
+    def forward(self, x):
+        self.x = x
+        return x @ self.params[0] + self.params[1]
+
+    def backward(self, dy):
+        self.grads[0][...] = self.x.T @ dy
+        self.grads[1][...] = dy.sum(axis=0)
+        return dy @ self.params[0].T
+'''
+
+
+def test_a_dense_written_from_scratch_passes(tmp_path):
+    answer = tmp_path / "scratch_dense.py"
+    answer.write_text(SCRATCH_DENSE)
+    code, out = run("dense_backward", answer)
+    assert code == 0, out
+
+
 def test_template_names_the_signature_and_refuses_to_overwrite(tmp_path):
     path = teaching.write_template("td_target", tmp_path / "mine.py")
     text = path.read_text()
@@ -200,4 +225,3 @@ def test_check_runs_from_any_folder_through_the_command_line(tmp_path):
 def test_value_iteration_exercise_checks_the_function_qlearn_exports():
     assert teaching.library_answers("value_iteration")["value_iteration"] is \
         importlib.import_module("qlearn").value_iteration
-    assert np.isfinite(1.0)

@@ -352,7 +352,7 @@ def cmd_plot(args):
     try:
         checkpoint.atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))
     except OSError as e:
-        raise ValueError(f"--out {out}: {e.strerror}") from None
+        raise ValueError(f"--out {out}: cannot write it ({e.strerror})") from None
     print(f"wrote {out} ({len(configs)} runs, {len(grouped)} curves)")
     return 0
 
@@ -382,7 +382,7 @@ def cmd_play(args):
                 play.write_gif(args.gif, frames, qs, names, title=title,
                                legend=play.frame_legend(env))
             except OSError as e:
-                raise ValueError(f"--gif {args.gif}: {e.strerror}") from None
+                raise ValueError(f"--gif {args.gif}: cannot write it ({e.strerror})") from None
             if len(frames) < len(qs):
                 print(f"wrote {args.gif}: the first {len(frames)} of the episode's {len(qs)} "
                       f"steps (stopped early by --max-frames {args.max_frames}; omit it for "

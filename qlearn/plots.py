@@ -10,7 +10,7 @@ figures) or on a new :class:`matplotlib.figure.Figure` that needs no display: sa
 figure works on a headless machine and never touches pyplot's global state.
 """
 
-import os
+import tempfile
 
 import gymnasium as gym
 import numpy as np
@@ -172,7 +172,8 @@ def describe_runs(configs, folders):
 
 def check_output_path(path, suffix, flag):
     """Refuse, before any work, an output file that cannot be written: wrong suffix, a
-    parent that is a file, or a folder without write permission."""
+    parent that is a file, or a folder where a file cannot be created (read-only, no
+    permission)."""
     from pathlib import Path
     path = Path(path)
     if path.suffix.lower() != suffix:
@@ -184,8 +185,10 @@ def check_output_path(path, suffix, flag):
         parent = parent.parent
     if not parent.is_dir():
         raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{flag} {path}: no permission to write in {parent}")
+    try:
+        tempfile.TemporaryFile(dir=parent).close()         # the honest test: try it
+    except OSError as e:
+        raise ValueError(f"{flag} {path}: cannot write in {parent} ({e.strerror})") from None
     return path
 
 

@@ -85,6 +85,11 @@ METHOD_DOCS = {       # what a method must do, where the library's own docstring
     "PrioritizedReplayBuffer.sample": "``batch_size`` transitions drawn with probability P(i) "
                                       "(stratified, ``self.tree``),\nreturned as "
                                       "``self._batch(idx, weights)`` with float32 weights w_i.",
+    "DQNAgent.targets": "``y`` (B,) for each row of ``batch`` (a ``qlearn.replay.Batch``):\n"
+                        "``r + gamma (1 - terminated) max_a' Q_target(s', a')`` with "
+                        "``self.target.forward``;\nwith ``self.config.double`` the online net "
+                        "(``self.online``) picks a'; ``batch.discount``\n(gamma^m of n-step "
+                        "rows) replaces ``self.config.gamma`` when it is not None.",
     "DiscretizeObservation.observation": "The bin index of each dimension of ``observation``, "
                                          "as int64; ``self.low``,\n``self.high`` and "
                                          "``self.bins`` are arrays, one entry per dimension.",
@@ -151,9 +156,11 @@ def template_text(name):
              f"Check it with:  python -m qlearn check {name} --file THIS_FILE.py\n"
              'The library is not touched: the check imports this file.\n"""\n\n'
              "import numpy as np\n"]
+    subclass = methods and "__init__" not in methods
+    if name in TEMPLATE_IMPORTS or subclass:
+        parts.append("\n")
     if name in TEMPLATE_IMPORTS:
         parts.append(TEMPLATE_IMPORTS[name] + "\n")
-    subclass = methods and "__init__" not in methods
     if subclass:
         parts.append(f"from {lib[names[0]].__module__} import {names[0]} as Library{names[0]}\n")
     for n in names:

@@ -1,6 +1,8 @@
 """qlearn/plots.py: what a learner reads off each figure (lines, labels, title, legend
 placement, reference values), read back from the figure object."""
 
+import os
+
 import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -131,3 +133,16 @@ def test_binary_policy_map_has_a_two_colour_legend_not_a_colorbar():
 def test_unwritable_outputs_are_refused_before_any_work(path, fragment):
     with pytest.raises(ValueError, match=fragment):
         check_output_path(path, ".png", "--out")
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
+                    reason="root may write in a read-only folder")
+def test_a_read_only_folder_is_refused(tmp_path):
+    folder = tmp_path / "read_only"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        with pytest.raises(ValueError, match="cannot write in"):
+            check_output_path(folder / "c.png", ".png", "--out")
+    finally:
+        folder.chmod(0o700)

@@ -165,7 +165,7 @@ def describe_runs(configs, folders):
         seeds = sorted(m[0].get("seed") for m in members)
         labels[k] = text + (f" (seed {seeds[0]})" if len(seeds) == 1 else
                             f" ({len(seeds)} seeds: {', '.join(map(str, seeds))})")
-    envs, algos = {c.get("env") for c in configs}, {name(c) for c in configs}
+    envs, algos = {c.get("env") for c in configs}, {c.get("algo", "?") for c in configs}
     title = (f"{algos.pop()} on " if len(algos) == 1 else "") + ", ".join(sorted(map(str, envs)))
     return [labels[key(c)] for c in configs], f"Learning curves: {title}"
 

@@ -106,6 +106,8 @@ def test_describe_runs_groups_seeds_and_names_what_differs():
     assert title == "Learning curves: dqn on CartPole-v1"
     labels, _ = describe_runs([config(), config(seed=4)], ["runs/a", "runs/b"])
     assert labels == ["runs/a, runs/b (2 seeds: 0, 4)"] * 2
+    _, title = describe_runs([config(), config(double=True)], ["d", "dd"])
+    assert title == "Learning curves: dqn on CartPole-v1"
     labels, title = describe_runs([config(), config(double=True), config(algo="tabular")],
                                   ["d", "dd", "t"])
     assert labels == ["dqn on CartPole-v1: d (seed 0)",

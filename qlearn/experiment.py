@@ -21,7 +21,7 @@ import numpy as np
 from qlearn import checkpoint, dqn, runs, tabular
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
-from qlearn.plots import plot_learning_curve
+from qlearn.plots import VARIANT_FLAGS, plot_learning_curve, reference_lines
 from qlearn.rollout import evaluate
 from qlearn.run import TrainingDiverged, arrays_of, load_arrays
 
@@ -201,7 +201,7 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
             run = e.result
             checkpoint.save(out / "checkpoint.npz", arrays_of(run.components),
                             diverged=str(e), **header)
-            _write_history(out, algo, config, run, {"diverged": str(e)}, wall)
+            _write_history(out, algo, config, run, {"diverged": str(e)}, wall, env)
             raise ValueError(f"training stopped: {e}. What was learned so far is in "
                              f"{out}/") from None
         wall = wall_before + time.perf_counter() - t0
@@ -209,7 +209,7 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
             arrays, meta = result.snapshot
             checkpoint.save(out / "checkpoint.npz", arrays, resume=meta, wall_seconds=wall,
                             **header)
-            _write_history(out, algo, config, result, {"interrupted": True}, wall)
+            _write_history(out, algo, config, result, {"interrupted": True}, wall, env)
             print(f"stopped after {result.env_steps} env steps; saved to {out}/. "
                   f"Continue with: python -m qlearn train --resume {out}")
             return 130
@@ -219,7 +219,7 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
                    "eval_std_return": float(returns.std()),
                    "eval_episodes": config.eval_episodes}
         checkpoint.save(out / "checkpoint.npz", arrays_of(spec.learner(result)), **header)
-        _write_history(out, algo, config, result, metrics, wall)
+        _write_history(out, algo, config, result, metrics, wall, env)
     print(f"greedy evaluation over {config.eval_episodes} episodes: "
           f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
     print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
@@ -227,12 +227,15 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
     return 0
 
 
-def _write_history(out, algo, config, result, metrics, wall):
+def _write_history(out, algo, config, result, metrics, wall, env):
     metrics = metrics | {"episodes": len(result.returns), "env_steps": result.env_steps,
                          "wall_seconds": round(wall, 3)}
     runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
     runs.write_json(out / "metrics.json", metrics)
-    fig = plot_learning_curve(result.returns, title=f"{algo} on {config.env}")
+    fig = plot_learning_curve(
+        result.returns, env=config.env, algo=algo, seed=config.seed,
+        variants=[f for f in VARIANT_FLAGS if getattr(config, f, False)],
+        reference=reference_lines(config.env, env, config.gamma))
     checkpoint.atomic_write(out / "learning_curve.png",
                             lambda f: fig.savefig(f, format="png", dpi=100))
 

@@ -4,10 +4,20 @@ backward pass written out beside each forward pass.
 Every layer speaks one small protocol:
 
 - ``forward(x) -> y`` computes the output and caches what backward needs;
+- ``predict(x) -> y`` returns exactly what ``forward`` returns and stores nothing, so a
+  target-network forward or an acting step between ``forward`` and ``backward`` cannot
+  disturb the cache that ``backward`` needs;
 - ``backward(dy) -> dx`` takes dL/dy, **sets** (does not add to) the layer's gradients
   and returns dL/dx;
 - ``params`` and ``grads`` are lists of arrays of the same shapes; optimizers update
   ``params`` in place, so a network's weights are always plain arrays you can look at.
+
+:class:`Sequential` stores all of its layers' parameters in **one flat vector**
+``flat_params`` (and the gradients in ``flat_grads``): each ``params[i]`` is a view, a
+window onto a stretch of that vector, with the layer's shape. Reading and writing
+``W`` is unchanged, but whatever treats all parameters alike (Adam, gradient clipping, a
+target-network copy) can then be one array operation on the flat vector instead of one
+per layer: pass ``[net.flat_params]`` / ``[net.flat_grads]`` where a list is expected.
 
 Shapes use ``B`` for the batch and ``D``, ``H``, ``A`` for input, hidden and action sizes.
 References: He et al. 2015 (init for ReLU), Glorot & Bengio 2010, Wang et al. 2016
@@ -21,12 +31,21 @@ References: He et al. 2015 (init for ReLU), Glorot & Bengio 2010, Wang et al. 20
 >>> dx = net.backward(np.ones_like(q))
 >>> [g.shape for g in net.grads]
 [(4, 8), (8,), (8, 2), (2,)]
+>>> net.flat_grads.shape, np.shares_memory(net.grads[2], net.flat_grads)
+((58,), True)
 """
 
 import numpy as np
 
-from qlearn import checkpoint
-from qlearn.checkpoint import CheckpointError
+
+def _check_rng(rng):
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng={rng!r} must be a numpy Generator, e.g. np.random.default_rng(0)")
+
+
+def _not_yet(layer):
+    return ValueError(f"{type(layer).__name__}.backward(dy) called before forward(x): there is "
+                      "no cached input to differentiate at (predict() caches nothing)")
 
 
 class Dense:
@@ -47,6 +66,7 @@ class Dense:
     param_names = ("W", "b")
 
     def __init__(self, in_features, out_features, *, rng, init="he", dtype=np.float32):
+        _check_rng(rng)
         if init == "he":
             w = rng.normal(0.0, np.sqrt(2.0 / in_features), (in_features, out_features))
         elif init == "glorot":
@@ -58,18 +78,28 @@ class Dense:
         else:
             raise ValueError(f"init={init!r}; valid: 'he', 'glorot', 'pytorch'")
         b = rng.uniform(-k, k, out_features) if init == "pytorch" else np.zeros(out_features)
-        self.W = w.astype(dtype)                                 # (in, out)
-        self.b = b.astype(dtype)                                 # (out,)
-        self.dW, self.db = np.zeros_like(self.W), np.zeros_like(self.b)
-        self.params, self.grads = [self.W, self.b], [self.dW, self.db]
+        self.bind([w.astype(dtype), b.astype(dtype)],                # (in, out), (out,)
+                  [np.zeros((in_features, out_features), dtype), np.zeros(out_features, dtype)])
+        self.x = None
+
+    def bind(self, params, grads):
+        """Use these arrays as ``[W, b]`` and ``[dW, db]`` from now on (Sequential hands
+        every layer views into its flat vectors)."""
+        (self.W, self.b), (self.dW, self.db) = params, grads
+        self.params, self.grads = list(params), list(grads)
 
     def forward(self, x):
         self.x = x                                               # (B, in), kept for dW
+        return self.predict(x)
+
+    def predict(self, x):
         y = x @ self.W                                           # (B, out)
-        y += self.b
+        y += self.b                                              # in place: no second (B, out) array
         return y
 
     def backward(self, dy):
+        if self.x is None:
+            raise _not_yet(self)
         np.matmul(self.x.T, dy, out=self.dW)                     # (in, out)
         np.sum(dy, axis=0, out=self.db)                          # (out,)
         return dy @ self.W.T                                     # (B, in)
@@ -82,12 +112,21 @@ class ReLU:
 
     def __init__(self):
         self.params, self.grads = [], []
+        self.y = None
+
+    def bind(self, params, grads):
+        pass                                                     # nothing to learn
 
     def forward(self, x):
-        self.y = np.maximum(x, 0)                               # (B, H)
+        self.y = self.predict(x)                                 # (B, H)
         return self.y
 
+    def predict(self, x):
+        return np.maximum(x, 0)                                  # (B, H)
+
     def backward(self, dy):
+        if self.y is None:
+            raise _not_yet(self)
         return dy * (self.y > 0)
 
 
@@ -110,13 +149,22 @@ class DuelingHead:
     def __init__(self, in_features, n_actions, *, rng, init="he", dtype=np.float32):
         self.value = Dense(in_features, 1, rng=rng, init=init, dtype=dtype)
         self.advantage = Dense(in_features, n_actions, rng=rng, init=init, dtype=dtype)
-        self.params = self.value.params + self.advantage.params
-        self.grads = self.value.grads + self.advantage.grads
+        self.bind(self.value.params + self.advantage.params,
+                  self.value.grads + self.advantage.grads)
+
+    def bind(self, params, grads):
+        self.value.bind(params[:2], grads[:2])
+        self.advantage.bind(params[2:], grads[2:])
+        self.params, self.grads = list(params), list(grads)
 
     def forward(self, h):
         self.v = self.value.forward(h)                           # (B, 1)
         self.a = self.advantage.forward(h)                       # (B, A)
         return self.v + self.a - self.a.mean(axis=-1, keepdims=True)   # (B, A)
+
+    def predict(self, h):
+        v, a = self.value.predict(h), self.advantage.predict(h)  # (B, 1), (B, A)
+        return v + a - a.mean(axis=-1, keepdims=True)            # eq. 9, as in forward
 
     def backward(self, dq):
         dv = dq.sum(axis=1, keepdims=True)                       # (B, 1)
@@ -125,16 +173,40 @@ class DuelingHead:
 
 
 class Sequential:
-    """Layers applied in order; backward runs them in reverse (the chain rule)."""
+    """Layers applied in order; backward runs them in reverse (the chain rule).
+
+    The layers' parameters are moved into one flat vector ``flat_params`` and the
+    gradients into ``flat_grads``; ``params[i]`` and ``grads[i]`` are views (windows of
+    the layer's shape) onto them, so ``net.params[0] += 1`` changes ``flat_params`` too.
+    """
 
     def __init__(self, *layers):
         self.layers = list(layers)
-        self.params = [p for layer in self.layers for p in layer.params]
-        self.grads = [g for layer in self.layers for g in layer.grads]
+        params = [p for layer in self.layers for p in layer.params]
+        if len({p.dtype for p in params}) > 1:
+            raise TypeError(f"layers mix dtypes {sorted({str(p.dtype) for p in params})}")
+        self.flat_params = np.concatenate([p.ravel() for p in params] or [np.zeros(0)])
+        self.flat_grads = np.zeros_like(self.flat_params)
+        self.params, self.grads, start = [], [], 0
+        for p in params:                                         # consecutive windows, no copy
+            self.params.append(self.flat_params[start:start + p.size].reshape(p.shape))
+            self.grads.append(self.flat_grads[start:start + p.size].reshape(p.shape))
+            start += p.size
+        start = 0
+        for layer in self.layers:                                # each layer gets its views
+            n = len(layer.params)
+            layer.bind(self.params[start:start + n], self.grads[start:start + n])
+            start += n
 
     def forward(self, x):
         for layer in self.layers:
             x = layer.forward(x)
+        return x
+
+    def predict(self, x):
+        """``forward(x)``'s result, computed without caching anything."""
+        for layer in self.layers:
+            x = layer.predict(x)
         return x
 
     def backward(self, dy):
@@ -148,10 +220,12 @@ class Sequential:
                 for name in layer.param_names]
 
 
-def MLP(sizes, *, rng, init="he", dtype=np.float32, dueling=False):
+def MLP(sizes, *, rng=None, init="he", dtype=np.float32, dueling=False):
     """``Dense -> ReLU -> ... -> Dense`` through ``sizes``, e.g. ``MLP([4, 64, 64, 2])``:
     4 inputs, two hidden layers of 64, 2 outputs. With ``dueling=True`` the last Dense is
-    replaced by a :class:`DuelingHead` of ``sizes[-1]`` actions."""
+    replaced by a :class:`DuelingHead` of ``sizes[-1]`` actions. ``rng`` (a
+    ``np.random.Generator``) draws the initial weights and is required."""
+    _check_rng(rng)
     sizes = [int(s) for s in sizes]
     if len(sizes) < 2 or min(sizes) < 1:
         raise ValueError(f"sizes={sizes} needs at least an input and an output size, all >= 1")
@@ -164,8 +238,9 @@ def MLP(sizes, *, rng, init="he", dtype=np.float32, dueling=False):
 
 
 def hard_update(target_params, params):
-    """``target <- online``, in place (DQN's periodic target-network sync)."""
-    for t, p in zip(target_params, params):
+    """``target <- online``, in place (DQN's periodic target-network sync). Pass
+    ``[target.flat_params], [online.flat_params]`` for one copy instead of one per array."""
+    for t, p in zip(target_params, params, strict=True):
         t[...] = p
 
 
@@ -173,7 +248,7 @@ def soft_update(target_params, params, tau):
     """Polyak averaging ``target <- (1 - tau) * target + tau * online``, in place."""
     if not 0.0 < tau <= 1.0:
         raise ValueError(f"tau={tau!r} must be in (0, 1]")
-    for t, p in zip(target_params, params):
+    for t, p in zip(target_params, params, strict=True):
         t *= 1.0 - tau
         t += tau * p
 
@@ -185,7 +260,8 @@ def state_dict(net, prefix=""):
 
 def load_state_dict(net, arrays, prefix=""):
     """Copy ``arrays`` into the network's parameters, after checking that every name is
-    there with the right shape; the error lists what does not match."""
+    there with the right shape; the ``ValueError`` lists what does not fit, and nothing
+    is changed then."""
     problems = []
     for name, p in zip(net.param_names(), net.params):
         a = arrays.get(prefix + name)
@@ -197,21 +273,6 @@ def load_state_dict(net, arrays, prefix=""):
     extra = sorted(k for k in arrays if k.startswith(prefix) and k not in expected)
     problems += [f"unexpected {k}" for k in extra]
     if problems:
-        raise CheckpointError("the saved parameters do not fit this network: "
-                              + "; ".join(problems))
+        raise ValueError("the saved parameters do not fit this network: " + "; ".join(problems))
     for name, p in zip(net.param_names(), net.params):
         p[...] = arrays[prefix + name]
-
-
-def save_params(path, net, **header):
-    """Write the network's parameters to ``path`` (``.npz``, atomically, no pickle)."""
-    checkpoint.save(path, state_dict(net), algo=header.pop("algo", "params"),
-                    env=header.pop("env", None), config=header.pop("config", {}), **header)
-
-
-def load_params(path, net):
-    """Load parameters saved by :func:`save_params` into ``net``; names and shapes are
-    checked first and nothing is changed if they do not fit."""
-    arrays, header = checkpoint.load(path)
-    load_state_dict(net, arrays)
-    return header

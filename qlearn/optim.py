@@ -19,15 +19,55 @@ exactly ``lr``, whatever the scale of its gradient.
 >>> opt.step([np.array([1000.0, -0.001])])
 >>> p[0].round(4).tolist()        # each moved by ~lr against its gradient's sign
 [0.9, -1.9]
+
+Speed, for a network whose parameters live in one flat vector (``qlearn.nn.Sequential``):
+``Adam`` keeps ``m`` and ``v`` as flat vectors too and, when the parameters are windows
+onto one flat vector, updates that vector directly, so each line of Algorithm 1 is one
+NumPy call on one array however many layers there are, written into arrays allocated
+once (``out=``) rather than into fresh temporaries each step. Pass ``[net.flat_grads]``
+to ``step`` (and to :func:`clip_grad_norm`) to skip gathering the gradients as well.
 """
+
+import math
 
 import numpy as np
 
 
+def _check_params(params):
+    if len(params) == 0:
+        raise ValueError("params is empty: nothing to optimize (pass net.params)")
+    for i, p in enumerate(params):
+        if not (isinstance(p, np.ndarray) and p.dtype.kind == "f"):
+            raise TypeError(f"params[{i}] is {type(p).__name__} "
+                            f"{getattr(p, 'dtype', '')}; expected a float NumPy array")
+
+
+def _check_lr(lr):
+    if isinstance(lr, bool) or not (isinstance(lr, (int, float, np.floating)) and 0 < lr < math.inf):
+        raise ValueError(f"lr={lr!r} must be a finite number > 0")
+
+
+def flat_view(arrays):
+    """The 1-D array that ``arrays`` tile, back to back and in order, or None: for
+    ``net.params`` of a :class:`qlearn.nn.Sequential` that is ``net.flat_params``."""
+    if len(arrays) == 1 and arrays[0].flags.c_contiguous:
+        return arrays[0].reshape(-1)
+    base = arrays[0].base
+    if base is None or base.ndim != 1 or not base.flags.c_contiguous:
+        return None
+    address, end = base.__array_interface__["data"][0], 0
+    for a in arrays:
+        if (a.base is not base or not a.flags.c_contiguous
+                or a.__array_interface__["data"][0] != address + end * base.itemsize):
+            return None
+        end += a.size
+    return base if end == base.size else None
+
+
 class SGD:
     def __init__(self, params, lr):
-        if not lr > 0:
-            raise ValueError(f"lr={lr!r} must be > 0")
+        _check_params(params)
+        _check_lr(lr)
         self.params, self.lr = params, lr
 
     def step(self, grads):
@@ -37,11 +77,14 @@ class SGD:
 
 class Adam:
     def __init__(self, params, lr=1e-3, beta1=0.9, beta2=0.999, eps=1e-8):
-        if not lr > 0:
-            raise ValueError(f"lr={lr!r} must be > 0")
+        _check_params(params)
+        _check_lr(lr)
         for name, beta in (("beta1", beta1), ("beta2", beta2)):
             if not 0.0 <= beta < 1.0:
                 raise ValueError(f"{name}={beta!r} must be in [0, 1)")
+        if not 0.0 < eps < math.inf:
+            raise ValueError(f"eps={eps!r} must be a finite number > 0 (it keeps "
+                             "m / (sqrt(v) + eps) finite where v = 0)")
         self.params, self.lr, self.beta1, self.beta2, self.eps = params, lr, beta1, beta2, eps
         # m and v are single flat vectors over all parameters: one array op per line of
         # Algorithm 1 instead of one per parameter array (6x fewer NumPy calls for an MLP).
@@ -50,23 +93,40 @@ class Adam:
         self.m = np.zeros(int(ends[-1]), dtype=params[0].dtype)
         self.v = np.zeros_like(self.m)
         self.t = 0
+        # Scratch vectors allocated once and reused (out=): at 512 hidden units each is
+        # ~1 MB, and fresh ones every step cost more than the arithmetic (new pages
+        # from the OS each time). The flat parameter vector, when there is one, is
+        # updated in a single call.
+        self._g, self._tmp = np.empty_like(self.m), np.empty_like(self.m)
+        self._flat = flat_view(params)
 
     def step(self, grads):
         self.t += 1
-        g = np.concatenate([g.ravel() for g in grads])              # all gradients, flat
-        m, v, b1, b2 = self.m, self.v, self.beta1, self.beta2
+        if len(grads) == 1:                                         # [net.flat_grads]
+            g = grads[0].reshape(-1)
+        else:                                                       # all gradients, flat
+            g = np.concatenate([g.ravel() for g in grads], out=self._g)
+        m, v, b1, b2, tmp = self.m, self.v, self.beta1, self.beta2, self._tmp
         m *= b1
-        m += (1.0 - b1) * g
+        m += np.multiply(g, 1.0 - b1, out=tmp)                      # m = b1 m + (1 - b1) g
         v *= b2
-        v += (1.0 - b2) * (g * g)
+        tmp = np.multiply(g, g, out=tmp)
+        tmp *= 1.0 - b2
+        v += tmp                                                    # v = b2 v + (1 - b2) g^2
         # The bias corrections folded into one step size (Kingma & Ba, end of section 2):
         # lr * m_hat / (sqrt(v_hat) + eps) == step_size * m / (sqrt(v) + eps_hat).
         c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t
-        step_size, eps_hat = self.lr * np.sqrt(c2) / c1, self.eps * np.sqrt(c2)
-        update = m / (np.sqrt(v) + eps_hat)
+        # Python floats, not NumPy float64 scalars, so float32 arrays stay float32.
+        step_size, eps_hat = self.lr * math.sqrt(c2) / c1, self.eps * math.sqrt(c2)
+        update = np.sqrt(v, out=tmp)
+        update += eps_hat
+        np.divide(m, update, out=update)                            # m / (sqrt(v) + eps_hat)
         update *= step_size
-        for p, sl in zip(self.params, self._slices):
-            p -= update[sl].reshape(p.shape)
+        if self._flat is not None:
+            self._flat -= update                                    # every parameter at once
+        else:
+            for p, sl in zip(self.params, self._slices):
+                p -= update[sl].reshape(p.shape)
 
     def state(self):
         """Arrays to checkpoint (``m``, ``v``, ``t``) so a resumed run is identical."""
@@ -79,7 +139,10 @@ class Adam:
 
 def clip_grad_norm(grads, max_norm):
     """Scale all gradients in place so their global L2 norm is at most ``max_norm``;
-    returns the norm before clipping."""
+    returns the norm before clipping. ``[net.flat_grads]`` makes it one dot product."""
+    if not 0.0 < max_norm < math.inf:
+        raise ValueError(f"max_norm={max_norm!r} must be a finite number > 0 "
+                         "(0 or less would flip or zero the gradient)")
     total = float(np.sqrt(sum(float(np.vdot(g, g)) for g in grads)))
     if total > max_norm:
         scale = max_norm / (total + 1e-12)

@@ -3,11 +3,10 @@
 import numpy as np
 import pytest
 
-from qlearn.checkpoint import CheckpointError
 from qlearn.gradcheck import check_layer, numerical_gradient, relative_error
 from qlearn.losses import mse_loss
-from qlearn.nn import (MLP, Dense, DuelingHead, ReLU, Sequential, hard_update, load_params,
-                       save_params, soft_update)
+from qlearn.nn import (MLP, Dense, DuelingHead, ReLU, Sequential, hard_update, load_state_dict,
+                       soft_update, state_dict)
 
 TOL = 1e-6
 
@@ -147,28 +146,31 @@ def test_hard_and_soft_update():
         soft_update(target.params, online.params, tau=0)
 
 
-def test_save_load_bit_for_bit(tmp_path):
+def test_state_dict_round_trip_through_an_npz_file_bit_for_bit(tmp_path):
     rng = np.random.default_rng(12)
     net, other = MLP([4, 8, 2], rng=rng, dueling=True), MLP([4, 8, 2], rng=rng, dueling=True)
-    save_params(tmp_path / "net.npz", net)
-    load_params(tmp_path / "net.npz", other)
+    np.savez(tmp_path / "net.npz", **state_dict(net, prefix="online."))
+    with np.load(tmp_path / "net.npz", allow_pickle=False) as saved:
+        load_state_dict(other, dict(saved), prefix="online.")
     for p, q in zip(net.params, other.params):
         np.testing.assert_array_equal(p, q)
         assert p.dtype == q.dtype
+    np.testing.assert_array_equal(other.flat_params, net.flat_params)   # the views were written
 
 
-def test_load_refuses_wrong_shape_and_missing_array(tmp_path):
+def test_load_refuses_wrong_shape_and_missing_array_and_changes_nothing():
     rng = np.random.default_rng(13)
-    save_params(tmp_path / "small.npz", MLP([4, 8, 2], rng=rng))
+    small = state_dict(MLP([4, 8, 2], rng=rng))
     bigger = MLP([4, 16, 2], rng=rng)
     before = [p.copy() for p in bigger.params]
-    with pytest.raises(CheckpointError, match=r"0\.W has shape \(4, 8\), the network needs \(4, 16\)"):
-        load_params(tmp_path / "small.npz", bigger)
+    with pytest.raises(ValueError, match=r"0\.W has shape \(4, 8\), the network needs \(4, 16\)"):
+        load_state_dict(bigger, small)
     for p, b in zip(bigger.params, before):                   # nothing half-loaded
         np.testing.assert_array_equal(p, b)
-    deeper = MLP([4, 8, 8, 2], rng=rng)
-    with pytest.raises(CheckpointError, match=r"missing 4\.W"):
-        load_params(tmp_path / "small.npz", deeper)
+    with pytest.raises(ValueError, match=r"missing 4\.W"):
+        load_state_dict(MLP([4, 8, 8, 2], rng=rng), small)
+    with pytest.raises(ValueError, match=r"unexpected 4\.W"):
+        load_state_dict(MLP([4, 8, 2], rng=rng), state_dict(MLP([4, 8, 8, 2], rng=rng)))
 
 
 def test_sequential_param_names_follow_layers():
@@ -181,3 +183,92 @@ def test_sequential_param_names_follow_layers():
 def test_bad_sizes_are_refused():
     with pytest.raises(ValueError, match=r"sizes=\[4\]"):
         MLP([4], rng=np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_predict_equals_forward_bit_for_bit(dueling):
+    rng = np.random.default_rng(15)
+    net = MLP([4, 16, 16, 3], rng=rng, dueling=dueling)
+    x = rng.normal(size=(7, 4)).astype(np.float32)
+    np.testing.assert_array_equal(net.predict(x), net.forward(x))
+    np.testing.assert_array_equal(net.predict(x[2]), net.forward(x[2]))    # one observation
+    assert net.predict(x).dtype == np.float32
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_predict_between_forward_and_backward_leaves_the_gradients_unchanged(dueling):
+    # A target-network forward or an acting step on the same net must not disturb the
+    # cache backward differentiates at: same gradients as forward-then-backward alone.
+    rng = np.random.default_rng(16)
+    net = MLP([4, 12, 12, 2], rng=rng, dtype=np.float64, dueling=dueling)
+    x, other = rng.normal(size=(6, 4)), rng.normal(size=(6, 4))
+    dq = rng.normal(size=(6, 2))
+    net.forward(x)
+    dx_alone = net.backward(dq).copy()
+    grads_alone = net.flat_grads.copy()
+    net.forward(x)
+    net.predict(other)
+    net.predict(other[0])
+    np.testing.assert_array_equal(net.backward(dq), dx_alone)
+    np.testing.assert_array_equal(net.flat_grads, grads_alone)
+    net.forward(other)                                  # while forward does move the cache
+    net.backward(dq)
+    assert not np.array_equal(net.flat_grads, grads_alone)
+
+
+def test_params_and_grads_are_views_into_one_flat_vector_each():
+    rng = np.random.default_rng(17)
+    net = MLP([3, 5, 4, 2], rng=rng, dueling=True)
+    sizes = [p.size for p in net.params]
+    assert net.flat_params.shape == net.flat_grads.shape == (sum(sizes),)
+    np.testing.assert_array_equal(net.flat_params,
+                                  np.concatenate([p.ravel() for p in net.params]))
+    net.params[2][0, 0] = 42.0                          # writing a view writes the vector
+    assert net.flat_params[sizes[0] + sizes[1]] == 42.0
+    assert net.layers[2].W is net.params[2]             # the layer computes with the view
+    net.forward(rng.normal(size=(3, 3)).astype(np.float32))
+    net.backward(np.ones((3, 2), np.float32))
+    np.testing.assert_array_equal(net.flat_grads,
+                                  np.concatenate([g.ravel() for g in net.grads]))
+    assert net.layers[-1].advantage.dW is net.grads[-2]
+
+
+def test_backward_sets_rather_than_accumulates():
+    rng = np.random.default_rng(18)
+    net = MLP([3, 6, 2], rng=rng, dtype=np.float64)
+    x, dq = rng.normal(size=(4, 3)), rng.normal(size=(4, 2))
+    net.forward(x)
+    net.backward(dq)
+    first = net.flat_grads.copy()
+    net.backward(dq)
+    np.testing.assert_array_equal(net.flat_grads, first)
+    W1, b1, W2, _ = net.params                          # dW2 = relu(x W1 + b1).T @ dq
+    np.testing.assert_allclose(net.grads[2], np.maximum(x @ W1 + b1, 0).T @ dq, rtol=1e-12)
+
+
+def test_hard_and_soft_update_on_the_flat_vectors():
+    rng = np.random.default_rng(19)
+    online, target = MLP([3, 5, 2], rng=rng), MLP([3, 5, 2], rng=rng)
+    before = target.flat_params.copy()
+    soft_update([target.flat_params], [online.flat_params], tau=0.5)
+    np.testing.assert_allclose(target.flat_params, 0.5 * before + 0.5 * online.flat_params,
+                               rtol=1e-6)
+    np.testing.assert_array_equal(target.params[0].ravel(), target.flat_params[:15])  # (3, 5)
+    hard_update([target.flat_params], [online.flat_params])
+    for t, p in zip(target.params, online.params):
+        np.testing.assert_array_equal(t, p)
+
+
+@pytest.mark.parametrize("layer", [Dense(3, 2, rng=np.random.default_rng(0)), ReLU(),
+                                   DuelingHead(3, 2, rng=np.random.default_rng(0)),
+                                   MLP([3, 4, 2], rng=np.random.default_rng(0))])
+def test_backward_before_forward_is_refused(layer):
+    with pytest.raises(ValueError, match=r"backward\(dy\) called before forward\(x\)"):
+        layer.backward(np.ones((2, 2), np.float32))
+
+
+def test_a_network_without_a_generator_is_refused():
+    with pytest.raises(TypeError, match="rng=None must be a numpy Generator"):
+        MLP([4, 8, 2])
+    with pytest.raises(TypeError, match="rng=0 must be a numpy Generator"):
+        Dense(4, 8, rng=0)

@@ -92,3 +92,82 @@ def test_bad_learning_rates_are_refused():
         SGD([np.zeros(1)], lr=-1)
     with pytest.raises(ValueError, match="beta1=1.0"):
         Adam([np.zeros(1)], beta1=1.0)
+
+
+def algorithm_1(p, grads, lr, b1=0.9, b2=0.999, eps=1e-8):
+    """Kingma & Ba's Algorithm 1 for one array, in float64, straight from the paper."""
+    m, v = np.zeros_like(p), np.zeros_like(p)
+    for t, g in enumerate(grads, start=1):
+        m = b1 * m + (1 - b1) * g
+        v = b2 * v + (1 - b2) * g * g
+        p = p - lr * (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + eps)
+    return p
+
+
+@pytest.mark.parametrize("flat", [False, True])
+def test_adam_on_a_network_updates_every_layer_as_algorithm_1_does(flat):
+    # The network's parameters are views into one flat vector; with net.params /
+    # net.grads or with [net.flat_params] / [net.flat_grads], each array must move as
+    # Algorithm 1 applied to it alone, and the layers must compute with the new values.
+    rng = np.random.default_rng(1)
+    net = MLP([3, 6, 5, 2], rng=rng, dtype=np.float64, dueling=True)
+    start = [p.copy() for p in net.params]
+    opt = Adam([net.flat_params] if flat else net.params, lr=0.01)
+    history = [[] for _ in net.params]
+    for _ in range(3):
+        x, dq = rng.normal(size=(4, 3)), rng.normal(size=(4, 2))
+        net.forward(x)
+        net.backward(dq)
+        for h, g in zip(history, net.grads):
+            h.append(g.copy())
+        opt.step([net.flat_grads] if flat else net.grads)
+    for i, (p, p0, gs) in enumerate(zip(net.params, start, history)):
+        np.testing.assert_allclose(p, algorithm_1(p0, gs, lr=0.01), rtol=1e-12, atol=1e-15,
+                                   err_msg=f"params[{i}]: mine vs Algorithm 1")
+    assert net.layers[0].W is net.params[0]
+
+
+def test_adam_float32_stays_float32():
+    p = [np.ones(4, np.float32)]
+    opt = Adam(p, lr=0.1)
+    opt.step([np.array([1.0, -1.0, 2.0, 0.0], np.float32)])
+    assert p[0].dtype == opt.m.dtype == opt.v.dtype == np.float32
+    np.testing.assert_allclose(p[0], [0.9, 1.1, 0.9, 1.0], rtol=1e-6)
+
+
+def test_clip_one_flat_vector_equals_clipping_its_pieces():
+    rng = np.random.default_rng(2)
+    flat = rng.normal(size=10)
+    pieces = [flat[:3].copy(), flat[3:].copy()]
+    norm = np.sqrt(np.sum(flat ** 2))
+    assert clip_grad_norm([flat], 1.0) == pytest.approx(norm, rel=1e-12)
+    assert clip_grad_norm(pieces, 1.0) == pytest.approx(norm, rel=1e-12)
+    np.testing.assert_allclose(np.concatenate(pieces), flat, rtol=1e-12)
+    assert np.linalg.norm(flat) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("max_norm", [-1.0, 0.0, float("nan"), float("inf")])
+def test_clip_refuses_a_max_norm_it_cannot_honour(max_norm):
+    grads = [np.array([3.0, 4.0])]
+    with pytest.raises(ValueError, match="max_norm="):
+        clip_grad_norm(grads, max_norm)
+    np.testing.assert_array_equal(grads[0], [3.0, 4.0])           # untouched, not flipped
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"lr": float("inf")}, "lr=inf"), ({"lr": float("nan")}, "lr=nan"),
+    ({"lr": "0.1"}, "lr='0.1'"), ({"eps": -1.0}, "eps=-1.0"), ({"eps": 0.0}, "eps=0.0"),
+    ({"beta2": float("nan")}, "beta2=nan"),
+])
+def test_bad_adam_settings_are_refused_with_the_argument_named(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        Adam([np.zeros(1)], **kwargs)
+
+
+def test_adam_needs_float_arrays_to_optimize():
+    with pytest.raises(ValueError, match="params is empty"):
+        Adam([])
+    with pytest.raises(TypeError, match=r"params\[1\] is list"):
+        Adam([np.zeros(2), [0.0]])
+    with pytest.raises(TypeError, match=r"params\[0\] is ndarray int64"):
+        SGD([np.zeros(2, np.int64)], lr=0.1)

@@ -1,13 +1,18 @@
-"""Time one DQN-sized training step and one acting forward: qlearn's NumPy net vs PyTorch.
+"""Time one DQN training update and one acting forward: qlearn's NumPy net, the floor of its
+matrix products, and PyTorch.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/nn_step.py          # one thread on both sides
     python benchmarks/nn_step.py --threads 2
 
-A training step is: forward on a batch of observations, MSE on Q(s, a) of the chosen
-actions against fixed targets, backward, Adam. Acting is the forward of one observation
-(a NumPy array in, as an env gives it) and its argmax. PyTorch is timed only when it is
-installed (pip install -r benchmarks/requirements.txt). Both sides run in the same process,
-alternating, and the table gives medians over rounds of microseconds per call.
+An update is what ``DQNAgent.update`` does after the TD targets: forward on a batch of
+observations, MSE on Q(s, a) of the taken actions against fixed targets, backward,
+global-norm gradient clipping (max norm 10) and Adam. The **floor** is the same matrix
+products alone (forward ``x @ W`` per layer, backward ``x.T @ dy`` and ``dy @ W.T`` per
+layer) into preallocated outputs: what the update would cost if nothing but its
+arithmetic took time. Acting is the forward of one observation (a NumPy array in, as an
+env gives it) and its argmax. PyTorch is timed only when it is installed (pip install -r
+benchmarks/requirements.txt). All sides run in the same process, alternating every round;
+the table gives medians over rounds of microseconds per call.
 """
 
 import argparse
@@ -19,31 +24,57 @@ import numpy as np
 
 from qlearn.losses import mse_loss
 from qlearn.nn import MLP
-from qlearn.optim import Adam
+from qlearn.optim import Adam, clip_grad_norm
+
+MAX_NORM = 10.0
 
 
 def numpy_case(sizes, batch, rng):
     net = MLP(sizes, rng=rng)
-    opt = Adam(net.params, lr=1e-3)
+    # One array for all parameters and one for all gradients: Adam and clipping are then
+    # one NumPy call per step each (qlearn versions before flat vectors: the lists).
+    flat = hasattr(net, "flat_params")
+    params, grads = ([net.flat_params], [net.flat_grads]) if flat else (net.params, net.grads)
+    opt = Adam(params, lr=1e-3)
     x = rng.normal(size=(batch, sizes[0])).astype(np.float32)
     actions = rng.integers(sizes[-1], size=batch)
     target = rng.normal(size=batch).astype(np.float32)
     rows = np.arange(batch)
-    dq = np.zeros((batch, sizes[-1]), np.float32)
     obs = x[0].copy()
+    predict = getattr(net, "predict", net.forward)
 
-    def train_step():
+    def update():
         q = net.forward(x)                                  # (B, A)
-        _, dpred = mse_loss(q[rows, actions], target)       # (B,)
-        dq.fill(0.0)
-        dq[rows, actions] = dpred
+        _, dq_sa = mse_loss(q[rows, actions], target)       # (B,)
+        dq = np.zeros_like(q)
+        dq[rows, actions] = dq_sa                           # only the taken actions
         net.backward(dq)
-        opt.step(net.grads)
+        clip_grad_norm(grads, MAX_NORM)
+        opt.step(grads)
 
     def act():
-        return int(net.forward(obs).argmax())         # the method: np.argmax adds ~0.7 us
+        return int(predict(obs).argmax())             # the method: np.argmax adds ~0.7 us
 
-    return train_step, act
+    return update, act, floor_case(net, x)
+
+
+def floor_case(net, x):
+    """The update's matrix products alone, every output preallocated (``out=``)."""
+    weights = [p for p in net.params if p.ndim == 2]
+    batch = x.shape[0]
+    acts = [x] + [np.empty((batch, w.shape[1]), np.float32) for w in weights]
+    d_acts = [np.empty_like(a) for a in acts]
+    d_weights = [np.empty_like(w) for w in weights]
+    d_acts[-1][...] = 0.01
+
+    def floor():
+        for i, w in enumerate(weights):                     # forward: h_{i+1} = h_i @ W_i
+            np.matmul(acts[i], w, out=acts[i + 1])
+        for i in reversed(range(len(weights))):             # backward: dW_i, dh_i
+            np.matmul(acts[i].T, d_acts[i + 1], out=d_weights[i])
+            np.matmul(d_acts[i + 1], weights[i].T, out=d_acts[i])
+
+    return floor
 
 
 def torch_case(sizes, batch, rng):
@@ -59,18 +90,19 @@ def torch_case(sizes, batch, rng):
     target = torch.as_tensor(rng.normal(size=(batch, 1)).astype(np.float32))
     obs = rng.normal(size=sizes[0]).astype(np.float32)
 
-    def train_step():
+    def update():
         q = net(x).gather(1, actions)
         loss = torch.nn.functional.mse_loss(q, target)
         opt.zero_grad()
         loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), MAX_NORM)
         opt.step()
 
     def act():
         with torch.no_grad():
             return int(net(torch.as_tensor(obs)).argmax())
 
-    return train_step, act
+    return update, act
 
 
 def per_call_us(fn, reps):
@@ -80,11 +112,23 @@ def per_call_us(fn, reps):
     return (time.perf_counter() - t0) / reps * 1e6
 
 
+def medians(sides, reps, rounds):
+    """``{name: median us per call}``, the sides alternating inside every round."""
+    times = {name: [] for name in sides}
+    for fn in sides.values():
+        per_call_us(fn, max(reps // 10, 1))                 # warm up
+    for _ in range(rounds):
+        for name, fn in sides.items():
+            times[name].append(per_call_us(fn, reps))
+    return {name: float(np.median(t)) for name, t in times.items()}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     parser.add_argument("--rounds", type=int, default=15)
-    parser.add_argument("--reps", type=int, default=300)
+    parser.add_argument("--reps", type=int, default=300, help="calls per round at 64 hidden")
+    parser.add_argument("--hidden", type=int, nargs="+", default=[64, 128, 256, 384, 512])
     args = parser.parse_args()
     try:
         import torch
@@ -92,31 +136,37 @@ def main():
         have_torch = f"torch {torch.__version__}, {args.threads} thread(s)"
     except ImportError:
         have_torch = None
+    env = {k: os.environ.get(k, "unset") for k in ("OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE")}
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"numpy {np.__version__}, OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; "
+          f"numpy {np.__version__}, {', '.join(f'{k}={v}' for k, v in env.items())}; "
           f"{have_torch or 'torch not installed'}")
-    print(f"median over {args.rounds} alternating rounds of {args.reps} calls, microseconds per call")
-    print(f"{'case':34s} {'numpy':>9s} {'torch':>9s} {'torch/numpy':>12s}")
-    cases = [([4, 64, 64, 2], 64), ([4, 64, 64, 2], 128), ([4, 256, 256, 2], 64),
-             ([4, 256, 256, 2], 128)]
+    print(f"median over {args.rounds} alternating rounds, microseconds per call")
+    print(f"{'case':30s} {'numpy':>8s} {'floor':>8s} {'numpy/floor':>12s} {'torch':>8s} "
+          f"{'torch/numpy':>12s}")
+    cases = [([4, h, h, 2], 64) for h in args.hidden] + [([4, 64, 64, 2], 128)]
     for sizes, batch in cases:
         rng = np.random.default_rng(0)
-        sides = {"numpy": numpy_case(sizes, batch, rng)}
+        update, act, floor = numpy_case(sizes, batch, rng)
+        sides = {"numpy": update, "floor": floor}
         if have_torch:
-            sides["torch"] = torch_case(sizes, batch, rng)
-        for what, index in (("train step", 0), ("act (1 obs)", 1)):
-            if what == "act (1 obs)" and batch != 64:
-                continue                                   # acting does not depend on batch
-            times = {name: [] for name in sides}
-            for name, fns in sides.items():
-                per_call_us(fns[index], args.reps // 10)   # warm up
-            for _ in range(args.rounds):
-                for name, fns in sides.items():            # alternate sides every round
-                    times[name].append(per_call_us(fns[index], args.reps))
-            med = {n: float(np.median(t)) for n, t in times.items()}
-            label = f"{what} {'-'.join(map(str, sizes))}" + (f" B={batch}" if index == 0 else "")
-            ratio = f"{med['torch'] / med['numpy']:11.1f}x" if "torch" in med else f"{'-':>12s}"
-            print(f"{label:34s} {med['numpy']:9.1f} {med.get('torch', float('nan')):9.1f} {ratio}")
+            sides["torch"] = torch_case(sizes, batch, rng)[0]
+        reps = max(10, args.reps * 64 * 64 // (sizes[1] * sizes[2]))   # ~same time per round
+        med = medians(sides, reps, args.rounds)
+        label = f"update {'-'.join(map(str, sizes))} B={batch}"
+        torch_us = med.get("torch", float("nan"))
+        ratio = f"{torch_us / med['numpy']:11.2f}x" if have_torch else f"{'-':>12s}"
+        print(f"{label:30s} {med['numpy']:8.1f} {med['floor']:8.1f} "
+              f"{med['numpy'] / med['floor']:11.2f}x {torch_us:8.1f} {ratio}")
+    for hidden in (64, 256):
+        sizes, rng = [4, hidden, hidden, 2], np.random.default_rng(0)
+        sides = {"numpy": numpy_case(sizes, 64, rng)[1]}
+        if have_torch:
+            sides["torch"] = torch_case(sizes, 64, rng)[1]
+        med = medians(sides, args.reps, args.rounds)
+        torch_us = med.get("torch", float("nan"))
+        ratio = f"{torch_us / med['numpy']:11.2f}x" if have_torch else f"{'-':>12s}"
+        print(f"{'act (1 obs) ' + '-'.join(map(str, sizes)):30s} {med['numpy']:8.1f} "
+              f"{'':8s} {'':12s} {torch_us:8.1f} {ratio}")
 
 
 if __name__ == "__main__":

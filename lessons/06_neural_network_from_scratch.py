@@ -88,6 +88,31 @@ print({k: f"{v:.1e}" for k, v in errs.items()})
 assert max(errs.values()) < 1e-6
 
 # %% [markdown]
+# ## Where the numbers live: one flat vector, and `predict`
+# `Sequential` keeps every parameter of every layer in one 1-D array, `net.flat_params`
+# (the gradients in `net.flat_grads`). Each `net.params[i]` (and each layer's `W`, `b`) is
+# a *view*: a window of the layer's shape onto a stretch of that vector, sharing its
+# memory. Nothing changes for the maths above, but everything that treats all parameters
+# alike becomes one array operation instead of one per layer: Adam's update, the gradient
+# norm for clipping, the target-network copy. For a 4-64-64-2 net that is 1 NumPy call
+# instead of 6 for each of them, and at this size a NumPy call costs more than the
+# arithmetic inside it.
+#
+# `forward` caches its inputs for `backward`; `predict` returns the same numbers and
+# caches nothing, so acting or evaluating a target network in between cannot change what
+# `backward` differentiates.
+
+# %%
+W2 = big.params[2]                                                # (16, 16), layer 2's W
+assert np.shares_memory(W2, big.flat_params) and big.layers[2].W is W2
+before = W2[0, 0]
+big.flat_params[big.params[0].size + big.params[1].size] += 1.0   # W2 starts after W1, b1
+assert W2[0, 0] == before + 1.0                                   # the view saw the change
+x_big = rng.normal(size=(3, 4))
+assert np.array_equal(big.predict(x_big), big.forward(x_big))     # bit for bit
+print(f"{len(big.params)} parameter arrays, {big.flat_params.size} numbers in one vector")
+
+# %% [markdown]
 # ## A sanity run: fit a sine with Adam
 # If forward, backward and the optimizer are right, the loss falls.
 

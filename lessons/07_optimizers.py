@@ -86,6 +86,28 @@ ax2.legend()
 show(fig, "07_optimizers.png")
 
 # %% [markdown]
+# ## How `qlearn.optim.Adam` is fast without changing Algorithm 1
+# The four lines above are all `Adam.step` computes. Three things make it cheap, none of
+# them changes a number:
+#
+# - **Flat vectors.** `m` and `v` are each one 1-D array over all parameters, and a
+#   network's parameters are views into one flat vector too (Lesson 6), so each line of
+#   Algorithm 1 is one NumPy call on one array, however many layers there are. Give
+#   `step` (and `clip_grad_norm`) `[net.flat_grads]` and the gradients need no gathering
+#   either; the global norm for clipping is then a single dot product.
+# - **`out=` buffers.** `np.multiply(g, g, out=tmp)` writes into an array allocated once,
+#   in `__init__`. Written as `v += (1 - beta2) * g * g`, the same line makes two new
+#   arrays every step; for a 4-512-512-2 network each is ~1 MB, and a fresh megabyte
+#   comes from the operating system as new pages, which costs more than the arithmetic.
+# - **Bias correction folded into the step size**: `lr * m_hat / (sqrt(v_hat) + eps)`
+#   equals `step_size * m / (sqrt(v) + eps_hat)` with `step_size = lr * sqrt(1 - beta2^t)
+#   / (1 - beta1^t)` and `eps_hat = eps * sqrt(1 - beta2^t)`: two scalars per step
+#   instead of two more passes over the arrays (Kingma & Ba, end of section 2).
+#
+# A textbook `step` that loops over `zip(self.params, grads)` and applies the four lines
+# to each array is just as correct; it passes the same tests, only with more calls.
+
+# %% [markdown]
 # ## Exercises
 # 1. Raise SGD's learning rate to 0.021. What happens to p0, and why 2/100?
 # 2. Set `beta2=0.9` in Adam. How does the path change?

@@ -80,7 +80,7 @@ class Dense:
         b = rng.uniform(-k, k, out_features) if init == "pytorch" else np.zeros(out_features)
         self.bind([w.astype(dtype), b.astype(dtype)],                # (in, out), (out,)
                   [np.zeros((in_features, out_features), dtype), np.zeros(out_features, dtype)])
-        self.x = None
+        self.x, self._1 = None, np.ones(0, dtype)
 
     def bind(self, params, grads):
         """Use these arrays as ``[W, b]`` and ``[dW, db]`` from now on (Sequential hands
@@ -101,8 +101,15 @@ class Dense:
         if self.x is None:
             raise _not_yet(self)
         np.matmul(self.x.T, dy, out=self.dW)                     # (in, out)
-        np.sum(dy, axis=0, out=self.db)                          # (out,)
+        np.matmul(self._ones(dy), dy, out=self.db)               # (out,) = dy.sum(0)
         return dy @ self.W.T                                     # (B, in)
+
+    def _ones(self, dy):
+        """A (B,) vector of ones, kept between calls: ``ones @ dy`` is ``dy.sum(0)`` as one
+        BLAS call, several times faster than NumPy's column sum at these sizes."""
+        if self._1.shape != dy.shape[:1] or self._1.dtype != dy.dtype:
+            self._1 = np.ones(dy.shape[:1], dy.dtype)
+        return self._1
 
 
 class ReLU:

@@ -12,7 +12,9 @@ layer) into preallocated outputs: what the update would cost if nothing but its
 arithmetic took time. Acting is the forward of one observation (a NumPy array in, as an
 env gives it) and its argmax. PyTorch is timed only when it is installed (pip install -r
 benchmarks/requirements.txt). All sides run in the same process, alternating every round;
-the table gives medians over rounds of microseconds per call.
+the table gives medians over rounds of microseconds per call. The clock is the process's
+CPU time by default (``--clock cpu``): on a shared machine it leaves out the time the
+process waits while others run, which wall time (``--clock wall``) counts as its own.
 """
 
 import argparse
@@ -105,21 +107,24 @@ def torch_case(sizes, batch, rng):
     return update, act
 
 
-def per_call_us(fn, reps):
-    t0 = time.perf_counter()
+CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
+
+
+def per_call_us(fn, reps, clock):
+    t0 = clock()
     for _ in range(reps):
         fn()
-    return (time.perf_counter() - t0) / reps * 1e6
+    return (clock() - t0) / reps * 1e6
 
 
-def medians(sides, reps, rounds):
+def medians(sides, reps, rounds, clock):
     """``{name: median us per call}``, the sides alternating inside every round."""
     times = {name: [] for name in sides}
     for fn in sides.values():
-        per_call_us(fn, max(reps // 10, 1))                 # warm up
+        per_call_us(fn, max(reps // 10, 1), clock)          # warm up
     for _ in range(rounds):
         for name, fn in sides.items():
-            times[name].append(per_call_us(fn, reps))
+            times[name].append(per_call_us(fn, reps, clock))
     return {name: float(np.median(t)) for name, t in times.items()}
 
 
@@ -129,7 +134,9 @@ def main():
     parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--reps", type=int, default=300, help="calls per round at 64 hidden")
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 128, 256, 384, 512])
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu")
     args = parser.parse_args()
+    clock = CLOCKS[args.clock]
     try:
         import torch
         torch.set_num_threads(args.threads)
@@ -140,7 +147,8 @@ def main():
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
           f"numpy {np.__version__}, {', '.join(f'{k}={v}' for k, v in env.items())}; "
           f"{have_torch or 'torch not installed'}")
-    print(f"median over {args.rounds} alternating rounds, microseconds per call")
+    print(f"median over {args.rounds} alternating rounds, microseconds per call "
+          f"({args.clock} time)")
     print(f"{'case':30s} {'numpy':>8s} {'floor':>8s} {'numpy/floor':>12s} {'torch':>8s} "
           f"{'torch/numpy':>12s}")
     cases = [([4, h, h, 2], 64) for h in args.hidden] + [([4, 64, 64, 2], 128)]
@@ -151,7 +159,7 @@ def main():
         if have_torch:
             sides["torch"] = torch_case(sizes, batch, rng)[0]
         reps = max(10, args.reps * 64 * 64 // (sizes[1] * sizes[2]))   # ~same time per round
-        med = medians(sides, reps, args.rounds)
+        med = medians(sides, reps, args.rounds, clock)
         label = f"update {'-'.join(map(str, sizes))} B={batch}"
         torch_us = med.get("torch", float("nan"))
         ratio = f"{torch_us / med['numpy']:11.2f}x" if have_torch else f"{'-':>12s}"
@@ -162,7 +170,7 @@ def main():
         sides = {"numpy": numpy_case(sizes, 64, rng)[1]}
         if have_torch:
             sides["torch"] = torch_case(sizes, 64, rng)[1]
-        med = medians(sides, args.reps, args.rounds)
+        med = medians(sides, args.reps, args.rounds, clock)
         torch_us = med.get("torch", float("nan"))
         ratio = f"{torch_us / med['numpy']:11.2f}x" if have_torch else f"{'-':>12s}"
         print(f"{'act (1 obs) ' + '-'.join(map(str, sizes)):30s} {med['numpy']:8.1f} "

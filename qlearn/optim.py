@@ -143,7 +143,7 @@ def clip_grad_norm(grads, max_norm):
     if not 0.0 < max_norm < math.inf:
         raise ValueError(f"max_norm={max_norm!r} must be a finite number > 0 "
                          "(0 or less would flip or zero the gradient)")
-    total = float(np.sqrt(sum(float(np.vdot(g, g)) for g in grads)))
+    total = math.sqrt(sum(float(np.vdot(g, g)) for g in grads))
     if total > max_norm:
         scale = max_norm / (total + 1e-12)
         for g in grads:

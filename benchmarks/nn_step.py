@@ -131,7 +131,7 @@ def medians(sides, reps, rounds, clock):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
-    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--rounds", type=int, default=21)
     parser.add_argument("--reps", type=int, default=300, help="calls per round at 64 hidden")
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 128, 256, 384, 512])
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu")

@@ -94,7 +94,7 @@ class Dense:
 
     def predict(self, x):
         y = x @ self.W                                           # (B, out)
-        y += self.b                                              # in place: no second (B, out) array
+        y += self.b                                              # in place: no second (B, out)
         return y
 
     def backward(self, dy):

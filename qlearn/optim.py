@@ -43,7 +43,8 @@ def _check_params(params):
 
 
 def _check_lr(lr):
-    if isinstance(lr, bool) or not (isinstance(lr, (int, float, np.floating)) and 0 < lr < math.inf):
+    number = isinstance(lr, (int, float, np.floating)) and not isinstance(lr, bool)
+    if not (number and 0 < lr < math.inf):
         raise ValueError(f"lr={lr!r} must be a finite number > 0")
 
 
@@ -106,6 +107,8 @@ class Adam:
             g = grads[0].reshape(-1)
         else:                                                       # all gradients, flat
             g = np.concatenate([g.ravel() for g in grads], out=self._g)
+        if g.size != self.m.size:                                   # would broadcast silently
+            raise ValueError(f"grads hold {g.size} numbers; params hold {self.m.size}")
         m, v, b1, b2, tmp = self.m, self.v, self.beta1, self.beta2, self._tmp
         m *= b1
         m += np.multiply(g, 1.0 - b1, out=tmp)                      # m = b1 m + (1 - b1) g

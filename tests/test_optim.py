@@ -171,3 +171,9 @@ def test_adam_needs_float_arrays_to_optimize():
         Adam([np.zeros(2), [0.0]])
     with pytest.raises(TypeError, match=r"params\[0\] is ndarray int64"):
         SGD([np.zeros(2, np.int64)], lr=0.1)
+
+
+def test_adam_refuses_gradients_of_another_size():
+    opt = Adam([np.zeros(3)])
+    with pytest.raises(ValueError, match="grads hold 1 numbers; params hold 3"):
+        opt.step([np.ones(1)])                         # would broadcast over all three

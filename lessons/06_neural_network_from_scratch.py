@@ -95,8 +95,8 @@ assert max(errs.values()) < 1e-6
 # memory. Nothing changes for the maths above, but everything that treats all parameters
 # alike becomes one array operation instead of one per layer: Adam's update, the gradient
 # norm for clipping, the target-network copy. For a 4-64-64-2 net that is 1 NumPy call
-# instead of 6 for each of them, and at this size a NumPy call costs more than the
-# arithmetic inside it.
+# instead of 6 for each of them; at that size each call's fixed cost outweighs the
+# arithmetic inside it (measured in `benchmarks/README.md`).
 #
 # `forward` caches its inputs for `backward`; `predict` returns the same numbers and
 # caches nothing, so acting or evaluating a target network in between cannot change what

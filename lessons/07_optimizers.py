@@ -98,7 +98,8 @@ show(fig, "07_optimizers.png")
 # - **`out=` buffers.** `np.multiply(g, g, out=tmp)` writes into an array allocated once,
 #   in `__init__`. Written as `v += (1 - beta2) * g * g`, the same line makes two new
 #   arrays every step; for a 4-512-512-2 network each is ~1 MB, and a fresh megabyte
-#   comes from the operating system as new pages, which costs more than the arithmetic.
+#   comes from the operating system as new pages, which can cost more than the
+#   arithmetic (the numbers are in `benchmarks/README.md`).
 # - **Bias correction folded into the step size**: `lr * m_hat / (sqrt(v_hat) + eps)`
 #   equals `step_size * m / (sqrt(v) + eps_hat)` with `step_size = lr * sqrt(1 - beta2^t)
 #   / (1 - beta1^t)` and `eps_hat = eps * sqrt(1 - beta2^t)`: two scalars per step

@@ -182,9 +182,9 @@ def q_update(q, state, action, reward, next_state, terminated, alpha, gamma):
 def _check_gamma(gamma):
     if isinstance(gamma, (float, int)):                     # the common case: 2 comparisons
         ok = 0.0 <= gamma <= 1.0                            # False for nan
-    else:
-        g = np.asarray(gamma, dtype=np.float64)             # per-sample gamma^m (n-step)
-        ok = bool(np.all((g >= 0.0) & (g <= 1.0)))
+    else:                                                   # per-sample gamma^m (n-step)
+        g = np.asarray(gamma)
+        ok = g.size == 0 or bool(0.0 <= g.min() and g.max() <= 1.0)   # False for nan
     if not ok:
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
 

@@ -20,6 +20,7 @@ arrays; once full, each new transition overwrites the oldest.
 """
 
 from collections import deque
+from operator import mul
 from typing import NamedTuple
 
 import numpy as np
@@ -111,6 +112,7 @@ class NStep:
 
     def __init__(self, n, gamma):
         self.n, self.gamma, self.pending = n, gamma, deque()   # pending: (obs, action, reward)
+        self.powers = [gamma ** k for k in range(n)]           # gamma^k, computed once
 
     def push(self, obs, action, reward, next_obs, terminated, done):
         """Add one step; returns the n-step transitions it completes (at an episode end,
@@ -119,7 +121,7 @@ class NStep:
         finished = []
         while self.pending and (len(self.pending) == self.n or done):
             m = len(self.pending)
-            ret = sum(self.gamma ** k * r for k, (_, _, r) in enumerate(self.pending))
+            ret = sum(map(mul, self.powers, [r for _, _, r in self.pending]))  # sum gamma^k r_k
             first_obs, first_action, _ = self.pending.popleft()
             finished.append((first_obs, first_action, ret, next_obs, terminated,
                              self.gamma ** m))

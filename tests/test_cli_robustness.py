@@ -1,0 +1,236 @@
+"""Nothing lost, nothing silently wrong (issue #13): bad input as a table, and runs that
+end saved however they end (Ctrl-C, SIGTERM, kill -9, a failed write).
+
+Keep the table growing: every new failure found becomes a row.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from qlearn import checkpoint, cli, experiment
+from qlearn.checkpoint import load
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = os.environ | {"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
+DEEP = "[" * 5000 + "]" * 5000
+
+# (arguments, exit code, words the one-line message must contain). Each runs in an empty
+# folder, which must still be empty afterwards (the files a case writes first are listed
+# in SETUP).
+CASES = [
+    (["train", "dqn", "--steps", "-1"], 2, ["steps=-1", "positive integer"]),
+    (["train", "dqn", "--steps", "0"], 2, ["steps=0"]),
+    (["train", "dqn", "--steps", "nan"], 2, ["--steps", "'nan' is not an integer"]),
+    (["train", "dqn", "--steps", "1e20"], 2, ["'1e20' is not an integer"]),
+    (["train", "dqn", "--steps", "abc"], 2, ["'abc' is not an integer"]),
+    (["train", "dqn", "--steps", ""], 2, ["is not an integer"]),
+    (["train", "dqn", "--lr", "inf"], 2, ["lr: schedule 'inf'", "finite"]),
+    (["train", "dqn", "--lr", "nan"], 2, ["lr: schedule 'nan'", "finite"]),
+    (["train", "dqn", "--gamma", "1.5"], 2, ["gamma=1.5", "[0, 1]"]),
+    (["train", "dqn", "--gamma", "nan"], 2, ["gamma=nan"]),
+    (["train", "dqn", "--tau", "0"], 2, ["tau=0.0", "(0, 1]"]),
+    (["train", "dqn", "--tau", "true"], 2, ["--tau", "'true' is not a number"]),
+    (["train", "dqn", "--seed", "-1"], 2, ["seed=-1", "integer >= 0"]),
+    (["train", "dqn", "--buffer-size", "1e20"], 2, ["--buffer-size", "not an integer"]),
+    (["train", "dqn", "--buffer-size", "1000000000000"], 2, ["GB", "--buffer-size"]),
+    (["train", "dqn", "--hidden", "100000,100000"], 2, ["GB", "--hidden"]),
+    (["train", "dqn", "--hidden", "true"], 2, ["hidden[0]=True", "integer"]),
+    (["train", "dqn", "--hidden", "[]"], 2, ["hidden=[]"]),
+    (["train", "dqn", "--init", "xavier"], 2, ["init='xavier'", "'pytorch'"]),
+    (["train", "dqn", "--loss", "l1"], 2, ["loss='l1'", "'huber'"]),
+    (["train", "dqn", "--per-eps", "-1"], 2, ["per_eps=-1.0"]),
+    (["train", "dqn", "--terminal-penalty", "nan"], 2, ["terminal_penalty=nan", "finite"]),
+    (["train", "dqn", "--epsilon", "linear(1, 0, 1e400)"], 2, ["epsilon", "finite"]),
+    (["train", "dqn", "--epsilon", "linear(1, 0, 0)"], 2, ["duration"]),
+    (["train", "dqn", "--epsilon", "bogus(1)"], 2, ["schedule 'bogus(1)' is not valid"]),
+    (["train", "dqn", "--steps", "500"], 2, ["learning_starts=1000 >= steps=500",
+                                            "nothing would be learned"]),
+    (["train", "dqn", "--env-kwargs", "[1]"], 2, ["env_kwargs=[1]", "JSON object"]),
+    (["train", "dqn", "--env-kwargs", "{bad"], 2, ["--env-kwargs", "not valid JSON"]),
+    (["train", "dqn", "--env-kwargs", DEEP], 2, ["nested too deeply"]),
+    (["train", "dqn", "--env-kwargs", '{"gravity": 1}'], 2, ["does not take"]),
+    (["train", "dqn", "--env", "NoSuchEnv-v0"], 2, ["unknown env id 'NoSuchEnv-v0'"]),
+    (["train", "dqn", "--env", "FrozenLake-v1"], 2, ["1-D Box observation"]),
+    (["train", "dqn", "--log-every", "-1"], 2, ["--log-every -1"]),
+    (["train", "dqn", "--config", "list.json"], 2, ["expected a JSON object"]),
+    (["train", "dqn", "--config", "null.json"], 2, ["expected a JSON object"]),
+    (["train", "dqn", "--config", "deep.json"], 2, ["nested too deeply"]),
+    (["train", "dqn", "--config", "double_string.json"], 2, ["double='false'",
+                                                             "true or false"]),
+    (["train", "dqn", "--config", "dueling_2.json"], 2, ["dueling=2"]),
+    (["train", "dqn", "--config", "tau_true.json"], 2, ["tau=True"]),
+    (["train", "dqn", "--config", "hidden_bool.json"], 2, ["hidden[0]=True"]),
+    (["train", "dqn", "--config", "seed_string.json"], 2, ["seed='0'"]),
+    (["train", "dqn", "--config", "seed_null.json"], 2, ["seed=None"]),
+    (["train", "dqn", "--config", "tabular.json"], 2, ["algo='tabular'", "not 'dqn'"]),
+    (["train", "tabular", "--bins", "true,1,6,3"], 2, ["bins[0]=True"]),
+    (["train", "tabular", "--bins", "abc"], 2, ["--bins", "not valid JSON"]),
+    (["train", "tabular", "--bins", "[[1]]"], 2, ["bins[0]=[1]"]),
+    (["train", "tabular", "--env", "CartPole-v1", "--bins=-3,1,6,3"], 2, ["bins", "-3"]),
+    (["train", "tabular", "--env", "CartPole-v1", "--bins", "1000,1000,1000,1000"], 2,
+     ["GB", "--bins"]),
+    (["train", "tabular", "--alpha", "log(0.1, 0)"], 2, ["alpha", "scale must be > 0"]),
+    (["train", "tabular", "--episodes", "0"], 2, ["episodes=0", "positive integer"]),
+    (["train", "tabular", "--epsilon", "1.2"], 2, ["epsilon=1.2"]),
+    (["train"], 2, ["needs an algorithm"]),
+    (["train", "--resume", "nowhere"], 2, ["no checkpoint at nowhere"]),
+    (["train", "--resume", "nowhere", "dqn"], 2, ["takes no algorithm"]),
+    (["train", "dqn", "--out", "afile/run"], 1, ["afile/run", "Not a directory"]),
+    (["evaluate", "nowhere"], 2, ["no checkpoint at nowhere"]),
+    (["evaluate", "bad_version"], 2, ["format version 0"]),
+    (["evaluate", "header_list"], 2, ["not a JSON object"]),
+    (["evaluate", "no_config"], 2, ["bad config"]),
+    (["evaluate", "strings"], 2, ["holds <U", "not numbers"]),
+    (["evaluate", "nan_q"], 2, ["NaN or infinite"]),
+    (["no-such-command"], 2, ["invalid choice"]),
+]
+
+SETUP = {            # files a case needs, written into its folder first
+    "afile": "",
+    "list.json": "[1, 2]",
+    "null.json": "null",
+    "deep.json": '{"a":' * 3000 + "1" + "}" * 3000,
+    "double_string.json": '{"double": "false"}',
+    "dueling_2.json": '{"dueling": 2}',
+    "tau_true.json": '{"tau": true}',
+    "hidden_bool.json": '{"hidden": [true]}',
+    "seed_string.json": '{"seed": "0"}',
+    "seed_null.json": '{"seed": null}',
+    "tabular.json": '{"algo": "tabular"}',
+}
+
+
+def make_checkpoints(folder):
+    """Damaged checkpoints, each in its own run folder."""
+    q = np.zeros((10, 10, 4))
+    good = dict(algo="tabular", env="qlearn/RobotArm-v0",
+                config={"env": "qlearn/RobotArm-v0"})
+    cases = {"bad_version": ({"q": q, "visits": q.astype(np.int64)}, {"format_version": 0}),
+             "header_list": None, "no_config": ({"q": q}, {"config": None}),
+             "strings": ({"q": q.astype(str)}, {}),
+             "nan_q": ({"q": q * np.nan, "visits": q.astype(np.int64)}, {})}
+    for name, spec in cases.items():
+        (folder / name).mkdir()
+        path = folder / name / "checkpoint.npz"
+        if spec is None:
+            np.savez(path, __header__=np.array(json.dumps([1, 2])))
+            continue
+        arrays, changes = spec
+        header = {"format_version": checkpoint.FORMAT_VERSION, **good, **changes}
+        np.savez(path, **arrays, __header__=np.array(json.dumps(header)))
+
+
+def qlearn(*args, cwd, timeout=120):
+    return subprocess.run([sys.executable, "-m", "qlearn", *map(str, args)], cwd=cwd, env=ENV,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("args, code, words", CASES, ids=[" ".join(c[0])[:60] for c in CASES])
+def test_bad_input_is_one_line_and_writes_nothing(args, code, words, tmp_path):
+    for name, text in SETUP.items():
+        (tmp_path / name).write_text(text)
+    make_checkpoints(tmp_path)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    result = qlearn(*args, cwd=tmp_path)
+    message = result.stderr
+    assert result.returncode == code, (result.returncode, result.stdout, message)
+    assert message.count("\n") == 1 and "Traceback" not in message, message
+    for word in words:
+        assert word in message, (word, message)
+    after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    assert after == before, f"wrote {set(after) - set(before)}"
+
+
+# -- runs that end saved ------------------------------------------------------------------
+TRAIN = ["train", "dqn", "--steps", "15000", "--learning-starts", "300", "--hidden", "16",
+         "--eval-episodes", "3"]
+
+
+def arrays_equal(a_dir, b_dir):
+    full, _ = load(a_dir / "checkpoint.npz")
+    other, _ = load(b_dir / "checkpoint.npz")
+    assert sorted(full) == sorted(other)
+    for name in full:
+        np.testing.assert_array_equal(other[name], full[name], err_msg=name)
+    assert (a_dir / "returns.csv").read_text() == (b_dir / "returns.csv").read_text()
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("full")
+    assert qlearn(*TRAIN, "--out", "run", cwd=cwd, timeout=300).returncode == 0
+    return cwd / "run"
+
+
+def start_and_wait_for_progress(cwd, *extra):
+    proc = subprocess.Popen([sys.executable, "-m", "qlearn", *TRAIN, "--out", "cut", *extra],
+                            cwd=cwd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    for line in proc.stdout:                          # training has started, and learned
+        if "episode    100" in line:
+            return proc
+    raise AssertionError(proc.stderr.read())
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_saves_and_resume_continues_bit_for_bit(sig, uninterrupted, tmp_path):
+    proc = start_and_wait_for_progress(tmp_path)
+    proc.send_signal(sig)
+    proc.send_signal(sig)                             # twice, quickly: still saved
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (out, err)
+    assert "Continue with: python -m qlearn train --resume cut" in out
+    assert qlearn("train", "--resume", "cut", cwd=tmp_path, timeout=300).returncode == 0
+    arrays_equal(uninterrupted, tmp_path / "cut")
+
+
+def test_kill_9_loses_at_most_the_save_interval(uninterrupted, tmp_path):
+    proc = start_and_wait_for_progress(tmp_path, "--save-every", "0.2")
+    time.sleep(0.5)
+    proc.kill()
+    proc.communicate()
+    _, header = load(tmp_path / "cut" / "checkpoint.npz")
+    assert header["resume"]["env_steps"] > 0          # a periodic checkpoint was written
+    assert qlearn("train", "--resume", "cut", cwd=tmp_path, timeout=300).returncode == 0
+    arrays_equal(uninterrupted, tmp_path / "cut")
+
+
+def test_a_signal_during_the_final_evaluation_still_ends_saved(uninterrupted, tmp_path,
+                                                               monkeypatch, capsys):
+    """SIGINT arrives while the greedy evaluation runs: the run completes and is saved."""
+    real = experiment.evaluate
+
+    def evaluate_then_interrupted(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)           # held by StopOnSignal, not raised
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(experiment, "evaluate", evaluate_then_interrupted)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main([*TRAIN[:], "--out", "cut"]) == 0
+    arrays_equal(uninterrupted, tmp_path / "cut")
+    assert "eval_mean_return" in json.loads((tmp_path / "cut" / "metrics.json").read_text())
+
+
+def test_a_failed_write_keeps_the_last_good_checkpoint(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    args = ["train", "tabular", "--episodes", "30", "--eval-episodes", "2", "--out", "run"]
+    assert cli.main(args) == 0
+    good = (tmp_path / "run" / "checkpoint.npz").read_bytes()
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device", str(tmp_path / "run" / "checkpoint.npz"))
+
+    monkeypatch.setattr(checkpoint, "atomic_write", full_disk)
+    capsys.readouterr()
+    assert cli.main([*args, "--overwrite"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and "checkpoint.npz" in err
+    assert (tmp_path / "run" / "checkpoint.npz").read_bytes() == good

@@ -8,10 +8,7 @@ SIGTERM stops saved and resumable (:func:`run_training`, :func:`resume`); the gr
 evaluation on seeds training never used; the run folder (:mod:`qlearn.runs`).
 """
 
-import signal
-import sys
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -23,7 +20,8 @@ from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
 from qlearn.plots import VARIANT_FLAGS, plot_learning_curve, reference_lines
 from qlearn.rollout import evaluate
-from qlearn.run import TrainingDiverged, arrays_of, load_arrays
+from qlearn.run import (Progress, StopOnSignal, TrainingDiverged, arrays_of, load_arrays,
+                        signals_held)
 
 EVAL_SEED_OFFSET = 10_000         # evaluation seeds are never the training seeds
 
@@ -109,71 +107,6 @@ def resolve_config(algo, file_values=None, flags=None):
     return from_dict(cls, values, base=algorithm(algo).default_config(env_id))
 
 
-SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-@contextmanager
-def _signals_held():
-    """Hold Ctrl-C and SIGTERM from the moment a run folder is made until training can
-    stop cleanly (:class:`StopOnSignal`), so that no signal leaves a half-made folder."""
-    signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
-
-
-class StopOnSignal:
-    """``stop()`` for a training loop: True once Ctrl-C (SIGINT) or SIGTERM arrived. The
-    loop then saves and ends after the current step; further signals are ignored until
-    the files are written, so a second press cannot lose the run."""
-
-    def __init__(self):
-        self.requested, self._previous = False, {}
-
-    def __enter__(self):
-        def handler(signum, frame):
-            if not self.requested:
-                print(f"\n{signal.Signals(signum).name}: stopping after this step and "
-                      "saving", flush=True)
-            self.requested = True
-        for sig in SIGNALS:
-            self._previous[sig] = signal.signal(sig, handler)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)    # one held since start() lands now
-        return self
-
-    def __exit__(self, *exc):
-        for sig, previous in self._previous.items():
-            signal.signal(sig, previous)
-        return False
-
-    def __call__(self):
-        return self.requested
-
-
-class Progress:
-    """Prints ``episode | mean return of the last 100 | epsilon | steps/s`` every ``every``
-    episodes; ``history`` continues the moving mean of a resumed run."""
-
-    def __init__(self, every, history=(), stream=sys.stdout):
-        self.every, self.stream = every, stream
-        self.returns, self.t0, self.steps0 = list(history), time.perf_counter(), None
-
-    def __call__(self, info):
-        self.returns.append(info["return"])
-        if self.steps0 is None:
-            self.steps0 = info["env_steps"] - info["length"]
-        if info["episode"] % self.every:
-            return
-        now = time.perf_counter()
-        rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
-        self.t0, self.steps0 = now, info["env_steps"]
-        epsilon = "" if info["epsilon"] is None else f" | epsilon {info['epsilon']:.3f}"
-        print(f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
-              f"{epsilon} | steps {info['env_steps']:8d} | {rate:8.0f} steps/s",
-              file=self.stream, flush=True)
-
-
 def run_training(algo, config, env, out, log_every=None, resume=None, wall_before=0.0,
                  save_every=60.0):
     """Train, evaluate and write the run folder ``out``. A stop (Ctrl-C, SIGTERM) saves a
@@ -243,7 +176,7 @@ def _write_history(out, algo, config, result, metrics, wall, env):
 def start(algo, config, out=None, overwrite=False, log_every=None, save_every=60.0):
     """A new run: check the env, make the folder, write ``config.json``, train."""
     env = algorithm(algo).make_env(config)                # fail on a bad env before any file
-    with _signals_held():
+    with signals_held():
         out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
                                overwrite=overwrite)
         print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")

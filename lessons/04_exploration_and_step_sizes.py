@@ -44,19 +44,13 @@ assert np.isclose(eps_linear(100), 1.0 + 0.5 * (0.05 - 1.0))        # by hand: 0
 # %%
 settings = {"epsilon = 0.01": 0.01, "epsilon = 0.1": 0.1, "epsilon = 0.5": 0.5,
             "linear(1.0, 0.01, 100)": "linear(1.0, 0.01, 100)"}
-fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
-final = {}
+eps_curves, final = {}, {}
 for label, epsilon in settings.items():
-    curves = np.array([moving_mean(qlearn.train(env, EPISODES, alpha=0.5, gamma=0.9,
-                                                epsilon=epsilon, seed=s).returns, 20)
-                       for s in range(SEEDS)])                   # (seeds, episodes)
-    line, = ax1.plot(curves.mean(0), label=label)
-    ax1.fill_between(range(EPISODES), curves.min(0), curves.max(0), alpha=0.15,
-                     color=line.get_color())
-    final[label] = curves[:, -1].mean()
+    eps_curves[label] = np.array([moving_mean(qlearn.train(env, EPISODES, alpha=0.5, gamma=0.9,
+                                                           epsilon=epsilon, seed=s).returns, 20)
+                                  for s in range(SEEDS)])        # (seeds, episodes)
+    final[label] = eps_curves[label][:, -1].mean()
     print(f"{label:24s} mean return over the last 20 episodes: {final[label]:8.2f}")
-ax1.set(xlabel="episode", ylabel="return (20-episode mean)", title="epsilon, same seeds")
-ax1.legend()
 
 # %% [markdown]
 # Much exploration costs return while training; too little can lock in a poor habit.
@@ -68,13 +62,30 @@ ax1.legend()
 # target and `alpha = 1` is safe. In a noisy env it would chase every sample.
 
 # %%
+alpha_curves = {}
 for alpha in (0.1, 0.5, 1.0):
-    curves = np.array([moving_mean(qlearn.train(env, EPISODES, alpha=alpha, gamma=0.9,
-                                                epsilon=0.1, seed=s).returns, 20)
-                       for s in range(SEEDS)])
-    ax2.plot(curves.mean(0), label=f"alpha = {alpha}")
-ax2.set(xlabel="episode", ylabel="return (20-episode mean)", title="alpha, same seeds")
-ax2.legend()
+    alpha_curves[f"alpha = {alpha}"] = np.array([
+        moving_mean(qlearn.train(env, EPISODES, alpha=alpha, gamma=0.9, epsilon=0.1,
+                                 seed=s).returns, 20) for s in range(SEEDS)])
+    print(f"alpha = {alpha}: mean return over the last 20 episodes: "
+          f"{alpha_curves[f'alpha = {alpha}'][:, -1].mean():8.2f}")
+
+# %% [markdown]
+# Both comparisons side by side: the line is the mean over the seeds, the band runs from
+# the worst seed to the best.
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+for ax, curves, what in ((axes[0], eps_curves, "epsilon (alpha = 0.5)"),
+                         (axes[1], alpha_curves, "alpha (epsilon = 0.1)")):
+    for label, runs in curves.items():
+        line, = ax.plot(np.arange(1, EPISODES + 1), runs.mean(0), label=label)
+        ax.fill_between(np.arange(1, EPISODES + 1), runs.min(0), runs.max(0), alpha=0.15,
+                        color=line.get_color())
+    ax.set(xlabel="episode", title=f"RobotArm: {what}, seeds 0-{SEEDS - 1}")
+    ax.legend(loc="lower right")
+    ax.grid(alpha=0.3)
+axes[0].set(ylabel="training return (20-episode mean)")
 show(fig, "04_exploration_and_step_sizes.png")
 
 # The fully greedy-decayed schedule must beat constant heavy exploration on training return.

@@ -7,14 +7,24 @@
 #
 # **You need** Lessons 1, 6 and 7.
 #
-# **Key equations** (`qlearn/dqn.py`), for a mini-batch drawn from the replay buffer:
+# **Key equations** (`qlearn/dqn.py`), for a mini-batch drawn from the replay buffer. The
+# one-step target, worked by hand below:
 #
 #     y      = r + gamma * (1 - terminated) * max_a' Q(s', a'; theta_target)   # td_target
 #     loss   = mean_i (Q(s_i, a_i; theta) - y_i)^2
 #     theta  <- Adam step on d loss / d theta;  every N steps: theta_target <- theta
 #
+# and the *n-step* target the CartPole recipe actually trains on (`n_step = 20`; m = n,
+# or fewer when the episode ends first; `qlearn.replay.NStep` builds these):
+#
+#     R_t = r_t + gamma r_{t+1} + ... + gamma^(m-1) r_{t+m-1}
+#     y   = R_t + gamma^m * (1 - terminated) * max_a' Q(s_{t+m}, a'; theta_target)
+#
 # **Reading**: Mnih et al. (2015), "Human-level control through deep reinforcement
-# learning", Nature 518 (Methods: experience replay, target network); Lin (1992) for replay.
+# learning", Nature 518 (Methods: experience replay, target network); Lin (1992) for replay;
+# Sutton & Barto (2018), chapter 7 (n-step returns).
+#
+# **Time**: about 15 s (50,000 env steps); `QLEARN_FAST=1`: about 5 s (12,000 steps).
 
 # %%
 import gymnasium as gym
@@ -24,7 +34,7 @@ import numpy as np
 import qlearn
 from qlearn.dqn import DQNAgent, DQNConfig, greedy_evaluate, train
 from qlearn.plots import plot_learning_curve
-from qlearn.replay import ReplayBuffer
+from qlearn.replay import Batch, NStep, ReplayBuffer
 from qlearn.teaching import fast_mode, show
 
 # %% [markdown]
@@ -37,7 +47,8 @@ from qlearn.teaching import fast_mode, show
 #   of training an ordinary regression.
 #
 # ## One update, by hand
-# A small agent and a batch of 4 CartPole transitions from a random policy.
+# A small agent and a batch of 4 CartPole transitions from a random policy: three drawn
+# from the replay buffer and, on purpose, the step where the pole fell (`terminated = 1`).
 
 # %%
 env = gym.make("CartPole-v1")
@@ -46,63 +57,127 @@ config = DQNConfig(hidden=[16, 16])
 agent = DQNAgent(4, 2, config, rng)
 buffer = ReplayBuffer(100, (4,), rng=rng)
 obs, _ = env.reset(seed=0)
-for _ in range(40):
+terminal_slot = None
+while terminal_slot is None or len(buffer) < 40:
     action = int(rng.integers(2))
     next_obs, reward, terminated, truncated, _ = env.step(action)
-    buffer.add(obs, action, reward, next_obs, terminated)     # the real s', even at truncation
+    slot = buffer.add(obs, action, reward, next_obs, terminated)  # the real s', even at truncation
+    if terminated and terminal_slot is None:
+        terminal_slot = slot
     obs = next_obs if not (terminated or truncated) else env.reset()[0]
-batch = buffer.sample(4)
+not_terminal = np.flatnonzero(buffer.terminated[:len(buffer)] == 0)
+rows = np.append(rng.choice(not_terminal, 3, replace=False), terminal_slot)    # (4,) slots
+batch = Batch(buffer.obs[rows], buffer.action[rows], buffer.reward[rows],
+              buffer.next_obs[rows], buffer.terminated[rows], rows)
 
 next_q = agent.target.forward(batch.next_obs)                  # (B, A) from the target net
 y = batch.reward + config.gamma * (1 - batch.terminated) * next_q.max(axis=1)
-print("terminated:", batch.terminated, "\ntargets by hand:", y.round(4))
+print(" r   terminated   max_a' Q_target(s', a')   y = r + 0.99 (1 - terminated) max")
+for r, done, best, target in zip(batch.reward, batch.terminated, next_q.max(axis=1), y):
+    print(f"{r:3.0f}   {done:5.0f}        {best:12.4f}            {target:8.4f}")
+assert y[-1] == batch.reward[-1] == 1.0                       # terminal row: y is just r
 assert np.allclose(y, qlearn.td_target(batch.reward, next_q, batch.terminated, config.gamma))
 assert np.allclose(y, agent.targets(batch))                    # what the agent trains on
 
 # %% [markdown]
+# The last row is the pole falling: nothing follows a terminal state, so its target is the
+# reward alone, whatever the network says about s'.
+#
 # The gradient only flows through Q(s_i, a_i) of the actions actually taken: the other
 # action's output gets zero gradient. After one small step Q(s, a) is closer to y.
 
 # %%
-rows = np.arange(4)
-before = np.abs(agent.q_values(batch.obs)[rows, batch.action] - y).mean()
+taken = np.arange(len(rows))
+before = np.abs(agent.q_values(batch.obs)[taken, batch.action] - y).mean()
 agent.update(batch)
-after = np.abs(agent.q_values(batch.obs)[rows, batch.action] - y).mean()
+after = np.abs(agent.q_values(batch.obs)[taken, batch.action] - y).mean()
 print(f"mean |Q(s,a) - y| before {before:.4f}, after one update {after:.4f}")
 assert after < before
 
 # %% [markdown]
-# ## Solving CartPole-v1 with the default recipe
-# 50,000 env steps (a few seconds in NumPy). The defaults and where each comes from are in
-# `DQNConfig`'s docstring. One refinement matters most: **n-step returns**. The target
-# sums 20 real rewards before it bootstraps,
-#
-#     y = r_t + gamma r_{t+1} + ... + gamma^19 r_{t+19} + gamma^20 (1 - terminated) max_a' Q_target(s_{t+20}, a')
-#
-# (`qlearn.replay.NStep` builds these transitions; `td_target` is unchanged, with
-# `gamma = gamma^20`). With one-step targets, most failing runs balanced the pole but let
-# the cart drift off the track: each target sync moves the news of an episode's end back
-# by one step, and 200 syncs were not enough to reach the ~150 steps over which the drift
-# builds. Measured on seeds 0-39: one-step 12 of the first 20 reach a greedy 475; 20-step,
-# 39 of 40. The price: uncorrected n-step returns from epsilon-greedy data are biased
-# toward the exploring policy's values (the exact-optimum tests use `n_step=1`).
+# ## The n-step transition, by hand
+# The recipe stores (s_t, a_t, R_t, s_{t+m}, terminated, gamma^m) instead of one step.
+# Five steps of one episode through a 3-step `NStep`: the first transition it completes
+# sums three rewards, and its discount is gamma^3.
 
 # %%
-result = train(gym.make("CartPole-v1"), DQNConfig(), seed=0)
-returns = greedy_evaluate(result.agent, gym.make("CartPole-v1"), 20, seed=10_000)
-print(f"trained {result.env_steps} steps in {result.wall_seconds:.1f} s; "
-      f"greedy evaluation over 20 episodes: {returns.mean():.1f}")
-assert returns.mean() >= 475
+n_step = NStep(3, gamma=0.99)
+obs, _ = env.reset(seed=1)
+completed = []
+for t in range(5):
+    next_obs, reward, terminated, truncated, _ = env.step(t % 2)
+    completed += n_step.push(obs, t % 2, reward, next_obs, terminated, terminated or truncated)
+    obs = next_obs
+s0, a0, R0, s3, done0, discount0 = completed[0]
+print(f"{len(completed)} transitions completed after 5 steps; the first: R = {R0:.4f} "
+      f"(= 1 + 0.99 + 0.99^2 = {1 + 0.99 + 0.99 ** 2:.4f}), discount {discount0:.6f} "
+      f"(= 0.99^3)")
+assert np.isclose(R0, 1 + 0.99 + 0.99 ** 2) and np.isclose(discount0, 0.99 ** 3)
 
+# %% [markdown]
+# ## Solving CartPole-v1 with the default recipe
+# The defaults and where each comes from are in `DQNConfig`'s docstring. Printed here,
+# the settings that decide *when* learning happens:
+
+# %%
+recipe = DQNConfig(steps=12_000) if fast_mode() else DQNConfig()
+for name in ("steps", "learning_starts", "train_every", "gradient_steps", "batch_size",
+             "target_update_every", "n_step", "gamma", "epsilon"):
+    print(f"{name:20s} {getattr(recipe, name)}")
+bursts = [s for s in range(recipe.learning_starts, recipe.steps) if s % recipe.train_every == 0]
+print(f"-> {len(bursts)} bursts of {recipe.gradient_steps} gradient steps = "
+      f"{len(bursts) * recipe.gradient_steps} updates of {recipe.batch_size} transitions")
+
+# %% [markdown]
+# - **Bursts.** The first `learning_starts` = 1,000 steps only collect. After that, every
+#   `train_every` = 256 env steps the agent stops and takes `gradient_steps` = 128
+#   gradient steps in a row (0.5 updates per env step on average), then syncs the target
+#   network (`target_update_every` = 256: once per burst). So one burst is exactly one
+#   "ordinary regression onto a fixed target" of the previous section.
+# - **n-step returns** (`n_step` = 20) matter most: with one-step targets, most failing
+#   runs balanced the pole but let the cart drift off the track: each target sync moves
+#   the news of an episode's end back by one step, and 200 syncs were not enough to reach
+#   the ~150 steps over which the drift builds. Measured on seeds 0-39: one-step 12 of the
+#   first 20 reach a greedy 475; 20-step, 39 of 40. The price: uncorrected n-step returns
+#   from epsilon-greedy data are biased toward the exploring policy's values (the
+#   exact-optimum tests use `n_step=1`).
+#
+# 50,000 env steps take about 10 s in NumPy. (`QLEARN_FAST=1` trains 12,000: enough to
+# see the returns start to rise, not always enough to reach 475.)
+
+# %%
+result = train(gym.make("CartPole-v1"), recipe, seed=0)
+returns = greedy_evaluate(result.agent, gym.make("CartPole-v1"), 20, seed=10_000)
+print(f"trained {result.env_steps} env steps, {len(result.losses)} gradient steps, in "
+      f"{result.wall_seconds:.1f} s; greedy evaluation over 20 episodes: {returns.mean():.1f}")
+assert len(result.losses) == len(bursts) * recipe.gradient_steps     # the schedule above
+if not fast_mode():
+    assert returns.mean() >= 475
+
+# %% [markdown]
+# ## The learning curve and the loss
+# The loss of single gradient steps is noise around a trend, so the right panel shows the
+# mean loss of each burst (a dot per burst, at the env step it ran) and the range of its
+# 128 steps, on a log scale.
+
+# %%
+burst_losses = np.reshape(result.losses, (len(bursts), recipe.gradient_steps))
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
-plot_learning_curve(result.returns, ax=ax1, title="DQN on CartPole-v1 (training returns)")
-ax2.plot(result.losses, lw=0.5)
-ax2.set(yscale="log", xlabel="gradient step", ylabel="loss", title="TD loss")
+plot_learning_curve(result.returns, ax=ax1, title="DQN on CartPole-v1: training returns, seed 0")
+ax2.fill_between(bursts, burst_losses.min(1), burst_losses.max(1), alpha=0.25,
+                 label="min to max within a burst")
+ax2.plot(bursts, burst_losses.mean(1), marker=".", label="mean over the burst")
+ax2.set(yscale="log", xlabel="env step", ylabel="MSE loss (log scale)",
+        title=f"TD loss: {recipe.gradient_steps} gradient steps every {recipe.train_every} "
+              "env steps")
+ax2.legend(loc="lower right")
+ax2.grid(alpha=0.3)
 show(fig, "08_dqn_cartpole.png")
 
 # %% [markdown]
 # The loss does not fall to zero and need not: the targets move at every sync, and Q grows
-# toward 1 / (1 - gamma) = 100 as the agent survives longer.
+# toward 1 / (1 - gamma) = 100 as the agent survives longer, so the squared errors of a
+# 20-step target grow with it. The loss is not a measure of progress; the returns are.
 #
 # ## Exercises
 # 1. Train with `n_step=1` on seeds 0-4 and look at how the failing runs end: print the

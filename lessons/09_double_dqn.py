@@ -25,7 +25,7 @@ from qlearn.dqn import DQNConfig, q_estimate_vs_return, train
 from qlearn.tabular import epsilon_greedy
 from qlearn.teaching import fast_mode, show
 
-RUNS, EPISODES = (100, 300) if fast_mode() else (2000, 300)
+RUNS, EPISODES = (100, 300) if fast_mode() else (500, 300)
 
 # %% [markdown]
 # ## Example 6.7: a trap for the max
@@ -80,7 +80,7 @@ assert left_q[:50].mean() > left_double[:50].mean() + 0.05
 # max by gamma^20 and so dilute the very bias we want to see.
 
 # %%
-steps, seeds = (12_000, [0]) if fast_mode() else (50_000, [0, 1, 2])
+steps, seeds = (12_000, [0]) if fast_mode() else (50_000, [0])
 gaps = {}
 for double in (False, True):
     gaps[double] = []
@@ -97,11 +97,14 @@ fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 ax1.plot(100 * left_q, label="Q-learning")
 ax1.plot(100 * left_double, label="Double Q-learning")
 ax1.axhline(5, color="gray", ls="--", label="optimal (epsilon / 2)")
-ax1.set(xlabel="episode", ylabel="% 'left' from A", title="Maximization bias (S&B Example 6.7)")
+ax1.set(xlabel="episode", ylabel="% 'left' from A", ylim=(0, 100),
+        title=f"Maximization bias (S&B Example 6.7), mean of {RUNS} runs")
 ax1.legend()
 ax2.bar(["DQN", "Double DQN"], [np.mean(gaps[False]), np.mean(gaps[True])])
 ax2.axhline(0, color="black", lw=0.8)
-ax2.set(ylabel="predicted Q - realised return", title="Overestimation on CartPole-v1")
+ax2.set(ylabel="predicted Q - realised return (mean over 5 greedy episodes)",
+        title=f"Overestimation on CartPole-v1, {steps:,} steps, seed{'s' if len(seeds) > 1 else ''} "
+              f"{', '.join(map(str, seeds))}")
 show(fig, "09_double_dqn.png")
 
 # %% [markdown]

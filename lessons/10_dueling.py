@@ -23,6 +23,7 @@ import numpy as np
 from qlearn.dqn import DQNConfig, greedy_evaluate, train
 from qlearn.gradcheck import check_layer
 from qlearn.nn import DuelingHead
+from qlearn.plots import moving_mean
 from qlearn.teaching import fast_mode, show
 
 rng = np.random.default_rng(0)
@@ -82,11 +83,15 @@ while not done and len(values) < 300:
     done = terminated or truncated
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 3.8))
-ax1.plot(values)
+ax1.plot(values, lw=0.6, alpha=0.5, label="V(s), each step")
+ax1.plot(moving_mean(values, 10), lw=2, label="10-step mean")
 ax1.set(xlabel="step", ylabel="V(s)", title="value stream along a greedy episode")
-ax2.plot(gaps)
+ax1.legend(loc="lower right")
+first = min(60, len(gaps))               # the first steps only: each flip must be visible
+ax2.plot(range(first), gaps[:first], marker=".")
 ax2.axhline(0, color="gray", lw=0.8)
-ax2.set(xlabel="step", ylabel="A(s, right) - A(s, left)", title="advantage stream")
+ax2.set(xlabel="step", ylabel="A(s, right) - A(s, left)",
+        title=f"advantage stream, first {first} steps (> 0: push right)")
 show(fig, "10_dueling.png")
 
 # %% [markdown]

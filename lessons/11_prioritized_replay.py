@@ -51,7 +51,7 @@ td = np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0])
 buf.update_priorities(np.arange(6), td)
 p_alpha = (td + buf.eps) ** 0.6
 expected = p_alpha / p_alpha.sum()
-draws = np.concatenate([buf.sample(32).indices for _ in range(2000 if fast_mode() else 20000)])
+draws = np.concatenate([buf.sample(32).indices for _ in range(2000 if fast_mode() else 5000)])
 freq = np.bincount(draws, minlength=6) / draws.size
 print("P(i):   ", expected.round(3), "\ndrawn:  ", freq.round(3))
 assert np.abs(freq - expected).max() < 0.01
@@ -71,7 +71,7 @@ print("indices", batch.indices, "weights", batch.weights.round(3))
 # ## Effect on learning: DQN with and without prioritized replay, same seeds
 
 # %%
-steps, seeds = (12_000, [0]) if fast_mode() else (50_000, [0, 1, 2])
+steps, seeds = (12_000, [0]) if fast_mode() else (30_000, [0, 1])
 curves = {}
 for prioritized in (False, True):
     label = "prioritized" if prioritized else "uniform"
@@ -90,7 +90,7 @@ ax1.bar(np.arange(6) + 0.4, freq, width=0.4, label="drawn")
 ax1.set(xlabel="transition i", ylabel="probability", title="sum-tree sampling")
 ax1.legend()
 plot_runs(curves, ax=ax2, window=20)
-ax2.set(title="uniform vs prioritized replay (CartPole-v1)")
+ax2.set(title=f"uniform vs prioritized replay, CartPole-v1, {steps:,} steps")
 show(fig, "11_prioritized_replay.png")
 
 # %% [markdown]

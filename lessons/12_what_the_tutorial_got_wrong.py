@@ -60,10 +60,11 @@ class TruncationAsTermination(gym.Wrapper):
 
 config = default_config("CartPole-v1")
 episodes = 300 if fast_mode() else config.episodes
-seeds = [0] if fast_mode() else [0, 1, 2, 3, 4]
+seeds = [0] if fast_mode() else [0, 1, 2]
 # gamma = 0.99 as in DQN (the tutorial uses 0.95). With the recipe's gamma = 1 the values
 # grow without bound either way and the damage hides; with a real discount it shows.
 scores, centre_value = {"correct": [], "tutorial": []}, {"correct": [], "tutorial": []}
+agents = {}
 for seed in seeds:
     for name in scores:
         env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
@@ -72,6 +73,7 @@ for seed in seeds:
                          epsilon=config.epsilon, seed=seed, terminal_penalty=-10.0)
         scores[name].append(qlearn.evaluate(qlearn.greedy_policy(r.q), env, 20, 10_000).mean())
         centre_value[name].append(r.q[0, 0].max())        # best value over the pole's bins
+        agents[name, seed] = r
 for name in scores:
     print(f"{name:9s}: greedy evaluation {np.round(scores[name], 1)}, "
           f"max Q {np.round(centre_value[name], 1)} (true value of balancing ~ 1/(1-0.99) = 100)")
@@ -83,13 +85,12 @@ assert max(centre_value["tutorial"]) < min(centre_value["correct"])
 # policy reaches look bad; its values sit far below 100 and its policy is worse.
 #
 # ## 3. Exploring during evaluation measures the exploration, not the policy
-# The tutorial's `evaluate_agent` calls `agent.act`, which is epsilon-greedy. The same
-# trained agent (Lesson 5's recipe), evaluated with several epsilons:
+# The tutorial's `evaluate_agent` calls `agent.act`, which is epsilon-greedy. One trained
+# agent (item 2's correct one, seed 0), evaluated with several epsilons:
 
 # %%
 env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
-r = qlearn.train(env, config.episodes, alpha=config.alpha, gamma=config.gamma,
-                 epsilon=config.epsilon, seed=0)
+r = agents["correct", 0]
 rng = np.random.default_rng(0)
 eval_scores = {}
 for eps in (0.0, 0.1, 0.3, 0.5):
@@ -136,7 +137,8 @@ for name, fn in (("per sample (tutorial)", per_sample_update), ("batched", batch
         fn()
     timings[name] = (time.perf_counter() - t0) / 20 * 1e6
     print(f"{name:22s} {timings[name]:9.0f} microseconds per 32-transition update")
-print(f"ratio: {timings['per sample (tutorial)'] / timings['batched']:.0f}x")
+ratio = timings["per sample (tutorial)"] / timings["batched"]
+print(f"ratio: {ratio:.0f}x")
 assert timings["per sample (tutorial)"] > 3 * timings["batched"]
 
 # %% [markdown]
@@ -147,9 +149,9 @@ assert timings["per sample (tutorial)"] > 3 * timings["batched"]
 # network synced every 500 steps.
 
 # %%
-steps = 8_000 if fast_mode() else 50_000
-every_step = dict(steps=steps, train_every=1, gradient_steps=1, n_step=1,
-                  learning_starts=1000, epsilon="linear(1.0, 0.04, 8000)")
+steps = 4_000 if fast_mode() else 6_000       # one update per env step is slow; 6k shows it
+every_step = dict(steps=steps, train_every=1, gradient_steps=1, n_step=1, learning_starts=1000,
+                  epsilon=f"linear(1.0, 0.04, {int(0.8 * steps)})")
 q_scale = {}
 for label, every in (("no target network", 1), ("target synced every 500", 500)):
     q_scale[label] = []
@@ -167,15 +169,26 @@ assert min(q_scale["no target network"]) > 100 >= max(q_scale["target synced eve
 # outputs inflates every value (compare the two scales); with one, each stretch of
 # training is an ordinary regression onto fixed targets.
 
-fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
+# %%
+fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(16, 4.2))
 x = np.arange(len(seeds))
 ax1.bar(x - 0.2, scores["correct"], 0.4, label="terminated only (correct)")
 ax1.bar(x + 0.2, scores["tutorial"], 0.4, label="truncation as terminal (tutorial)")
-ax1.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], ylabel="greedy evaluation",
-        title="-10 penalty: where it is applied")
-ax1.legend(loc="lower right")
-ax2.bar(list(timings), list(timings.values()))
-ax2.set(ylabel="microseconds per update", title="per-sample predict/fit vs one batch")
+ax1.axhline(500, color="gray", ls="--", lw=1)
+ax1.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], ylabel="greedy evaluation return",
+        ylim=(0, 700), title="2. the -10 penalty: where it is applied")
+ax1.legend(loc="upper center", ncol=1)
+ax2.bar(list(timings), list(timings.values()), color="tab:green")
+ax2.set(ylabel="microseconds per 32-transition update",
+        title=f"4. per-sample predict/fit vs one batch: {ratio:.0f}x")
+ax3.bar(x - 0.2, q_scale["no target network"], 0.4, label="no target network", color="tab:red")
+ax3.bar(x + 0.2, q_scale["target synced every 500"], 0.4, label="target synced every 500",
+        color="tab:blue")
+ax3.axhline(100, color="gray", ls="--", lw=1, label="1 / (1 - gamma) = 100: the most any return is")
+ax3.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], yscale="log",
+        ylabel="max Q at the upright state (log scale)",
+        title=f"5. no target network, {steps:,} steps", ylim=(1, 1e5))
+ax3.legend(loc="upper right", fontsize=8)
 show(fig, "12_tutorial_mistakes.png")
 
 # %% [markdown]

@@ -55,10 +55,14 @@ print(f"episode return {ret:.0f}; recorded {len(frames)} frames")
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 plot_policy_grid(result.q, ax=ax1, arrows=ACTION_ARROWS, title="RobotArm: learned V and policy")
-ax2.plot(qs[:, 0], label="Q(s, left)")
-ax2.plot(qs[:, 1], label="Q(s, right)")
-ax2.set(xlabel="step", ylabel="Q", title="CartPole: Q-values along a greedy episode")
-ax2.legend()
+shown = min(80, len(qs))                 # the first steps only: each crossing must be visible
+ax2.plot(qs[:shown, 0], marker=".", label="Q(s, left)")
+ax2.plot(qs[:shown, 1], marker=".", label="Q(s, right)")
+ax2.set(xlabel="step", ylabel="Q",
+        title=f"CartPole: Q-values, first {shown} steps of a greedy episode")
+low, high = qs[:shown].min(), qs[:shown].max()
+ax2.set_ylim(low - 0.05 * (high - low), high + 0.3 * (high - low))   # room for the legend
+ax2.legend(loc="upper center", ncol=2)
 show(fig, "13_what_was_learned.png")
 
 # %% [markdown]
@@ -68,8 +72,9 @@ show(fig, "13_what_was_learned.png")
 
 # %%
 gif = figure_dir() / "13_cartpole.gif"
-write_gif(gif, frames[:40 if fast_mode() else 300], qs, action_names=["left", "right"])
-print(f"animation saved to {gif}")
+gif_frames = 40 if fast_mode() else 120          # each frame is a matplotlib drawing: slow
+write_gif(gif, frames[:gif_frames], qs[:gif_frames], action_names=["left", "right"])
+print(f"animation of the first {gif_frames} steps saved to {gif}")
 assert gif.stat().st_size > 0
 
 # %% [markdown]

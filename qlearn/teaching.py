@@ -3,7 +3,8 @@
 - :func:`fast_mode` reads ``QLEARN_FAST=1``: lessons shrink their episode and step counts
   with it (the test suite runs every lesson that way), never by editing the file.
 - :func:`show` saves a figure under ``$QLEARN_FIGURES`` (default ``runs/figures/``, which
-  git ignores) and also opens it when matplotlib has a window to open it in.
+  git ignores), displays it inline in a Jupyter notebook, and opens it when matplotlib
+  has a window to open it in.
 - :data:`CHECKS` maps each "write it yourself" exercise to ``(function, test file, -k
   expression)``: the tests that check it, for ``python -m qlearn check NAME``.
 """
@@ -52,17 +53,33 @@ def figure_dir():
 
 
 def show(fig, name):
-    """Save ``fig`` as ``figure_dir()/name`` and show it if there is a display."""
+    """Save ``fig`` as ``figure_dir()/name``; display it inline in a notebook, or in a window.
+
+    In a Jupyter kernel (a lesson opened as a notebook, or the book's build) the saved PNG
+    is displayed as the cell's output whatever the matplotlib backend, so ``MPLBACKEND=Agg``
+    cannot hide it, and the figure is closed so it is not drawn twice. Returns None, so a
+    notebook cell that ends with ``show(...)`` prints nothing more.
+    """
     import matplotlib
     import matplotlib.pyplot as plt
     path = figure_dir() / name
     fig.savefig(path, dpi=100, bbox_inches="tight")
     print(f"figure saved to {path}")
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo", "template"):
+    if _in_jupyter_kernel():
+        from IPython.display import Image, display
+        display(Image(filename=str(path)))
+        plt.close(fig)
+    elif matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo", "template"):
         plt.show()
     else:
         plt.close(fig)
-    return path
+
+
+def _in_jupyter_kernel():
+    """True inside a Jupyter kernel (not a plain script, not a terminal IPython)."""
+    ipython = sys.modules.get("IPython")
+    shell = ipython.get_ipython() if ipython is not None else None
+    return shell is not None and hasattr(shell, "kernel")
 
 
 def pytest_args(name):

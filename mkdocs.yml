@@ -1,0 +1,32 @@
+# The lessons as a static website ("the book"): every lesson executed, its printed numbers
+# and figures inline, a search box. It needs no network, to build or to read.
+#   pip install -e ".[book]"
+#   mkdocs build                       # writes site/; open site/index.html
+#   QLEARN_FAST=1 mkdocs build         # the same in about a minute (what CI builds)
+site_name: "qlearn: Q-learning from scratch, the lessons"
+site_description: Q-learning built from scratch in NumPy, lesson by lesson
+docs_dir: lessons                     # the lessons' own folder: README.md is the home page
+site_dir: site
+use_directory_urls: false             # pages as NAME.html, so site/ opens from disk
+strict: true                          # a broken link or a missing page fails the build
+exclude_docs: |
+  figures/
+  __pycache__/
+
+theme:
+  name: material
+  font: false                         # the system's fonts: no font download when reading
+  features:
+    - navigation.footer               # "previous / next lesson" at the bottom of each page
+    - content.code.copy
+
+plugins:
+  - search                            # the search box (its index is built into site/)
+  - offline                           # search works from file:// too
+  - mkdocs-jupyter:
+      include: ["[0-9][0-9]_*.py"]    # the percent-format lessons, read by jupytext
+      execute: true                   # run every cell; numbers and figures go in the page
+      allow_errors: false             # a failing cell fails the build
+      cache: false                    # always re-run: a page shows the library as it is now
+      include_source: true            # a download link to the lesson's .py on each page
+      custom_mathjax_url: ""          # the lessons write math as code; load nothing

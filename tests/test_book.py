@@ -1,0 +1,75 @@
+"""The book: `mkdocs build` turns every lesson into an executed page with its printed numbers
+and figures inline, a home page that lists the lessons in reading order, and a search index.
+
+Builds it once in fast mode (about a minute and a half on 2 cores); skipped when the book's
+tools are not installed (`pip install -e ".[book]"`)."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+LESSONS = sorted((ROOT / "lessons").glob("[0-9][0-9]_*.py"))
+
+for module in ("mkdocs", "mkdocs_jupyter", "material", "jupytext", "ipykernel"):
+    pytest.importorskip(module, reason=f"the book needs {module}: pip install -e \".[book]\"")
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """The book built in fast mode into a temporary folder."""
+    out = tmp_path_factory.mktemp("site")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env |= {"QLEARN_FAST": "1", "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1",
+            "QLEARN_FIGURES": str(tmp_path_factory.mktemp("figures"))}
+    result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--site-dir", str(out)],
+                            cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
+    assert result.returncode == 0, f"mkdocs build failed:\n{result.stderr[-4000:]}"
+    return out
+
+
+def page(site, lesson):
+    path = site / f"{lesson.stem}.html"
+    assert path.is_file(), f"no page for {lesson.name}: {sorted(p.name for p in site.glob('*.html'))}"
+    return path.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("lesson", LESSONS, ids=[p.stem for p in LESSONS])
+def test_every_lesson_page_shows_its_figures_and_output(site, lesson):
+    html = page(site, lesson)
+    figures = len(re.findall(r"^\s*show\(fig,", lesson.read_text(), re.MULTILINE))
+    embedded = len(re.findall(r'<img[^>]+src="data:image/png;base64,', html))
+    assert figures >= 1, f"{lesson.name} calls show(fig, ...) nowhere"
+    assert embedded == figures, (f"{lesson.name}: {embedded} inline PNGs on its page, "
+                                 f"but the lesson shows {figures} figures")
+    assert html.count("figure saved to") == figures, "the printed output is not on the page"
+    title = re.search(r"^# # (.+)$", lesson.read_text(), re.MULTILINE).group(1)
+    assert title.split(":")[0] in html
+
+
+@pytest.mark.parametrize("lesson", LESSONS, ids=[p.stem for p in LESSONS])
+def test_no_lesson_page_shows_an_error_or_a_warning(site, lesson):
+    html = page(site, lesson)
+    assert "Traceback" not in html, f"{lesson.name}'s page shows a traceback"
+    # stderr (warnings, errors) gets its own output class in nbconvert's HTML
+    assert "application/vnd.jupyter.stderr" not in html, f"{lesson.name}'s page shows stderr"
+
+
+def test_home_page_lists_the_lessons_in_reading_order(site):
+    home = (site / "index.html").read_text(encoding="utf-8")
+    content = home[home.index('<article'):]                    # the page, not the side nav
+    linked = re.findall(r'href="(\d\d_[a-z0-9_]+)\.html"', content)
+    assert linked == [p.stem for p in LESSONS], linked
+
+
+def test_search_index_holds_every_lesson(site):
+    index = next(site.glob("search/search_index.js*"), None)
+    assert index is not None, f"no search index in {sorted(p.name for p in site.iterdir())}"
+    text = index.read_text(encoding="utf-8")
+    for lesson in LESSONS:
+        title = re.search(r"^# # (Lesson \d+)", lesson.read_text(), re.MULTILINE).group(1)
+        assert title in text, f"{title} is not in the search index"

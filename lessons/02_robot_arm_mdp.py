@@ -15,6 +15,8 @@
 # **Reading**: Sutton & Barto (2018), sections 3.5-3.6 (value functions, optimality) and
 # 4.4 (value iteration).
 
+#
+# **Time**: about 2 s (already fast: `QLEARN_FAST=1` changes nothing).
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
@@ -74,7 +76,7 @@ assert np.allclose(q, q_star, atol=1e-9)
 # so Q* = 0. From (3, 5), the best is "right" to (4, 5) (reward -1), then 0: Q* = -1.
 
 # %%
-print("Q*(4,5,right) =", q_star[4, 5, 1].round(6), " Q*(3,5,right) =", q_star[3, 5, 1].round(6))
+print(f"Q*(4,5,right) = {q_star[4, 5, 1] + 0.0:.6f}, Q*(3,5,right) = {q_star[3, 5, 1]:.6f}")
 assert np.isclose(q_star[4, 5, 1], 0.0) and np.isclose(q_star[3, 5, 1], -1.0)
 
 # %% [markdown]

@@ -15,6 +15,8 @@
 # **Reading**: Sutton & Barto (2018), section 6.5; Watkins & Dayan (1992) for why it
 # converges (every state-action visited infinitely often, suitable step sizes).
 
+#
+# **Time**: about 20 s on one CPU core (3,000 episodes); `QLEARN_FAST=1`: about 5 s (300).
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
@@ -52,7 +54,8 @@ errors = {}
 for epsilon in (0.3, 1.0):
     errors[epsilon] = []
     for n in checkpoints:
-        result = qlearn.train(env, int(n), alpha=0.5, gamma=gamma, epsilon=epsilon, seed=0)
+        result = qlearn.train(env, episodes=int(n), alpha=0.5, gamma=gamma, epsilon=epsilon,
+                              seed=0)
         errors[epsilon].append(np.abs(result.q - q_star)[result.visits > 0].max())
         print(f"epsilon {epsilon}: {n:5d} episodes, max |Q - Q*| on visited "
               f"{errors[epsilon][-1]:8.4f}, greedy optimal in "

@@ -16,6 +16,8 @@
 #
 # **Reading**: Sutton & Barto (2018), sections 2.2-2.6 (exploration, step sizes) and 6.5.
 
+#
+# **Time**: about 15 s on one CPU core; `QLEARN_FAST=1`: about 3 s.
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
@@ -46,9 +48,9 @@ settings = {"epsilon = 0.01": 0.01, "epsilon = 0.1": 0.1, "epsilon = 0.5": 0.5,
             "linear(1.0, 0.01, 100)": "linear(1.0, 0.01, 100)"}
 eps_curves, final = {}, {}
 for label, epsilon in settings.items():
-    eps_curves[label] = np.array([moving_mean(qlearn.train(env, EPISODES, alpha=0.5, gamma=0.9,
-                                                           epsilon=epsilon, seed=s).returns, 20)
-                                  for s in range(SEEDS)])        # (seeds, episodes)
+    runs = [qlearn.train(env, episodes=EPISODES, alpha=0.5, gamma=0.9, epsilon=epsilon, seed=s)
+            for s in range(SEEDS)]
+    eps_curves[label] = np.array([moving_mean(r.returns, 20) for r in runs])   # (seeds, episodes)
     final[label] = eps_curves[label][:, -1].mean()
     print(f"{label:24s} mean return over the last 20 episodes: {final[label]:8.2f}")
 
@@ -65,8 +67,8 @@ for label, epsilon in settings.items():
 alpha_curves = {}
 for alpha in (0.1, 0.5, 1.0):
     alpha_curves[f"alpha = {alpha}"] = np.array([
-        moving_mean(qlearn.train(env, EPISODES, alpha=alpha, gamma=0.9, epsilon=0.1,
-                                 seed=s).returns, 20) for s in range(SEEDS)])
+        moving_mean(qlearn.train(env, episodes=EPISODES, alpha=alpha, gamma=0.9,
+                                 epsilon=0.1, seed=s).returns, 20) for s in range(SEEDS)])
     print(f"alpha = {alpha}: mean return over the last 20 episodes: "
           f"{alpha_curves[f'alpha = {alpha}'][:, -1].mean():8.2f}")
 

@@ -16,6 +16,8 @@
 # **Reading**: Sutton & Barto (2018), section 9.5 (state aggregation and tile coding);
 # Barto, Sutton & Anderson (1983), the original cart-pole learner, used 162 boxes.
 
+#
+# **Time**: about 10 s on one CPU core; `QLEARN_FAST=1`: about 8 s.
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
@@ -51,7 +53,7 @@ assert cell.tolist() == [0, 0, 3, 2]                     # theta_dot 2.0 clips i
 
 # %%
 episodes = 300 if fast_mode() else config.episodes
-result = qlearn.train(env, episodes, alpha=config.alpha, gamma=config.gamma,
+result = qlearn.train(env, episodes=episodes, alpha=config.alpha, gamma=config.gamma,
                       epsilon=config.epsilon, seed=0)
 greedy = qlearn.evaluate(qlearn.greedy_policy(result.q), env, 20, seed=10_000)
 print(f"greedy evaluation over 20 episodes: {greedy.mean():.1f} (max possible 500)")
@@ -88,7 +90,7 @@ fine.bins, fine.low, fine.high = ([3, 3, 6, 6], [-2.4, -1.0, -0.2095, -0.8727],
 reached = {}
 for name, c in (("coarse (1,1,6,6)", coarse), ("fine (3,3,6,6)", fine)):
     e = make("CartPole-v1", bins=c.bins, low=c.low, high=c.high)
-    r = qlearn.train(e, 250, alpha=c.alpha, gamma=c.gamma, epsilon=c.epsilon, seed=0)
+    r = qlearn.train(e, episodes=250, alpha=c.alpha, gamma=c.gamma, epsilon=c.epsilon, seed=0)
     reached[name] = episodes_to_reach(r.returns)
     print(f"{name}: 50-episode mean reaches 150 after {reached[name]} episodes")
 assert reached["coarse (1,1,6,6)"] < reached["fine (3,3,6,6)"]

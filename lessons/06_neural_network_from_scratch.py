@@ -17,6 +17,8 @@
 # **Reading**: cs231n notes, "Backpropagation, Intuitions" and "gradient checks";
 # Karpathy, "Building makemore part 4: becoming a backprop ninja".
 
+#
+# **Time**: about 2 s on one CPU core; `QLEARN_FAST=1`: about 1 s.
 # %%
 import matplotlib.pyplot as plt
 import numpy as np

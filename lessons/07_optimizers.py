@@ -15,6 +15,8 @@
 # **Reading**: Kingma & Ba (2015), "Adam: A Method for Stochastic Optimization", sections
 # 2-3; Goodfellow, Bengio & Courville (2016), section 8.5.
 
+#
+# **Time**: about 1 s (already fast: `QLEARN_FAST=1` changes nothing).
 # %%
 import matplotlib.pyplot as plt
 import numpy as np

@@ -23,9 +23,9 @@
 # **Reading**: Mnih et al. (2015), "Human-level control through deep reinforcement
 # learning", Nature 518 (Methods: experience replay, target network); Lin (1992) for replay;
 # Sutton & Barto (2018), chapter 7 (n-step returns).
-#
-# **Time**: about 15 s (50,000 env steps); `QLEARN_FAST=1`: about 5 s (12,000 steps).
 
+#
+# **Time**: about 10 s on one CPU core (50,000 env steps); `QLEARN_FAST=1`: about 3 s (12,000).
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

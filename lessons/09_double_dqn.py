@@ -15,6 +15,8 @@
 # **Reading**: Sutton & Barto (2018), section 6.7 and Example 6.7; van Hasselt (2010);
 # van Hasselt, Guez & Silver (2016), "Deep Reinforcement Learning with Double Q-learning".
 
+#
+# **Time**: about 25 s on one CPU core; `QLEARN_FAST=1`: about 5 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt
@@ -86,7 +88,7 @@ for double in (False, True):
     gaps[double] = []
     for seed in seeds:
         result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, double=double, n_step=1),
-                       seed)
+                       seed=seed)
         predicted, realised = q_estimate_vs_return(result.agent, gym.make("CartPole-v1"), 5,
                                                    seed=10_000)
         gaps[double].append(predicted - realised)
@@ -103,8 +105,8 @@ ax1.legend()
 ax2.bar(["DQN", "Double DQN"], [np.mean(gaps[False]), np.mean(gaps[True])])
 ax2.axhline(0, color="black", lw=0.8)
 ax2.set(ylabel="predicted Q - realised return (mean over 5 greedy episodes)",
-        title=f"Overestimation on CartPole-v1, {steps:,} steps, seed{'s' if len(seeds) > 1 else ''} "
-              f"{', '.join(map(str, seeds))}")
+        title=f"Overestimation on CartPole-v1, {steps:,} steps, "
+              f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}")
 show(fig, "09_double_dqn.png")
 
 # %% [markdown]

@@ -15,6 +15,8 @@
 # **Reading**: Wang, Schaul, Hessel, van Hasselt, Lanctot & de Freitas (2016), "Dueling
 # Network Architectures for Deep Reinforcement Learning", ICML.
 
+#
+# **Time**: about 12 s on one CPU core; `QLEARN_FAST=1`: about 4 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

@@ -15,6 +15,8 @@
 # **Reading**: Schaul et al. (2016), "Prioritized Experience Replay", ICLR, sections 3.3-3.4
 # and Appendix B.2.1.
 
+#
+# **Time**: about 25 s on one CPU core; `QLEARN_FAST=1`: about 5 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt
@@ -77,7 +79,8 @@ for prioritized in (False, True):
     label = "prioritized" if prioritized else "uniform"
     curves[label] = []
     for seed in seeds:
-        result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, prioritized=prioritized), seed)
+        result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, prioritized=prioritized),
+                       seed=seed)
         curves[label].append(result.returns)
         ev = greedy_evaluate(result.agent, gym.make("CartPole-v1"), 5, 10_000).mean()
         print(f"{label:11s} seed {seed}: greedy evaluation {ev:.1f}, {result.wall_seconds:.1f} s")

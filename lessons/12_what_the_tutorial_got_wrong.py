@@ -15,6 +15,8 @@
 # **Reading**: Pardo, Tavakoli, Levdik & Kormushev (2018), "Time Limits in Reinforcement
 # Learning", ICML; gymnasium's "Handling Time Limits" page.
 
+#
+# **Time**: about 25 s on one CPU core; `QLEARN_FAST=1`: about 7 s.
 # %%
 import time
 
@@ -69,7 +71,7 @@ for seed in seeds:
     for name in scores:
         env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
         train_env = TruncationAsTermination(env) if name == "tutorial" else env
-        r = qlearn.train(train_env, episodes, alpha=config.alpha, gamma=0.99,
+        r = qlearn.train(train_env, episodes=episodes, alpha=config.alpha, gamma=0.99,
                          epsilon=config.epsilon, seed=seed, terminal_penalty=-10.0)
         scores[name].append(qlearn.evaluate(qlearn.greedy_policy(r.q), env, 20, 10_000).mean())
         centre_value[name].append(r.q[0, 0].max())        # best value over the pole's bins
@@ -157,7 +159,7 @@ for label, every in (("no target network", 1), ("target synced every 500", 500))
     q_scale[label] = []
     for seed in seeds:
         result = qlearn.dqn.train(gym.make("CartPole-v1"),
-                                  DQNConfig(target_update_every=every, **every_step), seed)
+                                  DQNConfig(target_update_every=every, **every_step), seed=seed)
         q_scale[label].append(float(result.agent.q_values(np.zeros((1, 4))).max()))
     print(f"{label:24s}: max Q at the upright state {np.round(q_scale[label], 1)} "
           f"(no return can exceed 1 / (1 - 0.99) = 100)")
@@ -184,7 +186,8 @@ ax2.set(ylabel="microseconds per 32-transition update",
 ax3.bar(x - 0.2, q_scale["no target network"], 0.4, label="no target network", color="tab:red")
 ax3.bar(x + 0.2, q_scale["target synced every 500"], 0.4, label="target synced every 500",
         color="tab:blue")
-ax3.axhline(100, color="gray", ls="--", lw=1, label="1 / (1 - gamma) = 100: the most any return is")
+ax3.axhline(100, color="gray", ls="--", lw=1,
+            label="1 / (1 - gamma) = 100:\nthe most any return is")
 ax3.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], yscale="log",
         ylabel="max Q at the upright state (log scale)",
         title=f"5. no target network, {steps:,} steps", ylim=(1, 1e5))

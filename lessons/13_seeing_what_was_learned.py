@@ -14,6 +14,8 @@
 # **Reading**: Mnih et al. (2015), Figure 2 and Extended Data Figure 2 (value traces);
 # Sutton & Barto (2018), section 3.6.
 
+#
+# **Time**: about 17 s on one CPU core; `QLEARN_FAST=1`: about 8 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt
@@ -32,7 +34,8 @@ from qlearn.teaching import fast_mode, figure_dir, show
 # %%
 env = RobotArmEnv(start=None, render_mode="rgb_array")
 q_star = qlearn.value_iteration(env, 0.9)
-result = qlearn.train(env, 300 if fast_mode() else 2000, alpha=0.5, gamma=0.9, epsilon=1.0, seed=0)
+result = qlearn.train(env, episodes=300 if fast_mode() else 1000, alpha=0.5, gamma=0.9,
+                      epsilon=1.0, seed=0)
 chosen = np.take_along_axis(q_star, result.q.argmax(-1)[..., None], -1)[..., 0]
 optimal = np.isclose(chosen, q_star.max(-1))          # ties: any best action is optimal
 optimal[5, 5] = True                                  # the target cell: nothing to decide
@@ -45,7 +48,7 @@ assert optimal.all()
 # up for a while) and cross when the preference flips.
 
 # %%
-steps = 15_000 if fast_mode() else 50_000
+steps = 15_000 if fast_mode() else 30_000
 dqn_result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps), seed=0)
 agent = dqn_result.agent
 cart_env = gym.make("CartPole-v1", render_mode="rgb_array")
@@ -72,7 +75,7 @@ show(fig, "13_what_was_learned.png")
 
 # %%
 gif = figure_dir() / "13_cartpole.gif"
-gif_frames = 40 if fast_mode() else 120          # each frame is a matplotlib drawing: slow
+gif_frames = 30 if fast_mode() else 60           # each frame is a matplotlib drawing: slow
 write_gif(gif, frames[:gif_frames], qs[:gif_frames], action_names=["left", "right"])
 print(f"animation of the first {gif_frames} steps saved to {gif}")
 assert gif.stat().st_size > 0

@@ -23,8 +23,10 @@ for module in ("mkdocs", "mkdocs_jupyter", "material", "jupytext", "ipykernel"):
 def site(tmp_path_factory):
     """The book built in fast mode into a temporary folder."""
     out = tmp_path_factory.mktemp("site")
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env |= {"QLEARN_FAST": "1", "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1",
+    # No MPLBACKEND: the kernel uses Jupyter's inline backend, as a learner's notebook does
+    # (figures left open at the end of a cell would appear twice).
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "MPLBACKEND")}
+    env |= {"QLEARN_FAST": "1", "OPENBLAS_NUM_THREADS": "1",
             "QLEARN_FIGURES": str(tmp_path_factory.mktemp("figures"))}
     result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--site-dir", str(out)],
                             cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
@@ -34,7 +36,8 @@ def site(tmp_path_factory):
 
 def page(site, lesson):
     path = site / f"{lesson.stem}.html"
-    assert path.is_file(), f"no page for {lesson.name}: {sorted(p.name for p in site.glob('*.html'))}"
+    pages = sorted(p.name for p in site.glob("*.html"))
+    assert path.is_file(), f"no page for {lesson.name}; the pages: {pages}"
     return path.read_text(encoding="utf-8")
 
 

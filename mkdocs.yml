@@ -22,6 +22,7 @@ theme:
   font: false                         # the system's fonts: no font download when reading
   features:
     - navigation.footer               # "previous / next lesson" at the bottom of each page
+    - toc.integrate                   # each page's sections in the left nav: wider pages
     - content.code.copy
 
 plugins:

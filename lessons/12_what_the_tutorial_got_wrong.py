@@ -2,9 +2,9 @@
 # # Lesson 12: what the TensorFlow tutorial got wrong, measured
 #
 # **You will learn** five mistakes in the Keras DQN tutorial qlearn grew from, and what
-# each one costs, measured with qlearn on the same seeds:
-# 1. the old gym API; 2. a -10 "game over" penalty at the time limit; 3. exploring
-# during evaluation; 4. `predict` / `fit` once per sample; 5. no target network.
+# each one costs, measured with qlearn on the same seeds: (1) the old gym API; (2) a -10
+# "game over" penalty at the time limit; (3) exploring during evaluation; (4) `predict` /
+# `fit` once per sample; (5) no target network.
 #
 # **You need** Lessons 1, 5 and 8.
 #
@@ -33,7 +33,7 @@ from qlearn.tabular import default_config
 from qlearn.teaching import fast_mode, show
 
 # %% [markdown]
-# ## 1. The API: `reset` returns `(obs, info)`; `step` returns five values
+# ## 1. The API: reset returns (obs, info); step returns five values
 # The tutorial's `state = env.reset()` and `next_state, reward, done, _ = env.step(a)` no
 # longer run. `done` is now two flags, and the difference matters for item 2.
 

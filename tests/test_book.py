@@ -58,13 +58,16 @@ def test_every_lesson_page_shows_its_figures_and_output(site, lesson):
 def test_no_lesson_page_shows_an_error_or_a_warning(site, lesson):
     html = page(site, lesson)
     assert "Traceback" not in html, f"{lesson.name}'s page shows a traceback"
-    # stderr (warnings, errors) gets its own output class in nbconvert's HTML
-    assert "application/vnd.jupyter.stderr" not in html, f"{lesson.name}'s page shows stderr"
+    # nbconvert renders stderr and errors as output divs with the stderr mime type (the same
+    # string also sits in the page's CSS, so match the element)
+    stderr = re.findall(r'<div[^>]+data-mime-type="application/vnd.jupyter.stderr"[^>]*>'
+                        r'(.{0,300})', html, re.DOTALL)
+    assert not stderr, f"{lesson.name}'s page shows stderr output: {stderr[0]}"
 
 
 def test_home_page_lists_the_lessons_in_reading_order(site):
     home = (site / "index.html").read_text(encoding="utf-8")
-    content = home[home.index('<article'):]                    # the page, not the side nav
+    content = home[home.index("<article"):home.index("</article>")]   # not the nav or footer
     linked = re.findall(r'href="(\d\d_[a-z0-9_]+)\.html"', content)
     assert linked == [p.stem for p in LESSONS], linked
 

@@ -15,6 +15,8 @@
 # **Reading**: Sutton & Barto (2018), section 6.7 and Example 6.7; van Hasselt (2010);
 # van Hasselt, Guez & Silver (2016), "Deep Reinforcement Learning with Double Q-learning".
 
+#
+# **Time**: about 25 s on one CPU core; `QLEARN_FAST=1`: about 5 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt
@@ -26,7 +28,7 @@ from qlearn.dqn import DQNConfig, train
 from qlearn.tabular import epsilon_greedy
 from qlearn.teaching import fast_mode, show
 
-RUNS, EPISODES = (100, 300) if fast_mode() else (2000, 300)
+RUNS, EPISODES = (100, 300) if fast_mode() else (500, 300)
 
 # %% [markdown]
 # ## Example 6.7: a trap for the max
@@ -81,13 +83,13 @@ assert left_q[:50].mean() > left_double[:50].mean() + 0.05
 # max by gamma^20 and so dilute the very bias we want to see.
 
 # %%
-steps, seeds = (12_000, [0]) if fast_mode() else (50_000, [0, 1, 2])
+steps, seeds = (12_000, [0]) if fast_mode() else (50_000, [0])
 gaps = {}
 for double in (False, True):
     gaps[double] = []
     for seed in seeds:
         result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, double=double, n_step=1),
-                       seed)
+                       seed=seed)
         predicted, realised = q_estimate_vs_return(result.agent, gym.make("CartPole-v1"), 5,
                                                    seed=10_000)
         gaps[double].append(predicted - realised)
@@ -98,11 +100,14 @@ fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 ax1.plot(100 * left_q, label="Q-learning")
 ax1.plot(100 * left_double, label="Double Q-learning")
 ax1.axhline(5, color="gray", ls="--", label="optimal (epsilon / 2)")
-ax1.set(xlabel="episode", ylabel="% 'left' from A", title="Maximization bias (S&B Example 6.7)")
+ax1.set(xlabel="episode", ylabel="% 'left' from A", ylim=(0, 100),
+        title=f"Maximization bias (S&B Example 6.7), mean of {RUNS} runs")
 ax1.legend()
 ax2.bar(["DQN", "Double DQN"], [np.mean(gaps[False]), np.mean(gaps[True])])
 ax2.axhline(0, color="black", lw=0.8)
-ax2.set(ylabel="predicted Q - realised return", title="Overestimation on CartPole-v1")
+ax2.set(ylabel="predicted Q - realised return (mean over 5 greedy episodes)",
+        title=f"Overestimation on CartPole-v1, {steps:,} steps, "
+              f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}")
 show(fig, "09_double_dqn.png")
 
 # %% [markdown]

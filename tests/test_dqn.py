@@ -139,6 +139,29 @@ def test_truncation_stores_the_real_next_obs_and_is_not_terminal():
     np.testing.assert_array_equal(buf.obs[2], [1, 0, 0, 0])
 
 
+def test_n_step_truncation_bootstraps_from_the_real_last_state():
+    # The default n_step=20 window, flushed by a time limit every 2 steps: from x=0 the
+    # target at x=3 is out of reach, so each episode ends truncated and hands the buffer
+    # two transitions, (s0, a0, r0 + gamma r1, s2, gamma^2) and (s1, a1, r1, s2, gamma),
+    # both bootstrapping (terminated = 0) from the real s2, not from the reset state.
+    env = StepRecorder(OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0),
+                                                     max_steps=2)))
+    gamma = 0.9
+    config = DQNConfig(steps=8, learning_starts=100, hidden=[4], buffer_size=8, gamma=gamma)
+    assert config.n_step == 20
+    buf = train(env, config, seed=0).buffer
+    assert len(buf) == 8 and [s[3] for s in env.steps] == [False, True] * 4
+    np.testing.assert_array_equal(buf.terminated, np.zeros(8))
+    np.testing.assert_allclose(buf.discount, [gamma ** 2, gamma] * 4, rtol=1e-6)
+    rewards = np.array([s[1] for s in env.steps])
+    for e in range(4):
+        r0, r1 = rewards[2 * e], rewards[2 * e + 1]
+        np.testing.assert_allclose(buf.reward[2 * e:2 * e + 2], [r0 + gamma * r1, r1],
+                                   rtol=1e-6)
+        for i in (2 * e, 2 * e + 1):
+            np.testing.assert_array_equal(buf.next_obs[i], env.steps[2 * e + 1][0])
+
+
 def test_terminal_penalty_is_applied_to_terminated_steps_only():
     env = StepRecorder(OneHotObservation(RobotArmEnv(width=2, height=1, target=(1, 0),
                                                      max_steps=3)))
@@ -251,10 +274,15 @@ def test_n_step_truncation_inside_the_window_still_bootstraps_with_gamma_m():
 
 
 def test_training_waits_for_the_first_n_step_transition():
+    # One update per step from step 5 on, but only once the buffer holds a transition: the
+    # 20-step window delivers its first one after step index 19, or at the end of the first
+    # episode if that comes sooner (CartPole under random actions: ~20 steps).
     config = DQNConfig(steps=60, learning_starts=5, train_every=1, gradient_steps=1,
                        n_step=20, hidden=[4], batch_size=4)
     result = train(gym.make("CartPole-v1"), config, seed=0)
-    assert 0 < len(result.losses) < 60 - 5
+    first = min(19, result.lengths[0] - 1) if result.lengths else 19
+    expected = 60 - max(5, first)
+    assert len(result.losses) == expected, (len(result.losses), expected, result.lengths)
 
 
 def test_n_step_targets_use_the_stored_discount():
@@ -266,12 +294,76 @@ def test_n_step_targets_use_the_stored_discount():
     np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
 
 
-def test_any_box_observation_discrete_action_env_works(tmp_path):
+def test_any_box_observation_discrete_action_env_works():
     # Acrobot-v1: a 6-d Box observation and 3 actions; nothing CartPole-specific may leak in.
     env = gym.make("Acrobot-v1")
     result = train(env, DQNConfig(env="Acrobot-v1", steps=600, learning_starts=100,
                                   train_every=50, gradient_steps=4, hidden=[16]), seed=0)
     assert result.agent.q_values(np.zeros((2, 6))).shape == (2, 3)
-    assert result.env_steps == 600 and len(result.losses) > 0
-    returns = greedy_evaluate(result.agent, env, 1, seed=1)
-    assert returns.shape == (1,) and -500 <= returns[0] <= 0     # Acrobot: -1 per step
+    # Bursts of 4 at steps 100, 150, ..., 550 (Acrobot's episodes last 500 steps, so the
+    # 20-step window has delivered transitions long before step 100): 10 x 4 updates.
+    assert result.env_steps == 600 and len(result.losses) == 10 * 4, len(result.losses)
+    # Acrobot pays -1 per step and 0 for the step that swings up; its time limit is 500.
+    for ret, length in zip(result.returns, result.lengths):
+        assert ret == -(length if length == 500 else length - 1), (ret, length)
+
+
+def test_prioritized_training_feeds_the_td_errors_back_as_priorities():
+    # With lr = 1e-12 the network does not move, so the TD error of every stored transition
+    # is the same now as when it was learned from: recomputed by plain matrix algebra,
+    # p_i^alpha = (|y_i - Q(s_i, a_i)| + eps)^alpha must be what the sum tree holds for the
+    # replayed slots (and a slot never replayed keeps the max priority it arrived with).
+    config = DQNConfig(steps=300, learning_starts=50, train_every=1, gradient_steps=1,
+                       batch_size=16, n_step=3, hidden=[8, 8], lr=1e-12, prioritized=True,
+                       per_alpha=0.6)
+    result = train(gym.make("CartPole-v1"), config, seed=0)
+    buf, agent = result.buffer, result.agent
+    n = len(buf)
+    next_q = manual_forward(agent.target.params, buf.next_obs[:n])
+    y = buf.reward[:n] + buf.discount[:n] * (1 - buf.terminated[:n]) * next_q.max(axis=1)
+    q_sa = manual_forward(agent.online.params, buf.obs[:n])[np.arange(n), buf.action[:n]]
+    expected = (np.abs(y - q_sa) + config.per_eps) ** config.per_alpha
+    leaves = buf.tree.values(np.arange(n))
+    replayed = np.isclose(leaves, expected, rtol=1e-4)
+    assert replayed.mean() > 0.8, (f"only {replayed.sum()} of {n} priorities are "
+                                   f"(|delta| + eps)^alpha; leaves {leaves[:5]} vs "
+                                   f"{expected[:5]}")
+    assert buf.max_priority == pytest.approx(max(1.0, (leaves ** (1 / 0.6)).max()), rel=1e-6)
+
+
+def test_prioritized_beta_is_annealed_from_beta0_to_one():
+    # Schaul et al. 2016: beta rises linearly from beta0 at step 0 to 1 at the end. Every
+    # draw of a burst at env step t gets beta0 + (1 - beta0) * t / steps.
+    from qlearn.prioritized import PrioritizedReplayBuffer
+    betas = []
+    original = PrioritizedReplayBuffer.sample
+
+    def spy(self, batch_size, beta=0.4):
+        betas.append(beta)
+        return original(self, batch_size, beta)
+
+    config = DQNConfig(steps=200, learning_starts=20, train_every=10, gradient_steps=2,
+                       batch_size=8, n_step=1, hidden=[8], prioritized=True, per_beta0=0.3)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(PrioritizedReplayBuffer, "sample", spy)
+        train(gym.make("CartPole-v1"), config, seed=0)
+    expected = [0.3 + 0.7 * t / 200 for t in range(20, 200, 10) for _ in range(2)]
+    np.testing.assert_allclose(betas, expected, rtol=1e-12)
+
+
+def test_updates_clip_the_global_gradient_norm():
+    # What the optimizer is handed is g * min(1, c / ||g||): read back from Adam's first
+    # moment after one step (m = (1 - beta1) g), against an unclipped twin.
+    rng = np.random.default_rng(5)
+    batch = make_batch(rng, n=16)
+    grads = {}
+    for clip in (0.0, 1e-3, 1e9):
+        agent = make_agent(seed=1, grad_clip=clip)
+        agent.update(batch)
+        grads[clip] = agent.optimizer.m / (1 - agent.optimizer.beta1)
+    raw = grads[0.0]
+    norm = np.linalg.norm(raw)
+    assert norm > 1e-3, norm
+    np.testing.assert_allclose(grads[1e-3], raw * 1e-3 / norm, rtol=1e-4)
+    assert np.linalg.norm(grads[1e-3]) == pytest.approx(1e-3, rel=1e-4)
+    np.testing.assert_array_equal(grads[1e9], raw)           # under the limit: untouched

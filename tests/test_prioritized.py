@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from qlearn.dqn import DQNAgent, DQNConfig
-from qlearn.losses import huber_loss
 from qlearn.prioritized import PrioritizedReplayBuffer, SumTree
 
 
@@ -112,25 +111,45 @@ def test_never_samples_an_unwritten_slot():
         assert buf.sample(8).indices.max() < 3
 
 
-def test_the_loss_uses_the_importance_weights_and_td_errors_feed_priorities():
+def manual_q(params, x):
+    """Q-values of a 1-hidden-layer ReLU net by plain matrix algebra, independent of nn.py."""
+    w1, b1, w2, b2 = params
+    return np.maximum(x @ w1 + b1, 0) @ w2 + b2
+
+
+def test_the_loss_uses_the_importance_weights_and_returns_the_td_errors():
+    # Huber (delta = 1) written out: 0.5 d^2 for |d| <= 1, |d| - 0.5 beyond; the weighted
+    # loss is mean_i w_i huber(d_i); d_i = y_i - Q(s_i, a_i) with y_i from the target net.
     rng = np.random.default_rng(4)
     agent = DQNAgent(1, 2, DQNConfig(hidden=[8], prioritized=True, loss="huber"), rng)
+    for p in agent.target.params:               # a target net unlike the online one
+        p += rng.normal(scale=1.0, size=p.shape).astype(p.dtype)
     buf = filled(6)
     buf.update_priorities(np.arange(6), np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0]))
     batch = buf.sample(8, beta=0.4)
-    q_sa = agent.q_values(batch.obs)[np.arange(8), batch.action]
-    expected_loss, _ = huber_loss(q_sa, agent.targets(batch), weights=batch.weights)
-    unweighted, _ = huber_loss(q_sa, agent.targets(batch))
+    rows = np.arange(8)
+    y = batch.reward + 0.99 * (1 - batch.terminated) * manual_q(
+        agent.target.params, batch.next_obs).max(axis=1)
+    d = y - manual_q(agent.online.params, batch.obs)[rows, batch.action]
+    huber = np.where(np.abs(d) <= 1, 0.5 * d ** 2, np.abs(d) - 0.5)
+    assert np.any(np.abs(d) > 1) and np.any(np.abs(d) <= 1), d     # both branches
+    assert not np.allclose(batch.weights, 1.0)
     loss, td_errors = agent.update(batch)
-    assert loss == pytest.approx(expected_loss, rel=1e-5)
-    assert abs(loss - unweighted) > 1e-6
-    np.testing.assert_allclose(td_errors, agent_targets_minus_q(batch, q_sa, agent),
-                               rtol=1e-5)
+    assert loss == pytest.approx(np.mean(batch.weights * huber), rel=1e-5), \
+        (loss, np.mean(batch.weights * huber))
+    np.testing.assert_allclose(td_errors, d, rtol=1e-5, atol=1e-6)
 
 
-def agent_targets_minus_q(batch, q_sa_before, agent):
-    # targets depend only on the (unchanged) target network, so recomputing them is exact
-    return agent.targets(batch) - q_sa_before
+def test_state_round_trip_restores_the_tree_and_max_priority():
+    a = filled(5, alpha=0.7, seed=3)
+    a.update_priorities(np.array([0, 2, 4]), np.array([3.0, 0.2, 7.5]))
+    b = PrioritizedReplayBuffer(5, (1,), rng=np.random.default_rng(3), alpha=0.7)
+    b.load_state({k: v.copy() for k, v in a.state().items()})
+    np.testing.assert_array_equal(b.tree.tree, a.tree.tree)
+    assert b.max_priority == a.max_priority == pytest.approx(7.5 + 1e-6)
+    b.add([9], 0, 9.0, [9], False)                      # a new transition: max priority
+    assert b.tree.values([0])[0] == pytest.approx((7.5 + 1e-6) ** 0.7)
+    np.testing.assert_array_equal(b.reward, [9.0, 1.0, 2.0, 3.0, 4.0])
 
 
 def test_bad_arguments_are_refused():

@@ -61,13 +61,25 @@ def test_seeded_sampling_is_reproducible():
     assert not np.array_equal(draw(3), draw(4))
 
 
-def test_state_round_trip():
-    a = ReplayBuffer(5, (2,), rng=np.random.default_rng(0))
-    fill(a, 7)
-    b = ReplayBuffer(5, (2,), rng=np.random.default_rng(0))
+def test_state_round_trip_restores_every_column_and_counter():
+    # A buffer whose columns all differ from a fresh one's zeros; after load_state every
+    # array of state() and every later draw must be the original's.
+    a = ReplayBuffer(5, (2,), rng=np.random.default_rng(0), store_discount=True)
+    for t in range(7):
+        a.add(obs=[t, -t], action=t % 3 + 1, reward=t + 0.5, next_obs=[t + 1, 2 * t],
+              terminated=t % 2 == 0, discount=0.9 ** (t % 3 + 1))
+    b = ReplayBuffer(5, (2,), rng=np.random.default_rng(0), store_discount=True)
     b.load_state({k: v.copy() for k, v in a.state().items()})
-    assert (b.pos, b.size) == (a.pos, a.size)
-    np.testing.assert_array_equal(a.obs, b.obs)
+    assert sorted(a.state()) == ["action", "discount", "next_obs", "obs", "pos", "reward",
+                                 "size", "terminated"]
+    for name, value in a.state().items():
+        assert np.any(value != 0), f"{name} is all zeros: the round trip would prove nothing"
+        np.testing.assert_array_equal(b.state()[name], value, err_msg=name)
+    assert (b.pos, b.size) == (a.pos, a.size) == (2, 5)
+    for x, y in zip(a.sample(6), b.sample(6)):
+        np.testing.assert_array_equal(x, y)
+    b.add([9, 9], 0, 9.0, [9, 9], False, discount=0.5)          # continues at the same slot
+    assert b.reward[2] == 9.0
 
 
 def test_bad_capacity_and_empty_sample():

@@ -41,6 +41,20 @@ def test_time_limit_truncates_and_does_not_terminate():
     assert flags[4] == (False, True)
 
 
+def test_reset_restarts_the_time_limit():
+    # Each episode gets its own max_steps: after a truncation and a reset the next episode
+    # again runs 3 steps before truncating, not 0 or 1.
+    env = RobotArmEnv(width=4, height=4, target=(3, 3), start=(0, 0), max_steps=3)
+    for episode in range(3):
+        env.reset(seed=episode)
+        flags = [env.step(3)[3] for _ in range(3)]             # bump the left wall
+        assert flags == [False, False, True], (episode, flags)
+    env.reset()
+    env.step(1)
+    env.reset()                                                # reset mid-episode too
+    assert [env.step(3)[3] for _ in range(3)] == [False, False, True]
+
+
 def test_random_start_is_uniform_over_non_target_cells_and_seeded():
     env = RobotArmEnv(width=3, height=2, target=(1, 1), start=None)
     env.reset(seed=5)

@@ -119,13 +119,59 @@ def test_epsilon_greedy_explores_at_rate_epsilon():
     assert abs(np.mean(picks == 1) - 0.7) < 0.015
 
 
-def test_evaluate_is_greedy_and_seeded():
-    env = RobotArmEnv(start=None)
-    q_star = value_iteration(env, 0.9)
-    a = evaluate(greedy_policy(q_star), env, 20, seed=3)
-    b = evaluate(greedy_policy(q_star), env, 20, seed=3)
-    np.testing.assert_array_equal(a, b)
-    assert a.shape == (20,)
+def test_evaluate_runs_the_policy_it_is_given():
+    # 3 cells in a row, start x=0, target x=2, 5 steps at most. Hand-worked undiscounted
+    # returns: "right" twice scores -1 then 0; "left" bumps the wall 5 times at distance 2.
+    env = RobotArmEnv(width=3, height=1, target=(2, 0), start=(0, 0), max_steps=5)
+    np.testing.assert_array_equal(evaluate(lambda obs: 1, env, 3, seed=0), [-1.0] * 3)
+    np.testing.assert_array_equal(evaluate(lambda obs: 3, env, 2, seed=0), [-10.0] * 2)
+    # From x=1 "right" is one step to the target.
+    np.testing.assert_array_equal(evaluate(greedy_policy(value_iteration(env, 0.9)), env, 2,
+                                           seed=0), [-1.0] * 2)
+
+
+def test_evaluate_seeds_the_first_reset_and_continues_the_stream():
+    # Random starts: episode i of evaluate(seed=s) starts where the i-th reset of an env
+    # seeded with s does, and scores what a plain loop of the same policy scores from there.
+    env = RobotArmEnv(width=4, height=3, target=(3, 2), start=None)
+    policy = greedy_policy(value_iteration(env, 0.9))
+    returns = evaluate(policy, env, 6, seed=3)
+    probe = RobotArmEnv(width=4, height=3, target=(3, 2), start=None)
+    starts = [probe.reset(seed=3)[0]] + [probe.reset()[0] for _ in range(5)]
+    expected = [discounted_return_from(probe, policy, tuple(s), gamma=1.0) for s in starts]
+    np.testing.assert_allclose(returns, expected, atol=1e-12)
+    assert len(set(map(tuple, starts))) > 1
+    with pytest.raises(ValueError, match="episodes=0"):
+        evaluate(policy, env, 0, seed=0)
+    with pytest.raises(ValueError, match="seed=-1"):
+        evaluate(policy, env, 1, seed=-1)
+
+
+def test_the_alpha_schedule_sets_each_episodes_step_size():
+    # Two cells, start x=0, target x=1, one step per episode (max_steps=1), gamma=0 and
+    # uniformly random actions: Q(0, a) only ever averages the reward of a. "right" scores
+    # 0; up, down and left bump a wall at distance 1 (-1). After the updates of a at
+    # episodes e_1, e_2, ..., Q(0, a) = -(1 - prod_k (1 - alpha(e_k))).
+    env = RobotArmEnv(width=2, height=1, target=(1, 0), start=(0, 0), max_steps=1)
+    alpha = lambda episode: 0.9 if episode % 2 == 0 else 0.2          # noqa: E731
+    episodes = 12
+    actions = []
+
+    class Recorder:
+        def __getattr__(self, name):
+            return getattr(env, name)
+
+        def step(self, action):
+            actions.append(int(action))
+            return env.step(action)
+
+    r = train(Recorder(), episodes=episodes, alpha=alpha, gamma=0.0, epsilon=1.0, seed=4)
+    assert r.lengths == [1] * episodes
+    for a in range(4):
+        keep = np.prod([1 - alpha(e) for e, taken in enumerate(actions) if taken == a])
+        expected = 0.0 if a == 1 else -(1 - keep)
+        assert r.q[0, 0, a] == pytest.approx(expected, abs=1e-12), (a, r.q[0, 0], expected)
+    assert len(set(actions[::2])) > 1 and len(set(actions[1::2])) > 1
 
 
 @pytest.mark.parametrize("kwargs, fragment", [

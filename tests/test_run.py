@@ -1,0 +1,216 @@
+"""qlearn/run.py: the hooks both loops share, and exact resume through the API.
+
+A run is cut by ``stop()`` at a step the test chooses (``stop`` is polled once per env step,
+so "the k-th poll" is "after env step k"), resumed from its snapshot with a fresh env, and
+compared array by array with the same run never cut: mid-episode, after learning started,
+with n-step transitions pending, with and without prioritized replay, tabular and DQN.
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
+from qlearn import dqn, tabular
+from qlearn.run import Run, TrainingDiverged, arrays_of, load_arrays
+
+
+def stop_after(k):
+    """A ``stop()`` that says yes on its k-th poll, i.e. after env step k of this call."""
+    polls = []
+
+    def stop():
+        polls.append(None)
+        return len(polls) == k
+    return stop
+
+
+def assert_same_arrays(mine, reference, what):
+    assert sorted(mine) == sorted(reference), f"{what}: {sorted(mine)} vs {sorted(reference)}"
+    for name in reference:
+        np.testing.assert_array_equal(np.asarray(mine[name]), np.asarray(reference[name]),
+                                      err_msg=f"{what}: {name} (resumed vs uncut)")
+
+
+def assert_same_snapshot(mine, reference):
+    assert_same_arrays(mine[0], reference[0], "snapshot arrays")
+    assert mine[1] == reference[1], f"snapshot meta: {mine[1]} vs {reference[1]}"
+
+
+# -- DQN --------------------------------------------------------------------------------------
+DQN_SETTINGS = dict(steps=400, learning_starts=100, train_every=25, gradient_steps=4,
+                    batch_size=16, n_step=5, hidden=[16], target_update_every=50,
+                    buffer_size=1000, epsilon="linear(1.0, 0.1, 300)", eval_episodes=1)
+CUT, LATER = 237, 331          # a mid-episode step after learning started, and a later one
+
+
+def cartpole():
+    return gym.make("CartPole-v1")
+
+
+def dqn_final_arrays(result):
+    return (result.agent.state() | {f"buffer.{k}": v for k, v in result.buffer.state().items()}
+            | {"returns": np.array(result.returns), "lengths": np.array(result.lengths),
+               "losses": np.array(result.losses), "env_steps": np.array(result.env_steps)})
+
+
+@pytest.mark.parametrize("prioritized", [False, True], ids=["uniform", "prioritized"])
+def test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly(prioritized):
+    config = dqn.DQNConfig(prioritized=prioritized, **DQN_SETTINGS)
+    uncut = dqn.train(cartpole(), config, seed=3)
+    uncut_later = dqn.train(cartpole(), config, seed=3, stop=stop_after(LATER)).snapshot
+
+    cut = dqn.train(cartpole(), config, seed=3, stop=stop_after(CUT))
+    arrays, meta = cut.snapshot
+    # The cut is where resume is hard, or the test proves little:
+    assert meta["env_steps"] == cut.env_steps == CUT
+    assert len(arrays["episode_actions"]) > 0, "cut at an episode boundary"
+    assert len(arrays["window.action"]) > 0, "no n-step transitions pending"
+    assert len(arrays["losses"]) > 0, "learning had not started"
+    if prioritized:
+        assert float(arrays["buffer.max_priority"]) > 1.0, "max_priority still at its start"
+
+    resumed_later = dqn.train(cartpole(), config, seed=3, resume=cut.snapshot,
+                              stop=stop_after(LATER - CUT)).snapshot
+    assert_same_snapshot(resumed_later, uncut_later)
+    resumed = dqn.train(cartpole(), config, seed=3, resume=resumed_later)
+    assert resumed.snapshot is None and resumed.env_steps == config.steps
+    assert_same_arrays(dqn_final_arrays(resumed), dqn_final_arrays(uncut), "final result")
+
+
+# -- tabular ------------------------------------------------------------------------------------
+TABULAR_SETTINGS = dict(env_kwargs={"width": 5, "height": 4, "target": [4, 3],
+                                    "start": None, "max_steps": 25},
+                        episodes=30, alpha="log(0.1, 5)", epsilon="log(0.05, 5)", gamma=0.9)
+
+
+def robot_arm():
+    return gym.make("qlearn/RobotArm-v0", **TABULAR_SETTINGS["env_kwargs"])
+
+
+def tabular_final_arrays(result):
+    return {"q": result.q, "visits": result.visits, "returns": np.array(result.returns),
+            "lengths": np.array(result.lengths), "env_steps": np.array(result.env_steps)}
+
+
+@pytest.mark.parametrize("cut", [3, 151], ids=["first episode", "later episode"])
+def test_tabular_cut_mid_episode_resumes_exactly(cut):
+    # The first episode is replayed from the seed, a later one from the env's saved
+    # generator state: two paths through Run._restore.
+    config = tabular.TabularConfig(**TABULAR_SETTINGS)
+    uncut = tabular.train(robot_arm(), config, seed=5)
+    later = cut + 40
+    uncut_later = tabular.train(robot_arm(), config, seed=5, stop=stop_after(later)).snapshot
+    first = tabular.train(robot_arm(), config, seed=5, stop=stop_after(cut))
+    arrays, meta = first.snapshot
+    assert meta["env_steps"] == cut and len(arrays["episode_actions"]) > 0
+    assert (len(arrays["returns"]) == 0) == (cut == 3)
+    resumed_later = tabular.train(robot_arm(), config, seed=5, resume=first.snapshot,
+                                  stop=stop_after(later - cut)).snapshot
+    assert_same_snapshot(resumed_later, uncut_later)
+    resumed = tabular.train(robot_arm(), config, seed=5, resume=resumed_later)
+    assert_same_arrays(tabular_final_arrays(resumed), tabular_final_arrays(uncut),
+                       "final result")
+
+
+# -- the hooks ----------------------------------------------------------------------------------
+def test_stop_and_callback_are_called_once_per_env_step():
+    polls, seen = [], []
+    result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
+                           stop=lambda: polls.append(None) or False,
+                           callback=lambda step, q: seen.append(step))
+    assert result.env_steps == sum(result.lengths) and result.snapshot is None
+    assert len(polls) == result.env_steps
+    assert seen == list(range(1, result.env_steps + 1))
+
+
+def test_progress_reports_every_episode_end():
+    infos = []
+    result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=1,
+                           progress=infos.append)
+    assert [i["episode"] for i in infos] == list(range(1, 31))
+    assert [i["return"] for i in infos] == result.returns
+    assert [i["length"] for i in infos] == result.lengths
+    assert [i["env_steps"] for i in infos] == np.cumsum(result.lengths).tolist()
+    eps = tabular.parse(TABULAR_SETTINGS["epsilon"])
+    assert [i["epsilon"] for i in infos] == [eps(e) for e in range(30)]
+
+
+def test_the_snapshot_is_a_copy_not_a_view_of_the_live_arrays():
+    result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
+                           stop=stop_after(60))
+    arrays, _ = result.snapshot
+    np.testing.assert_array_equal(arrays["q"], result.q)
+    result.q[...] = 123.0
+    assert not np.any(arrays["q"] == 123.0)
+
+
+def test_snapshot_holds_history_step_count_and_the_episode_so_far():
+    env = robot_arm()
+    result = tabular.train(env, tabular.TabularConfig(**TABULAR_SETTINGS), seed=2,
+                           stop=stop_after(80))
+    arrays, meta = result.snapshot
+    np.testing.assert_array_equal(arrays["returns"], result.returns)
+    np.testing.assert_array_equal(arrays["lengths"], result.lengths)
+    assert meta["env_steps"] == 80 == sum(result.lengths) + len(arrays["episode_actions"])
+    assert arrays["episode_actions"].dtype == np.int64
+    assert set(arrays["episode_actions"].tolist()) <= {0, 1, 2, 3}
+
+
+class Counter:
+    """A component with ``state()`` / ``load_state()``, as a replay buffer is."""
+
+    def __init__(self, n=0):
+        self.n = n
+
+    def state(self):
+        return {"n": np.array(self.n)}
+
+    def load_state(self, arrays):
+        self.n = int(arrays["n"])
+
+
+def test_arrays_of_and_load_arrays_round_trip_arrays_and_objects():
+    table, counter = np.arange(6.0).reshape(2, 3), Counter(7)
+    arrays = arrays_of({"table": table, "counter": counter})
+    assert sorted(arrays) == ["counter.n", "table"]
+    fresh_table, fresh_counter = np.zeros((2, 3)), Counter()
+    load_arrays({"table": fresh_table, "counter": fresh_counter}, arrays)
+    np.testing.assert_array_equal(fresh_table, table)
+    assert fresh_counter.n == 7
+
+
+def test_load_arrays_refuses_a_missing_or_misshapen_array():
+    with pytest.raises(ValueError, match=r"saved q does not fit: it has shape \(2, 3\), "
+                                         r"needs \(3, 3\)"):
+        load_arrays({"q": np.zeros((3, 3))}, {"q": np.zeros((2, 3))})
+    with pytest.raises(ValueError, match=r"saved q does not fit: it has shape None"):
+        load_arrays({"q": np.zeros((3, 3))}, {"visits": np.zeros((3, 3))})
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_a_non_finite_loss_raises_with_the_step_and_keeps_the_run(bad):
+    run = Run()
+    run.record(0, 1.0)
+    run.record(1, 1.0)
+    run.record_loss(0.5)
+    with pytest.raises(TrainingDiverged, match=f"the loss became {bad} at env step 2 "
+                                               r"\(gradient step 2\); hint") as e:
+        run.record_loss(bad, "; hint")
+    assert e.value.result is run and run.losses == [0.5]
+    run.check_finite(1e300)                     # large but finite is fine
+    with pytest.raises(TrainingDiverged, match="the TD error became nan"):
+        run.check_finite(float("nan"), what="TD error")
+
+
+def test_record_sums_the_episode_return_and_end_episode_resets_it():
+    env = robot_arm()
+    run = Run()
+    _, obs = run.start(env, 0, rng=np.random.default_rng(0))
+    for action, reward in ((1, -2.0), (0, -1.5)):
+        run.record(action, reward)
+    run.end_episode(env)
+    run.record(3, -4.0)
+    run.end_episode(env)
+    assert run.returns == [-3.5, -4.0] and run.lengths == [2, 1] and run.env_steps == 3
+    assert run.actions == [] and run.episode_return == 0.0

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from qlearn import experiment
 from qlearn.checkpoint import CheckpointError, load, save
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,26 +39,50 @@ def assert_refused(result, *fragments):
 @pytest.fixture(scope="module")
 def tabular_run(tmp_path_factory):
     cwd = tmp_path_factory.mktemp("tab")
-    qlearn("train", "tabular", "--episodes", "50", "--out", "run", cwd=cwd)
+    out = qlearn("train", "tabular", "--episodes", "50", "--out", "run", cwd=cwd).stdout
+    (cwd / "train_stdout.txt").write_text(out)
     return cwd, cwd / "run"
 
 
 @pytest.fixture(scope="module")
 def dqn_run(tmp_path_factory):
     cwd = tmp_path_factory.mktemp("dqn")
-    qlearn("train", "dqn", *TINY_DQN, "--out", "run", cwd=cwd)
+    out = qlearn("train", "dqn", *TINY_DQN, "--out", "run", cwd=cwd).stdout
+    (cwd / "train_stdout.txt").write_text(out)
     return cwd, cwd / "run"
 
 
-def test_train_writes_the_run_folder(tabular_run, dqn_run):
-    for _, run in (tabular_run, dqn_run):
+def printed_numbers(line, *words):
+    """The number after each of ``words`` in a printed line."""
+    return [float(re.search(rf"{w}\s+(-?[\d.]+)", line).group(1)) for w in words]
+
+
+def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_run):
+    for cwd, run in (tabular_run, dqn_run):
+        out = (cwd / "train_stdout.txt").read_text()
         assert {p.name for p in run.iterdir()} >= {"config.json", "metrics.json", "returns.csv",
                                                   "learning_curve.png", "checkpoint.npz"}
         metrics = json.loads((run / "metrics.json").read_text())
-        assert {"eval_mean_return", "eval_std_return", "eval_episodes", "episodes",
-                "env_steps", "wall_seconds"} <= set(metrics)
-    rows = (tabular_run[1] / "returns.csv").read_text().splitlines()
-    assert rows[0] == "episode,return,length" and len(rows) == 51
+        config = json.loads((run / "config.json").read_text())
+        # the line printed at the end is the number in metrics.json ...
+        line = next(x for x in out.splitlines() if x.startswith("greedy evaluation"))
+        assert line == (f"greedy evaluation over {config['eval_episodes']} episodes: "
+                        f"{metrics['eval_mean_return']:.2f} +- "
+                        f"{metrics['eval_std_return']:.2f}"), (line, metrics)
+        # ... which is what the saved agent scores on the seeds the run says it used
+        returns, _, seed = experiment.evaluate_run(run, config["eval_episodes"])
+        assert seed == config["seed"] + 10_000 and metrics["eval_episodes"] == len(returns)
+        assert metrics["eval_mean_return"] == pytest.approx(returns.mean(), abs=1e-12)
+        assert metrics["eval_std_return"] == pytest.approx(returns.std(), abs=1e-12)
+        # and the history adds up
+        rows = [r.split(",") for r in (run / "returns.csv").read_text().splitlines()]
+        assert rows[0] == ["episode", "return", "length"]
+        assert [int(r[0]) for r in rows[1:]] == list(range(1, metrics["episodes"] + 1))
+        steps_in_rows = sum(int(r[2]) for r in rows[1:])
+        if config["algo"] == "tabular":              # 50 whole episodes
+            assert metrics["episodes"] == 50 and metrics["env_steps"] == steps_in_rows
+        else:                                        # 1500 steps; the last episode unfinished
+            assert metrics["env_steps"] == 1500 and steps_in_rows <= 1500
 
 
 def test_without_out_a_new_folder_under_runs_each_time(tmp_path):
@@ -74,12 +100,21 @@ def test_config_file_repeats_a_run_and_flags_win(tabular_run):
     assert json.loads((cwd / "shorter" / "config.json").read_text())["episodes"] == 7
 
 
-def test_evaluate_prints_mean_std_min_max(tabular_run, dqn_run):
+def test_evaluate_prints_the_saved_agents_mean_std_min_max(tabular_run, dqn_run):
     for cwd, run in (tabular_run, dqn_run):
         out = qlearn("evaluate", run, "--episodes", "3", "--seed", "1", cwd=cwd).stdout
-        assert all(word in out for word in ("mean", "std", "min", "max")), out
-    out = qlearn("evaluate", dqn_run[1] / "checkpoint.npz", "--episodes", "2", cwd=dqn_run[0])
-    assert "2 greedy episodes" in out.stdout
+        first, numbers = out.splitlines()[:2]
+        assert first.endswith(": 3 greedy episodes from seed 1"), first
+        returns, _, _ = experiment.evaluate_run(run, 3, seed=1)
+        expected = [returns.mean(), returns.std(), returns.min(), returns.max()]
+        np.testing.assert_allclose(printed_numbers(numbers, "mean", "std", "min", "max"),
+                                   expected, atol=0.005)
+    # With the run's own seed and episode count, evaluate repeats the training run's number.
+    cwd, run = dqn_run
+    out = qlearn("evaluate", run / "checkpoint.npz", "--episodes", "3", cwd=cwd).stdout
+    mean, = printed_numbers(out.splitlines()[1], "mean")
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert mean == pytest.approx(metrics["eval_mean_return"], abs=0.005), (mean, metrics)
 
 
 def test_plot_and_play_gif(tabular_run, dqn_run, tmp_path):

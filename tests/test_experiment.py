@@ -1,0 +1,120 @@
+"""qlearn/experiment.py: settings resolved in order, a stopped run folder resumed to exactly
+the folder of the run never stopped, refusals, and agents loaded back from checkpoints."""
+
+import json
+
+import numpy as np
+import pytest
+
+from qlearn import experiment, tabular
+from qlearn.checkpoint import load
+from qlearn.config import to_dict
+
+
+class StopAfter:
+    """Stands in for Ctrl-C: ``stop()`` is True from the k-th poll (env step k) on."""
+
+    k = None
+
+    def __init__(self):
+        self.polls = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def __call__(self):
+        self.polls += 1
+        return StopAfter.k is not None and self.polls >= StopAfter.k
+
+
+@pytest.fixture
+def stop_after(monkeypatch):
+    monkeypatch.setattr(experiment, "StopOnSignal", StopAfter)
+
+    def set_k(k):
+        StopAfter.k = k
+    yield set_k
+    StopAfter.k = None
+
+
+SETTINGS = {
+    "tabular": {"env_kwargs": {"width": 4, "height": 3, "target": [3, 2], "start": None,
+                               "max_steps": 20}, "episodes": 25, "eval_episodes": 5},
+    "dqn": {"steps": 400, "learning_starts": 100, "train_every": 25, "gradient_steps": 4,
+            "batch_size": 16, "n_step": 5, "hidden": [16], "prioritized": True,
+            "eval_episodes": 2},
+}
+
+
+def folder_contents(run):
+    arrays, header = load(run / "checkpoint.npz")
+    metrics = json.loads((run / "metrics.json").read_text())
+    metrics.pop("wall_seconds")
+    return arrays, header, metrics, (run / "returns.csv").read_text()
+
+
+@pytest.mark.parametrize("algo, cut", [("tabular", 97), ("dqn", 263)])
+def test_a_stopped_run_resumed_ends_as_the_run_never_stopped(algo, cut, tmp_path, stop_after,
+                                                             capsys):
+    config = experiment.resolve_config(algo, flags=SETTINGS[algo])
+    assert experiment.start(algo, config, tmp_path / "full") == 0
+    stop_after(cut)
+    assert experiment.start(algo, config, tmp_path / "cut") == 130
+    arrays, header = load(tmp_path / "cut" / "checkpoint.npz")
+    assert header["resume"]["env_steps"] == cut and len(arrays["episode_actions"]) > 0
+    assert json.loads((tmp_path / "cut" / "metrics.json").read_text())["interrupted"] is True
+    stop_after(None)
+    assert experiment.resume(tmp_path / "cut") == 0
+    assert f"train --resume {tmp_path / 'cut'}" in capsys.readouterr().out
+    full, resumed = folder_contents(tmp_path / "full"), folder_contents(tmp_path / "cut")
+    assert sorted(resumed[0]) == sorted(full[0])
+    for name in full[0]:
+        np.testing.assert_array_equal(resumed[0][name], full[0][name], err_msg=name)
+    assert resumed[1] == full[1]
+    assert resumed[2] == full[2] and resumed[3] == full[3]
+
+
+def test_resume_refuses_a_finished_run_and_an_edited_config(tmp_path, stop_after):
+    config = experiment.resolve_config("tabular", flags=SETTINGS["tabular"])
+    experiment.start("tabular", config, tmp_path / "done")
+    with pytest.raises(ValueError, match="that run finished"):
+        experiment.resume(tmp_path / "done")
+    stop_after(10)
+    experiment.start("tabular", config, tmp_path / "cut")
+    saved = json.loads((tmp_path / "cut" / "config.json").read_text())
+    (tmp_path / "cut" / "config.json").write_text(json.dumps(saved | {"gamma": 0.5}))
+    with pytest.raises(ValueError, match=r"disagrees with the checkpoint on \['gamma'\]"):
+        experiment.resume(tmp_path / "cut")
+
+
+def test_settings_come_from_the_recipe_then_the_file_then_the_flags():
+    recipe = tabular.default_config("CartPole-v1")
+    config = experiment.resolve_config("tabular", {"env": "CartPole-v1", "episodes": 7,
+                                                   "gamma": 0.5}, {"gamma": 0.8})
+    assert (config.episodes, config.gamma) == (7, 0.8)
+    assert (config.bins, config.alpha) == (recipe.bins, recipe.alpha)     # from the recipe
+    assert experiment.resolve_config("dqn").steps == 50_000
+    with pytest.raises(ValueError, match="env=3 must be a string"):
+        experiment.resolve_config("tabular", {"env": 3})
+    with pytest.raises(ValueError, match="unknown algorithm 'ppo'; valid: tabular, dqn"):
+        experiment.resolve_config("ppo")
+
+
+def test_a_loaded_agent_acts_and_values_as_the_trained_one(tmp_path):
+    config = experiment.resolve_config("tabular", flags=SETTINGS["tabular"])
+    experiment.start("tabular", config, tmp_path / "run")
+    env = experiment.algorithm("tabular").make_env(config)
+    q = tabular.train(env, config).q
+    policy, _, header, q_values = experiment.load_agent(tmp_path / "run")
+    assert header["config"] == to_dict(config)
+    for x, y in np.ndindex(4, 3):
+        obs = np.array([x, y])
+        np.testing.assert_array_equal(q_values(obs), q[x, y])
+        assert policy(obs) == int(np.argmax(q[x, y]))
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    returns, _, seed = experiment.evaluate_run(tmp_path / "run", 5)
+    assert seed == config.seed + experiment.EVAL_SEED_OFFSET
+    assert metrics["eval_mean_return"] == pytest.approx(returns.mean(), abs=1e-12)

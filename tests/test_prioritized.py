@@ -89,12 +89,34 @@ def test_importance_weights_equal_the_formula():
     w = (5 * prob[batch.indices]) ** -0.5
     np.testing.assert_allclose(batch.weights, w / w.max(), rtol=1e-5)
     assert batch.weights.max() == pytest.approx(1.0)
+    default = buf.sample(16)                                   # beta defaults to 0.4
+    w = (5 * prob[default.indices]) ** -0.4
+    np.testing.assert_allclose(default.weights, w / w.max(), rtol=1e-5)
 
 
 def test_updated_priorities_are_abs_td_error_plus_eps():
     buf = filled(4, alpha=1.0)
     buf.update_priorities(np.array([1, 3]), np.array([-2.5, 0.0]))
     np.testing.assert_allclose(buf.tree.values([1, 3]), [2.5 + 1e-6, 1e-6])
+
+
+def test_priorities_are_computed_in_float64_from_float32_td_errors():
+    # The network's TD errors arrive as float32; |delta| + eps is formed in float64, so a
+    # zero error gets exactly eps (float32 would round 1e-6 to 9.99999997e-07).
+    buf = filled(3, alpha=1.0)
+    buf.update_priorities(np.array([0, 1]), np.array([0.0, -0.3], np.float32))
+    np.testing.assert_allclose(buf.tree.values([0, 1]),
+                               [1e-6, float(np.float32(0.3)) + 1e-6], rtol=1e-13, atol=0)
+
+
+def test_a_single_transition_can_be_sampled_and_an_empty_buffer_cannot():
+    buf = PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="^cannot sample from an empty replay buffer$"):
+        buf.sample(2)
+    buf.add([5], 1, 5.0, [6], False)
+    batch = buf.sample(3)
+    np.testing.assert_array_equal(batch.indices, [0, 0, 0])
+    np.testing.assert_array_equal(batch.weights, [1.0, 1.0, 1.0])
 
 
 def test_alpha_zero_is_uniform():

@@ -19,7 +19,7 @@ def test_shapes_and_dtypes():
     assert b.obs.shape == b.next_obs.shape == (5, 2) and b.obs.dtype == np.float32
     assert b.action.shape == (5,) and b.action.dtype == np.int64
     assert b.reward.dtype == np.float32 and b.terminated.dtype == np.float32
-    assert b.weights is None
+    assert b.next_obs.dtype == np.float32 and b.weights is None and b.discount is None
     # each row is one transition, as stored
     np.testing.assert_array_equal(b.obs[:, 0], b.reward)
     np.testing.assert_array_equal(b.next_obs[:, 0], b.reward + 1)
@@ -82,10 +82,27 @@ def test_state_round_trip_restores_every_column_and_counter():
     assert b.reward[2] == 9.0
 
 
+def test_obs_dtype_applies_to_obs_and_next_obs_and_discounts_are_float32():
+    buf = ReplayBuffer(3, (2,), rng=np.random.default_rng(0), obs_dtype=np.uint8,
+                       store_discount=True)
+    buf.add([200, 3], 1, 0.5, [255, 4], False, discount=0.99)
+    assert buf.obs.dtype == buf.next_obs.dtype == np.uint8
+    assert buf.discount.dtype == np.float32
+    np.testing.assert_array_equal(buf.next_obs[0], [255, 4])
+
+
+def test_a_one_slot_buffer_holds_the_latest_transition():
+    buf = ReplayBuffer(1, (2,), rng=np.random.default_rng(0))
+    fill(buf, 3)
+    assert len(buf) == 1 and buf.pos == 0
+    np.testing.assert_array_equal(buf.sample(4).reward, [2.0] * 4)
+
+
 def test_bad_capacity_and_empty_sample():
-    with pytest.raises(ValueError, match="capacity=0"):
-        ReplayBuffer(0, (2,), rng=np.random.default_rng(0))
-    with pytest.raises(ValueError, match="empty"):
+    for bad in (0, -1, 2.5, "3"):
+        with pytest.raises(ValueError, match=rf"^capacity={bad!r} must be a positive integer$"):
+            ReplayBuffer(bad, (2,), rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="^cannot sample from an empty replay buffer$"):
         ReplayBuffer(3, (2,), rng=np.random.default_rng(0)).sample(1)
 
 

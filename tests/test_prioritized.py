@@ -24,6 +24,15 @@ def test_sum_tree_totals_and_prefix_search_match_brute_force(capacity):
     np.testing.assert_array_equal(tree.find(u), [brute_force_find(values, x) for x in u])
 
 
+def test_sum_tree_finds_integer_prefix_masses_too():
+    tree = SumTree(4)
+    tree.update(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]))
+    u = [0, 1, 3, 6, 9]
+    assert tree.find(u).tolist() == [brute_force_find([1, 2, 3, 4], x) for x in u] == \
+        [0, 1, 2, 3, 3]
+    assert u == [0, 1, 3, 6, 9]                                  # the caller's list untouched
+
+
 def test_sum_tree_single_set_matches_batched_update():
     rng = np.random.default_rng(9)
     a, b = SumTree(11), SumTree(11)
@@ -58,6 +67,8 @@ def filled(capacity=6, alpha=0.6, seed=0):
 
 def test_new_transitions_get_the_maximum_priority():
     buf = filled(4)
+    np.testing.assert_array_equal(buf.tree.values(np.arange(4)), 1.0)    # p = 1 at first
+    assert buf.max_priority == 1.0
     buf.update_priorities(np.array([0, 1]), np.array([3.0, 0.5]))
     i = buf.add([9], 1, 9.0, [10], False)           # overwrites slot 0
     assert i == 0
@@ -88,10 +99,23 @@ def test_importance_weights_equal_the_formula():
     prob = p_alpha / p_alpha.sum()
     w = (5 * prob[batch.indices]) ** -0.5
     np.testing.assert_allclose(batch.weights, w / w.max(), rtol=1e-5)
-    assert batch.weights.max() == pytest.approx(1.0)
+    assert batch.weights.max() == pytest.approx(1.0) and batch.weights.dtype == np.float32
     default = buf.sample(16)                                   # beta defaults to 0.4
     w = (5 * prob[default.indices]) ** -0.4
     np.testing.assert_allclose(default.weights, w / w.max(), rtol=1e-5)
+
+
+def test_each_stratum_draws_its_own_uniform():
+    # 4 equal leaves, batch 2: segment [0, 2) holds leaves 0-1, segment [2, 4) leaves 2-3.
+    # Independent draws per segment give all four pairs; one shared draw only (0, 2), (1, 3).
+    buf = filled(4, seed=7)
+    pairs = {tuple(buf.sample(2).indices.tolist()) for _ in range(200)}
+    assert pairs == {(0, 2), (0, 3), (1, 2), (1, 3)}, pairs
+
+
+def test_obs_dtype_is_passed_on():
+    buf = PrioritizedReplayBuffer(2, (2,), rng=np.random.default_rng(0), obs_dtype=np.uint8)
+    assert buf.obs.dtype == buf.next_obs.dtype == np.uint8
 
 
 def test_updated_priorities_are_abs_td_error_plus_eps():

@@ -24,6 +24,13 @@ def test_sum_tree_totals_and_prefix_search_match_brute_force(capacity):
     np.testing.assert_array_equal(tree.find(u), [brute_force_find(values, x) for x in u])
 
 
+def test_sum_tree_leaves_are_the_capacity_rounded_up_to_a_power_of_two():
+    for capacity, n in ((1, 1), (2, 2), (3, 4), (4, 4), (5, 8), (8, 8), (9, 16), (1000, 1024)):
+        tree = SumTree(capacity)
+        assert (tree.n, tree.tree.shape, tree.depth) == (n, (2 * n,), n.bit_length() - 1), \
+            (capacity, tree.n, tree.tree.shape)
+
+
 def test_sum_tree_finds_integer_prefix_masses_too():
     tree = SumTree(4)
     tree.update(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]))

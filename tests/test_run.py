@@ -136,6 +136,26 @@ def test_progress_reports_every_episode_end():
     assert [i["epsilon"] for i in infos] == [eps(e) for e in range(30)]
 
 
+def test_a_snapshot_before_any_episode_ended_has_typed_empty_history():
+    # The checkpoint format: history arrays keep their dtypes even when empty.
+    arrays, _ = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
+                              stop=stop_after(1)).snapshot
+    dtypes = {k: arrays[k].dtype for k in ("returns", "lengths", "losses", "episode_actions")}
+    assert dtypes == {"returns": np.float64, "lengths": np.int64, "losses": np.float64,
+                      "episode_actions": np.int64}, dtypes
+    assert [arrays[k].size for k in ("returns", "lengths", "losses")] == [0, 0, 0]
+    assert arrays["episode_actions"].size == 1
+
+
+def test_a_resumed_run_cut_again_in_the_same_episode_keeps_its_actions():
+    config = tabular.TabularConfig(**TABULAR_SETTINGS)
+    uncut = tabular.train(robot_arm(), config, seed=6, stop=stop_after(45)).snapshot
+    first = tabular.train(robot_arm(), config, seed=6, stop=stop_after(44)).snapshot
+    assert len(first[0]["episode_actions"]) >= 2
+    again = tabular.train(robot_arm(), config, seed=6, resume=first, stop=stop_after(1))
+    assert_same_snapshot(again.snapshot, uncut)
+
+
 def test_the_snapshot_is_a_copy_not_a_view_of_the_live_arrays():
     result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
                            stop=stop_after(60))
@@ -198,6 +218,8 @@ def test_a_non_finite_loss_raises_with_the_step_and_keeps_the_run(bad):
                                                r"\(gradient step 2\); hint") as e:
         run.record_loss(bad, "; hint")
     assert e.value.result is run and run.losses == [0.5]
+    with pytest.raises(TrainingDiverged, match=r"became nan at env step 2 \(gradient step 2\)$"):
+        run.record_loss(float("nan"))                        # no hint: nothing appended
     run.check_finite(1e300)                     # large but finite is fine
     with pytest.raises(TrainingDiverged, match="the TD error became nan"):
         run.check_finite(float("nan"), what="TD error")

@@ -76,6 +76,30 @@ def test_a_truncated_file_is_refused(tmp_path):
         load(cut)
 
 
+def test_a_zip_header_over_garbage_names_the_zip_error(tmp_path):
+    path = tmp_path / "c.npz"
+    path.write_bytes(b"PK\x03\x04" + b"garbage" * 20)
+    with pytest.raises(CheckpointError, match=r"truncated or corrupted \(BadZipFile: "):
+        load(path)
+
+
+def test_the_temporary_file_sits_beside_the_target_with_a_dot_name(tmp_path):
+    # os.replace is atomic only within one file system: the temporary must be in the same
+    # folder, hidden (".checkpoint.npz.XXXX.tmp") so nothing mistakes it for a checkpoint.
+    path = tmp_path / "checkpoint.npz"
+    seen = []
+
+    def write(f):
+        seen.extend(p.name for p in tmp_path.iterdir())
+        f.write(b"data")
+
+    atomic_write(path, write)
+    assert len(seen) == 1 and seen[0].startswith(".checkpoint.npz.") \
+        and seen[0].endswith(".tmp"), seen
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.npz"]
+    assert path.read_bytes() == b"data"
+
+
 def test_another_algo_or_env_is_refused_by_name(tmp_path):
     path = tmp_path / "c.npz"
     save(path, {"q": np.zeros(2)}, algo="dqn", env="CartPole-v1", config={})

@@ -6,7 +6,7 @@ import pytest
 
 from qlearn.envs import RobotArmEnv, make
 from qlearn.dynamic_programming import value_iteration
-from qlearn.rollout import evaluate
+from qlearn.rollout import evaluate, rollout
 from qlearn.plots import moving_mean
 from qlearn.tabular import default_config, epsilon_greedy, greedy_action, greedy_policy, train
 
@@ -130,6 +130,17 @@ def test_evaluate_runs_the_policy_it_is_given():
     # From x=1 "right" is one step to the target.
     np.testing.assert_array_equal(evaluate(greedy_policy(value_iteration(env, 0.9)), env, 2,
                                            seed=0), [-1.0] * 2)
+
+
+def test_rollout_returns_the_undiscounted_return_and_length_and_shows_every_step():
+    env = RobotArmEnv(width=4, height=1, target=(3, 0), start=(0, 0), max_steps=10)
+    steps = []
+    ret, length = rollout(lambda obs: 1, env, seed=0,
+                          on_step=lambda t, obs, a, r: steps.append((t, int(obs[0]), a, r)))
+    # right x3: distances 2, 1, 0 after each step
+    assert (ret, length) == (-3.0, 3)
+    assert steps == [(0, 0, 1, -2.0), (1, 1, 1, -1.0), (2, 2, 1, 0.0)]
+    assert rollout(lambda obs: 3, env, seed=0) == (-30.0, 10)       # truncated at 10 steps
 
 
 def test_evaluate_seeds_the_first_reset_and_continues_the_stream():

@@ -3,12 +3,14 @@ and the default recipe balancing CartPole-v1."""
 
 import numpy as np
 import pytest
+from gymnasium import spaces
 
 from qlearn.envs import RobotArmEnv, make
 from qlearn.dynamic_programming import value_iteration
 from qlearn.rollout import evaluate, rollout
 from qlearn.plots import moving_mean
-from qlearn.tabular import default_config, epsilon_greedy, greedy_action, greedy_policy, train
+from qlearn.tabular import (default_config, epsilon_greedy, greedy_action, greedy_policy,
+                            q_table_shape, state_index, train)
 
 
 def discounted_return_from(env, policy, start, gamma):
@@ -110,7 +112,59 @@ def test_greedy_action_breaks_ties_at_random():
     rng = np.random.default_rng(0)
     picks = [greedy_action(np.zeros(4), rng) for _ in range(400)]
     assert set(picks) == {0, 1, 2, 3}
+    picks = [greedy_action(np.array([0.0, 2.0, -1.0, 2.0]), rng) for _ in range(200)]
+    assert set(picks) == {1, 3}                                  # a two-way tie
+    before = rng.bit_generator.state
     assert greedy_action(np.array([0.0, 1.0, 1.0 - 1e-9]), rng) == 1
+    assert rng.bit_generator.state == before, "a unique maximum must not draw from rng"
+
+
+class Spaces:
+    """Just the two spaces q_table_shape looks at."""
+
+    def __init__(self, observation_space, action_space=spaces.Discrete(3)):
+        self.observation_space, self.action_space = observation_space, action_space
+
+
+@pytest.mark.parametrize("obs_space, shape", [
+    (spaces.Discrete(5), (5, 3)),
+    (spaces.MultiDiscrete([4, 2]), (4, 2, 3)),
+    (spaces.Tuple((spaces.Discrete(2), spaces.Discrete(6))), (2, 6, 3)),
+])
+def test_q_table_shape_is_states_per_axis_then_actions(obs_space, shape):
+    assert q_table_shape(Spaces(obs_space)) == shape
+
+
+@pytest.mark.parametrize("obs_space, action_space, fragment", [
+    (spaces.Discrete(5), spaces.Box(-1, 1, (2,)),
+     r"^tabular Q-learning needs a Discrete action space; got Box"),
+    (spaces.Discrete(5, start=1), spaces.Discrete(2), "starting at 0"),
+    (spaces.MultiDiscrete([3, 3], start=[1, 0]), spaces.Discrete(2), "starting at 0"),
+    (spaces.Tuple((spaces.Discrete(2), spaces.Box(0, 1, (1,)))), spaces.Discrete(2),
+     "DiscretizeObservation"),
+    (spaces.MultiDiscrete([1000, 1000, 1000]), spaces.Discrete(2),
+     r"would need 32.0 GB of memory; use fewer bins"),
+])
+def test_q_table_shape_refuses_what_a_table_cannot_index(obs_space, action_space, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        q_table_shape(Spaces(obs_space, action_space))
+
+
+def test_state_index_of_every_observation_kind():
+    assert state_index(3) == (3,) and state_index(np.int64(2)) == (2,)
+    assert state_index(np.array(4)) == (4,)                        # a 0-d array
+    assert state_index((1, 2)) == (1, 2) and state_index(np.array([5, 0, 1])) == (5, 0, 1)
+    assert all(type(i) is int for i in state_index(np.array([5, 0])))
+
+
+def test_default_config_is_the_recipe_for_cartpole_and_the_defaults_elsewhere():
+    config = default_config("CartPole-v1")
+    assert (config.env, config.episodes, config.gamma, config.bins) == \
+        ("CartPole-v1", 400, 1.0, [1, 1, 6, 3])
+    assert (config.alpha, config.epsilon) == ("log(0.1, 25)", "log(0.01, 25)")
+    arm = default_config("qlearn/RobotArm-v0")
+    assert arm.env == "qlearn/RobotArm-v0" and (arm.episodes, arm.alpha, arm.bins) == \
+        (500, "0.5", [])
 
 
 def test_epsilon_greedy_explores_at_rate_epsilon():

@@ -144,6 +144,8 @@ def test_q_table_shape_is_states_per_axis_then_actions(obs_space, shape):
      "DiscretizeObservation"),
     (spaces.MultiDiscrete([1000, 1000, 1000]), spaces.Discrete(2),
      r"would need 32.0 GB of memory; use fewer bins"),
+    (spaces.MultiDiscrete([10 ** 7] * 3), spaces.Discrete(2),      # past int64: no overflow
+     r"would need 32000000000000.0 GB"),
 ])
 def test_q_table_shape_refuses_what_a_table_cannot_index(obs_space, action_space, fragment):
     with pytest.raises(ValueError, match=fragment):

@@ -249,7 +249,8 @@ def interrupt_and_resume(algo_args, tmp_path):
         np.testing.assert_array_equal(resumed[name], full[name], err_msg=name)
     assert (tmp_path / "cut" / "returns.csv").read_text() == \
         (tmp_path / "full" / "returns.csv").read_text()
-    m_full, m_cut = (json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("full", "cut"))
+    m_full, m_cut = (json.loads((tmp_path / d / "metrics.json").read_text())
+                     for d in ("full", "cut"))
     assert {k: v for k, v in m_full.items() if k != "wall_seconds"} == \
         {k: v for k, v in m_cut.items() if k != "wall_seconds"}
 

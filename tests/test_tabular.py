@@ -9,8 +9,8 @@ from qlearn.envs import RobotArmEnv, make
 from qlearn.dynamic_programming import value_iteration
 from qlearn.rollout import evaluate, rollout
 from qlearn.plots import moving_mean
-from qlearn.tabular import (default_config, epsilon_greedy, greedy_action, greedy_policy,
-                            q_table_shape, state_index, train)
+from qlearn.tabular import (TabularConfig, default_config, epsilon_greedy, greedy_action,
+                            greedy_policy, q_table_shape, state_index, train)
 
 
 def discounted_return_from(env, policy, start, gamma):
@@ -81,6 +81,58 @@ def test_same_seed_same_numbers():
     assert a.returns == b.returns
     c = train(env, episodes=30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=8)
     assert a.returns != c.returns
+    # no seed argument: the config's seed
+    d = train(env, TabularConfig(episodes=30, alpha="0.5", gamma=0.9, epsilon="0.2", seed=7))
+    assert d.returns == a.returns
+
+
+def test_visits_count_every_update_of_each_entry():
+    env = RobotArmEnv(width=3, height=2, target=(2, 1), start=None, max_steps=10)
+    counts = np.zeros((3, 2, 4), np.int64)
+    last = {}
+
+    class Recorder:
+        def __getattr__(self, name):
+            return getattr(env, name)
+
+        def reset(self, **kw):
+            obs, info = env.reset(**kw)
+            last["obs"] = obs
+            return obs, info
+
+        def step(self, action):
+            counts[tuple(last["obs"]) + (int(action),)] += 1
+            out = env.step(action)
+            last["obs"] = out[0]
+            return out
+
+    r = train(Recorder(), episodes=20, alpha=0.5, gamma=0.9, epsilon=0.5, seed=2)
+    assert r.visits.dtype == np.int64
+    np.testing.assert_array_equal(r.visits, counts)
+    assert r.visits.sum() == r.env_steps == sum(r.lengths)
+
+
+def test_an_exploding_td_error_stops_with_the_step_and_a_hint():
+    from qlearn.run import TrainingDiverged
+
+    class Huge(RobotArmEnv):
+        def step(self, action):
+            obs, reward, terminated, truncated, info = super().step(action)
+            return obs, reward * 1e308, terminated, truncated, info
+
+    with pytest.raises(TrainingDiverged, match=r"^the TD error became -?inf at env step \d+; "
+                                               r"rewards this large need gamma < 1 or a "
+                                               r"smaller alpha$"):
+        train(Huge(width=5, height=1, target=(4, 0)), episodes=5, alpha=1.0, gamma=1.0,
+              epsilon=0.5, seed=0)
+
+
+def test_schedules_are_checked_over_the_episodes_that_will_run():
+    # alpha = linear(0.5 -> 0 over 2000 episodes) stays > 0 for a 500-episode run, but
+    # reaches 0 (invalid) within a 3000-episode one.
+    assert TabularConfig(episodes=500, alpha="linear(0.5, 0.0, 2000)").episodes == 500
+    with pytest.raises(ValueError, match=r"alpha=linear\(0.5, 0.0, 2000\) gives 0.0 at t=2999"):
+        TabularConfig(episodes=3000, alpha="linear(0.5, 0.0, 2000)")
 
 
 def test_schedules_are_called_with_the_episode_index():

@@ -136,15 +136,18 @@ def test_progress_reports_every_episode_end():
     assert [i["epsilon"] for i in infos] == [eps(e) for e in range(30)]
 
 
-def test_a_snapshot_before_any_episode_ended_has_typed_empty_history():
-    # The checkpoint format: history arrays keep their dtypes even when empty.
-    arrays, _ = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
-                              stop=stop_after(1)).snapshot
-    dtypes = {k: arrays[k].dtype for k in ("returns", "lengths", "losses", "episode_actions")}
-    assert dtypes == {"returns": np.float64, "lengths": np.int64, "losses": np.float64,
-                      "episode_actions": np.int64}, dtypes
-    assert [arrays[k].size for k in ("returns", "lengths", "losses")] == [0, 0, 0]
-    assert arrays["episode_actions"].size == 1
+def test_snapshots_keep_the_history_dtypes_even_when_empty():
+    # The checkpoint format: after step 1 no episode has ended; at the end of the first
+    # episode no action of the next one has been taken.
+    config = tabular.TabularConfig(**TABULAR_SETTINGS)
+    first_length = tabular.train(robot_arm(), config, seed=0).lengths[0]
+    dtypes = {"returns": np.float64, "lengths": np.int64, "losses": np.float64,
+              "episode_actions": np.int64}
+    for k, empty in ((1, ("returns", "lengths", "losses")),
+                     (first_length, ("losses", "episode_actions"))):
+        arrays, _ = tabular.train(robot_arm(), config, seed=0, stop=stop_after(k)).snapshot
+        assert {name: arrays[name].dtype for name in dtypes} == dtypes, (k, arrays)
+        assert all(arrays[name].size == 0 for name in empty), (k, arrays)
 
 
 def test_a_resumed_run_cut_again_in_the_same_episode_keeps_its_actions():
@@ -221,7 +224,7 @@ def test_a_non_finite_loss_raises_with_the_step_and_keeps_the_run(bad):
     with pytest.raises(TrainingDiverged, match=r"became nan at env step 2 \(gradient step 2\)$"):
         run.record_loss(float("nan"))                        # no hint: nothing appended
     run.check_finite(1e300)                     # large but finite is fine
-    with pytest.raises(TrainingDiverged, match="the TD error became nan"):
+    with pytest.raises(TrainingDiverged, match="^the TD error became nan at env step 2$"):
         run.check_finite(float("nan"), what="TD error")
 
 

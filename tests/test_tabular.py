@@ -187,6 +187,16 @@ def test_q_table_shape_is_states_per_axis_then_actions(obs_space, shape):
     assert q_table_shape(Spaces(obs_space)) == shape
 
 
+def test_a_table_of_exactly_the_memory_limit_is_allowed():
+    # 8192 x 2048 x 4 entries x 16 bytes (Q float64 + visits int64) = 2^30 bytes: the limit
+    from qlearn.tabular import MAX_TABLE_BYTES
+    assert MAX_TABLE_BYTES == 2 ** 30
+    assert q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))) == \
+        (8192, 2048, 4)
+    with pytest.raises(ValueError, match="would need 1.1 GB"):
+        q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(5)))
+
+
 @pytest.mark.parametrize("obs_space, action_space, fragment", [
     (spaces.Discrete(5), spaces.Box(-1, 1, (2,)),
      r"^tabular Q-learning needs a Discrete action space; got Box"),

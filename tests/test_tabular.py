@@ -193,7 +193,7 @@ def test_a_table_of_exactly_the_memory_limit_is_allowed():
     assert MAX_TABLE_BYTES == 2 ** 30
     assert q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))) == \
         (8192, 2048, 4)
-    with pytest.raises(ValueError, match="would need 1.1 GB"):
+    with pytest.raises(ValueError, match="would need 1.3 GB"):
         q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(5)))
 
 

@@ -256,9 +256,13 @@ def interrupt_and_resume(algo_args, tmp_path):
 
 
 def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
+    # The Ctrl-C path end to end: the signal, exit 130, the printed command, --resume.
+    # Where the cut lands is up to the clock; exact resume at chosen steps (mid-episode,
+    # n-step pending, PER) is pinned in tests/test_run.py and tests/test_experiment.py.
     interrupt_and_resume(["tabular", "--env", "CartPole-v1", "--episodes", "600"], tmp_path)
 
 
+@pytest.mark.slow
 def test_interrupted_dqn_run_resumes_bit_for_bit(tmp_path):
     interrupt_and_resume(["dqn", "--steps", "8000", "--learning-starts", "300",
                           "--hidden", "16", "--prioritized", "--eval-episodes", "3"], tmp_path)

@@ -53,9 +53,26 @@ def run_qlearn(seed):
     result = train(gym.make("CartPole-v1"), DQNConfig(steps=STEPS), seed,
                    callback=lambda step, agent: probe(step, lambda o: agent.act(o, 0.0)))
     wall = time.perf_counter() - t0 - probe.seconds
-    final = evaluate(lambda o: result.agent.act(o, 0.0), gym.make("CartPole-v1"), 100,
-                     seed=10_000 + seed).mean()
-    return final, probe.first_475, wall
+    t0 = time.perf_counter()
+    returns = evaluate(lambda o: result.agent.act(o, 0.0), gym.make("CartPole-v1"), 100,
+                       seed=10_000 + seed)
+    EVAL_COST.append((time.perf_counter() - t0, env_only_seconds(int(returns.sum()))))
+    return returns.mean(), probe.first_475, wall
+
+
+EVAL_COST = []          # (seconds of qlearn's final greedy evaluation, of its env steps alone)
+
+
+def env_only_seconds(steps):
+    """How long ``steps`` CartPole steps take with no agent at all (alternate actions)."""
+    env = gym.make("CartPole-v1")
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for t in range(steps):
+        _, _, terminated, truncated, _ = env.step(t % 2)
+        if terminated or truncated:
+            env.reset()
+    return time.perf_counter() - t0
 
 
 def run_sb3(seed):
@@ -117,6 +134,9 @@ def main():
         print(f"{name:>7}: {sum(f >= 475 for f in finals)}/{len(r)} seeds with final greedy "
               f"eval >= 475; median final {np.median(finals):.1f}; median step->475 "
               f"{np.median(firsts):.0f}; median wall {np.median(walls):.2f} s")
+    evals, envs = np.median(EVAL_COST, axis=0)
+    print(f"qlearn's greedy evaluation of 100 episodes: median {evals:.2f} s; the same number "
+          f"of env steps with no agent: {envs:.2f} s (ratio {evals / envs:.2f})")
     if "sb3" in rows:
         ratio = np.median([w for *_, w in rows["sb3"]]) / np.median([w for *_, w in rows["qlearn"]])
         print(f"median wall time, SB3 / qlearn: {ratio:.1f}x")

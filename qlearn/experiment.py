@@ -40,11 +40,16 @@ class Algorithm:
     policy: Callable                  # result -> greedy policy, obs -> action
     q_values: Callable                # result -> (obs -> Q(s, .))
     log_every: int                    # episodes between progress lines
+    optimal: Callable = lambda env: None  # env -> its optimal policy, None without a model
 
 
 def _tabular_env(config, render_mode=None):
-    env = make(config.env, config.env_kwargs, render_mode=render_mode, bins=config.bins,
-               low=config.low, high=config.high)
+    try:
+        env = make(config.env, config.env_kwargs, render_mode=render_mode, bins=config.bins,
+                   low=config.low, high=config.high)
+    except (KeyError, IndexError) as e:          # e.g. FrozenLake's map_name="5x5"
+        raise ValueError(f"env {config.env!r} cannot be built with env_kwargs="
+                         f"{config.env_kwargs}: {type(e).__name__} {e}") from None
     tabular.q_table_shape(env)
     return env
 
@@ -83,7 +88,8 @@ ALGORITHMS = {
         tabular.TabularConfig, tabular.default_config, _tabular_env, tabular.train,
         learner=lambda r: {"q": r.q, "visits": r.visits}, empty=_tabular_empty,
         policy=lambda r: tabular.greedy_policy(r.q),
-        q_values=lambda r: (lambda obs: r.q[tabular.state_index(obs)]), log_every=100),
+        q_values=lambda r: (lambda obs: r.q[tabular.state_index(obs)]), log_every=100,
+        optimal=tabular.optimal_policy),
     "dqn": Algorithm(
         dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id), _dqn_env, dqn.train,
         learner=lambda r: {"agent": r.agent}, empty=_dqn_empty,
@@ -202,10 +208,17 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
         metrics = {"eval_mean_return": float(returns.mean()),
                    "eval_std_return": float(returns.std()),
                    "eval_episodes": config.eval_episodes}
+        optimal = spec.optimal(env)                 # the model's optimum, on the same seeds
+        if optimal is not None:
+            metrics["eval_optimal_mean_return"] = float(evaluate(
+                optimal, env, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET).mean())
         checkpoint.save(out / "checkpoint.npz", arrays_of(spec.learner(result)), **header)
         _write_history(out, algo, config, result, metrics, wall)
+    optimum = metrics.get("eval_optimal_mean_return")
     print(f"greedy evaluation over {config.eval_episodes} episodes: "
-          f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}")
+          f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}"
+          + ("" if optimum is None else f"; optimal {optimum:.2f} (value iteration's "
+             "policy on the same seeds)"))
     print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
           "checkpoint.npz)")
     return 0

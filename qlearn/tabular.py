@@ -7,6 +7,19 @@ acting epsilon-greedily: a random action with probability ``epsilon``, else the 
 (ties broken at random, so an all-zero table does not always pick action 0). The exact
 answer it is held to, value iteration, is in :mod:`qlearn.dynamic_programming`.
 
+Its siblings (``algorithm=``) run through the same loop and differ only in the target
+(one visible branch; the targets are in :mod:`qlearn.bellman`):
+
+- ``sarsa`` (section 6.4): ``Q(s', a')`` of the next action ``a'``, chosen *before* the
+  update and then actually taken: on-policy, it learns the value of exploring;
+- ``expected_sarsa`` (section 6.6): ``sum_a pi(a | s') Q(s', a)`` under the
+  epsilon-greedy policy at the current epsilon;
+- ``double_q_learning`` (section 6.7; van Hasselt 2010): two tables, a coin flip from the
+  run's generator picks the one that learns; it chooses ``a'`` and the other values it.
+  Acting is epsilon-greedy on their sum, and ``result.q`` is their **average**
+  ``(q1 + q2) / 2`` (the same greedy policy, on the scale of Q*); ``result.tables``
+  holds the two.
+
 >>> from qlearn.envs import RobotArmEnv
 >>> env = RobotArmEnv(width=3, height=1, target=(2, 0))
 >>> result = train(env, episodes=50, alpha=0.5, gamma=0.9, epsilon=0.2, seed=0)
@@ -24,12 +37,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from gymnasium import spaces
 
-from qlearn.bellman import q_update
+from qlearn.bellman import (double_td_target, expected_sarsa_target, sarsa_target,
+                            td_target, td_update)
 from qlearn.config import check_fields, configure, doc
+from qlearn.dynamic_programming import value_iteration
 from qlearn.run import Run
 from qlearn.schedules import parse
 
 MAX_TABLE_BYTES = 2**30             # Q-table + visit counts; beyond this, refuse up front
+ALGORITHMS = ("q_learning", "sarsa", "expected_sarsa", "double_q_learning")
 
 
 @dataclass
@@ -38,6 +54,9 @@ class TabularConfig:
 
     env: str = doc("qlearn/RobotArm-v0", "gymnasium env id")
     env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")
+    algorithm: str = doc("q_learning", "the TD target: q_learning (max), sarsa (the next "
+                         "action taken), expected_sarsa (epsilon-greedy mean) or "
+                         "double_q_learning (two tables)", choices=ALGORITHMS)
     episodes: int = doc(500, "training episodes", low=1)
     alpha: str = doc("0.5", "step size: a number or a schedule of the episode, e.g. "
                      "log(0.1, 25)", low=0, high=1, low_open=True, schedule=True)
@@ -65,12 +84,13 @@ class TabularResult:
     returns: list = field(default_factory=list)     # undiscounted return of each episode
     lengths: list = field(default_factory=list)     # steps in each episode
     env_steps: int = 0                              # total env steps taken
+    tables: tuple = ()                              # double_q_learning: (q1, q2); q is their mean
     snapshot: tuple | None = None                   # (arrays, meta) if stopped early
 
 
 def train(env, config=None, seed=None, *, progress=None, callback=None, stop=None,
           resume=None, save=None, save_every=60.0, **settings):
-    """Q-learning on ``env`` for ``config.episodes`` episodes, epsilon-greedy.
+    """``config.algorithm`` on ``env`` for ``config.episodes`` episodes, epsilon-greedy.
 
     ``config`` is a :class:`TabularConfig`; keyword ``settings`` override its fields, so
     ``train(env, episodes=2000, alpha=0.5, gamma=0.9, epsilon=0.3, seed=0)`` works too.
@@ -81,23 +101,41 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
     """
     config = configure(TabularConfig, config, settings)
     seed = config.seed if seed is None else seed
-    alpha, epsilon = parse(config.alpha), parse(config.epsilon)
+    alpha, epsilon, gamma, algo = (parse(config.alpha), parse(config.epsilon), config.gamma,
+                                   config.algorithm)
     rng = np.random.default_rng(seed)
     q = np.zeros(q_table_shape(env))                                   # (*S, A)
+    q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)       # Double's 2nd table
     visits = np.zeros(q.shape, np.int64)
+    next_action = np.array([-1])          # SARSA's a', chosen before the update; -1: none
     run = Run(progress, callback, stop, resume, save, save_every)
-    _, obs = run.start(env, seed, rng=rng, q=q, visits=visits)
+    _, obs = run.start(env, seed, rng=rng, q=q, q2=q2, visits=visits, next_action=next_action)
     while len(run.returns) < config.episodes:
         episode = len(run.returns)
         eps = epsilon(episode)
         s = state_index(obs)
-        action = epsilon_greedy(q[s], eps, rng)
+        if next_action[0] >= 0:                                        # SARSA: a' from last step
+            action = int(next_action[0])
+        else:
+            action = epsilon_greedy(q[s] + q2[s] if q2.size else q[s], eps, rng)
         next_obs, reward, terminated, truncated, _ = env.step(action)
         run.record(action, reward)
-        learn_reward = reward + config.terminal_penalty if terminated else reward
-        # truncated is not passed: a time limit ends the episode, not the MDP
-        td_error = q_update(q, s, action, learn_reward, state_index(next_obs), terminated,
-                            alpha(episode), config.gamma)
+        r = reward + config.terminal_penalty if terminated else reward
+        s_next, learner = state_index(next_obs), q
+        # -- the one place the algorithms differ: what s' is worth. `terminated` masks the
+        # bootstrap; truncated is not passed: a time limit ends the episode, not the MDP.
+        if algo == "q_learning":
+            y = td_target(r, q[s_next], terminated, gamma)
+        elif algo == "sarsa":
+            a_next = 0 if terminated else epsilon_greedy(q[s_next], eps, rng)  # masked if 0
+            y = sarsa_target(r, q[s_next], a_next, terminated, gamma)
+            next_action[0] = -1 if terminated or truncated else a_next         # taken next
+        elif algo == "expected_sarsa":
+            y = expected_sarsa_target(r, q[s_next], terminated, gamma, eps)
+        else:                                                  # double_q_learning
+            learner, other = (q, q2) if rng.random() < 0.5 else (q2, q)
+            y = double_td_target(r, learner[s_next], other[s_next], terminated, gamma)
+        td_error = td_update(learner, s, action, y, alpha(episode))
         run.check_finite(td_error, what="TD error", hint="; rewards this large need "
                          "gamma < 1 or a smaller alpha")
         visits[s + (action,)] += 1
@@ -106,7 +144,9 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
             obs = run.end_episode(env, eps)
         if run.should_stop():
             break
-    return TabularResult(q, visits, run.returns, run.lengths, run.env_steps, run.snapshot)
+    tables = (q, q2) if q2.size else ()
+    return TabularResult((q + q2) / 2 if q2.size else q, visits, run.returns, run.lengths,
+                         run.env_steps, tables, run.snapshot)
 
 
 def q_table_shape(env):
@@ -158,6 +198,26 @@ def epsilon_greedy(q_s, epsilon, rng):
 def greedy_policy(q):
     """The policy ``obs -> argmax_a q[obs]`` (first maximum: deterministic, no exploration)."""
     return lambda obs: int(np.argmax(q[state_index(obs)]))
+
+
+def optimal_policy(env):
+    """The policy with the best expected *undiscounted* return (what evaluation measures),
+    from ``env``'s model, as ``obs -> action``; None if the env exposes no model.
+
+    Greedy on Q* at gamma = 1; among equally good actions, the one Q* at gamma = 0.999
+    prefers (the sooner way). Without that tie-break, first-argmax on a deterministic
+    FrozenLake picks "left" into the wall forever: every path reaches the goal eventually,
+    so at gamma = 1 they all look alike."""
+    u = env.unwrapped
+    if not (hasattr(u, "model") or hasattr(u, "P") or type(u).__name__ == "BlackjackEnv"):
+        return None
+    try:
+        q, q_soon = value_iteration(env, 1.0, max_iterations=20_000), value_iteration(env, 0.999)
+    except RuntimeError:                        # gamma = 1 diverges: no undiscounted optimum
+        return None
+    best = q >= q.max(axis=-1, keepdims=True) - 1e-9                   # (*S, A)
+    actions = np.where(best, q_soon, -np.inf).argmax(axis=-1)          # (*S,)
+    return lambda obs: int(actions[state_index(obs)])
 
 
 # Known-good settings per env; `python -m qlearn train tabular --env ID` starts from these.

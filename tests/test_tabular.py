@@ -146,3 +146,96 @@ def test_box_observation_is_refused_with_a_hint():
     import gymnasium
     with pytest.raises(ValueError, match="DiscretizeObservation"):
         train(gymnasium.make("CartPole-v1"), episodes=1, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)
+
+
+# -- Issue 14: SARSA, Expected SARSA and Double Q-learning through the same loop ---------------
+# A two-state world whose every transition the env itself logs, so each update of `train`
+# can be worked by hand from what actually happened (the actions, the coin flips seen in
+# which table moved) with plain-float formulas that share no code with qlearn.bellman.
+
+import gymnasium  # noqa: E402
+
+A, B = 0, 1
+R_A = (0.0, -0.5)          # from A, either action leads to B with this reward
+
+
+class TwoStates(gymnasium.Env):
+    """A -> B (reward R_A[a]); from B, action 0 *terminates* (+1) and action 1 is
+    *truncated* (+0.5, next observation A: a time limit, so its target bootstraps)."""
+
+    observation_space = gymnasium.spaces.Discrete(2)
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def __init__(self):
+        self.log, self.s = [], A                # (s, a, r, s_next, terminated, truncated)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = A
+        return A, {}
+
+    def step(self, a):
+        if self.s == A:
+            step = (A, a, R_A[a], B, False, False)
+        else:
+            step = (B, a, 1.0, A, True, False) if a == 0 else (B, a, 0.5, A, False, True)
+        self.log.append(step)
+        self.s = step[3]
+        return step[3], step[2], step[4], step[5], {}
+
+
+ALPHA, GAMMA, EPS = 0.5, 0.9, 0.6
+
+
+def by_hand(algorithm, log, snapshots):
+    """The table each algorithm must hold after the logged steps, updated with scalars:
+    Q(s, a) += alpha * (r + gamma * (1 - terminated) * v_next - Q(s, a))."""
+    q = [[0.0, 0.0], [0.0, 0.0]]
+    q2 = [[0.0, 0.0], [0.0, 0.0]]
+    for t, (s, a, r, s_next, terminated, truncated) in enumerate(log):
+        learn, other = q, q2
+        if terminated:
+            v_next = 0.0
+        elif algorithm == "q_learning":
+            v_next = max(q[s_next])
+        elif algorithm == "sarsa":
+            if not truncated:                   # the action actually taken next
+                v_next = q[s_next][log[t + 1][1]]
+            else:                               # a' was drawn but the episode ended: either
+                candidates = [r + GAMMA * q[s_next][b] for b in (0, 1)]
+                done = snapshots[t][s][a]
+                target = min(candidates, key=lambda y: abs(q[s][a] + ALPHA * (y - q[s][a]) - done))
+                v_next = (target - r) / GAMMA
+        elif algorithm == "expected_sarsa":
+            best = [b for b in (0, 1) if q[s_next][b] == max(q[s_next])]
+            pi = [EPS / 2 + (1 - EPS) * (b in best) / len(best) for b in (0, 1)]
+            v_next = pi[0] * q[s_next][0] + pi[1] * q[s_next][1]
+        if algorithm == "double_q_learning":
+            # which table learned: the one whose entry moved (q1 is what callback sees)
+            if snapshots[t][s][a] == q[s][a]:
+                learn, other = q2, q
+            pick = 0 if learn[s_next][0] >= learn[s_next][1] else 1
+            v_next = 0.0 if terminated else other[s_next][pick]
+        learn[s][a] += ALPHA * (r + GAMMA * v_next - learn[s][a])
+    return np.array(q), np.array(q2)
+
+
+@pytest.mark.parametrize("algorithm", ["q_learning", "sarsa", "expected_sarsa",
+                                       "double_q_learning"])
+def test_each_algorithm_step_matches_the_hand_worked_update(algorithm):
+    env, snapshots = TwoStates(), []
+    result = train(env, episodes=8, algorithm=algorithm, alpha=ALPHA, gamma=GAMMA,
+                   epsilon=EPS, seed=2, callback=lambda n, q: snapshots.append(q.tolist()))
+    kinds = {(s, term, trunc) for s, _, _, _, term, trunc in env.log}
+    assert kinds == {(A, False, False), (B, True, False), (B, False, True)}, \
+        f"seed 2 must cover a plain, a terminated and a truncated step; got {kinds}"
+    q, q2 = by_hand(algorithm, env.log, snapshots)
+    if algorithm == "double_q_learning":
+        q1_mine, q2_mine = result.tables
+        np.testing.assert_allclose(q1_mine, q, err_msg="q1: mine vs by hand")
+        np.testing.assert_allclose(q2_mine, q2, err_msg="q2: mine vs by hand")
+        np.testing.assert_allclose(result.q, (q + q2) / 2, err_msg="result.q is the average")
+        assert q.any() and q2.any(), "both tables must have learned in this run"
+    else:
+        np.testing.assert_allclose(result.q, q, err_msg=f"{algorithm}: mine vs by hand")
+

@@ -2,9 +2,9 @@
 
 For every env, ``default_config(env_id)`` (the recipe ``--env`` alone chooses) is trained on
 seeds 0..N-1, and the greedy policy is evaluated on seeds training never used (seed +
-10000, as ``python -m qlearn train`` does). The optimum is value iteration's policy
-(:func:`qlearn.tabular.optimal_policy`) evaluated on the very same evaluation episodes, so
-the two figures differ only by what was learned. Prints one row per env: the median and
+10000 + i for evaluation episode i). The optimum is value iteration's policy
+(:func:`qlearn.tabular.optimal_policy`) evaluated on the very same episodes, so the two
+figures differ only by what was learned. Prints one row per env: the median and
 the worst learned score over the seeds, the optimum's median, the issue's target, and the
 median seconds of training (evaluation not counted).
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from qlearn.envs import make
 from qlearn.experiment import EVAL_SEED_OFFSET
-from qlearn.rollout import evaluate
+from qlearn.rollout import rollout
 from qlearn.tabular import default_config, greedy_policy, optimal_policy, train
 
 # env id, env_kwargs, what "close enough" means: (learned - optimum) >= -tolerance
@@ -43,10 +43,15 @@ def measure(env_id, seed, algorithm=None):
     result = train(env, config, seed=seed)
     seconds = time.perf_counter() - t0
     eval_seed = seed + EVAL_SEED_OFFSET
-    learned = evaluate(greedy_policy(result.q), env,
-                       config.eval_episodes, seed=eval_seed).mean()
-    best = evaluate(optimal_policy(env), env, config.eval_episodes, seed=eval_seed).mean()
-    return float(learned), float(best), seconds
+    learned = same_episodes(greedy_policy(result.q), env, config.eval_episodes, eval_seed)
+    best = same_episodes(optimal_policy(env), env, config.eval_episodes, eval_seed)
+    return learned, best, seconds
+
+
+def same_episodes(policy, env, episodes, seed):
+    """Mean return over episodes i = 0..episodes-1, each reset with ``seed + i``: two
+    policies meet exactly the same starts and, where they act alike, the same luck."""
+    return float(np.mean([rollout(policy, env, seed=seed + i)[0] for i in range(episodes)]))
 
 
 def main():

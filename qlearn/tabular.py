@@ -60,6 +60,9 @@ class TabularConfig:
     episodes: int = doc(500, "training episodes", low=1)
     alpha: str = doc("0.5", "step size: a number or a schedule of the episode, e.g. "
                      "log(0.1, 25)", low=0, high=1, low_open=True, schedule=True)
+    alpha_clock: str = doc("episode", "what alpha's schedule counts: the episode, or "
+                           "visits, the updates N(s, a) of the entry being updated (each "
+                           "state-action then decays on its own)", choices=("episode", "visits"))
     gamma: float = doc(0.9, "discount factor in [0, 1]", low=0, high=1)
     epsilon: str = doc("0.2", "exploration rate: a number or a schedule of the episode",
                        low=0, high=1, schedule=True)
@@ -135,7 +138,8 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
         else:                                                  # double_q_learning
             learner, other = (q, q2) if rng.random() < 0.5 else (q2, q)
             y = double_td_target(r, learner[s_next], other[s_next], terminated, gamma)
-        td_error = td_update(learner, s, action, y, alpha(episode))
+        n = episode if config.alpha_clock == "episode" else visits[s + (action,)]
+        td_error = td_update(learner, s, action, y, alpha(n))
         run.check_finite(td_error, what="TD error", hint="; rewards this large need "
                          "gamma < 1 or a smaller alpha")
         visits[s + (action,)] += 1
@@ -209,6 +213,8 @@ def optimal_policy(env):
     FrozenLake picks "left" into the wall forever: every path reaches the goal eventually,
     so at gamma = 1 they all look alike."""
     u = env.unwrapped
+    if getattr(u, "fickle_passenger", False):   # Taxi's fickle passenger is not in its P
+        return None
     if not (hasattr(u, "model") or hasattr(u, "P") or type(u).__name__ == "BlackjackEnv"):
         return None
     try:
@@ -221,6 +227,12 @@ def optimal_policy(env):
 
 
 # Known-good settings per env; `python -m qlearn train tabular --env ID` starts from these.
+# The toy-text recipes were measured with benchmarks/tabular_toytext.py (10 seeds each,
+# greedy evaluation on seeds + 10000, against value iteration's policy on the same
+# episodes; the table is in benchmarks/README.md). epsilon = 1 means a uniformly random
+# behaviour policy: Q-learning is off-policy, so it still learns Q*, and random play
+# covers every state the greedy policy could meet; a falling alpha lets Q settle on Q*
+# instead of jittering around it (Robbins-Monro).
 RECIPES = {
     # Only the pole matters: x and x_dot get 1 bin (ignored); theta gets 6 bins over the
     # +-12 degree failure range and theta_dot 3 bins over +-50 degrees/s. alpha and epsilon
@@ -233,6 +245,28 @@ RECIPES = {
         episodes=400, alpha="log(0.1, 25)", epsilon="log(0.01, 25)", gamma=1.0,
         bins=[1, 1, 6, 3], low=[-2.4, -0.5, -0.2095, -0.8727],
         high=[2.4, 0.5, 0.2095, 0.8727]),
+    # Slippery 4x4: gamma 0.99 has the same greedy policy as gamma 1 (P(goal) 0.740);
+    # ~230k env steps. 10,000 episodes with alpha falling to 0.005 left 1 seed in 10 more
+    # than 0.04 below the optimum; alpha falling by *visits* of each entry did worse still
+    # (rare cells near the goal kept a large alpha and noisy values).
+    "FrozenLake-v1": dict(episodes=30_000, alpha="linear(0.1, 0.001, 30000)", epsilon="1.0",
+                          gamma=0.99, eval_episodes=1000),
+    # Slippery 8x8: gamma 0.999 (0.99 already gives a worse policy: 0.863 vs 0.886 within
+    # the 200-step limit); ~640k env steps. 12,000 episodes left 5 seeds in 10 short.
+    "FrozenLake8x8-v1": dict(episodes=20_000, alpha="linear(0.2, 0.005, 20000)",
+                             epsilon="1.0", gamma=0.999, eval_episodes=1000),
+    # Sutton & Barto's Example 6.6 settings; the greedy path is the optimal 13 steps.
+    "CliffWalking-v1": dict(episodes=500, alpha="0.5", epsilon="0.1", gamma=1.0,
+                            eval_episodes=1),
+    # Taxi-v4 is deterministic unless is_rainy: alpha = 1 copies each target exactly.
+    # ~85k env steps; mean return within 0.3 of the optimum's on 1,000 episodes.
+    "Taxi-v4": dict(episodes=4000, alpha="1.0", epsilon="0.2", gamma=0.99,
+                    eval_episodes=1000),
+    # Random play (epsilon 1) reaches every (sum, dealer card, ace) state; alpha falls
+    # from 0.05 to 0.002 (Gymnasium's tutorial: constant 0.01). Evaluated on 100,000 hands:
+    # mean >= -0.06 (the exact optimum, value iteration's policy, earns about -0.043).
+    "Blackjack-v1": dict(episodes=100_000, alpha="linear(0.05, 0.002, 100000)",
+                         epsilon="1.0", gamma=1.0, eval_episodes=100_000),
 }
 
 

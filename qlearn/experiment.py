@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from gymnasium.wrappers import TimeLimit
 
 from qlearn import checkpoint, dqn, runs, tabular
 from qlearn.config import from_dict, to_dict
@@ -50,10 +51,13 @@ def _tabular_env(config, render_mode=None):
     except (KeyError, IndexError) as e:          # e.g. FrozenLake's map_name="5x5"
         raise ValueError(f"env {config.env!r} cannot be built with env_kwargs="
                          f"{config.env_kwargs}: {type(e).__name__} {e}") from None
+    if env.spec is not None and env.spec.max_episode_steps is None:
+        env = TimeLimit(env, NO_LIMIT_STEPS)     # CliffWalking-v1 registers no time limit
     tabular.q_table_shape(env)
     return env
 
 
+NO_LIMIT_STEPS = 10_000           # a greedy policy that walks into a wall must still end
 MAX_BYTES = 4 * 2**30             # refuse a replay buffer or network larger than this
 
 

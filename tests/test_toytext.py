@@ -63,7 +63,8 @@ def test_resume_is_bit_for_bit(algorithm):
     ("CliffWalking-v1", {}), ("Taxi-v4", {}), ("Blackjack-v1", {}),
     ("qlearn/RobotArm-v0", {})])
 def test_every_toy_text_world_trains_through_the_api(env_id, kwargs):
-    env = make(env_id, kwargs)
+    env = make(env_id, kwargs | ({"max_episode_steps": 500} if env_id == "CliffWalking-v1"
+                                 else {}))                 # a greedy loop must end
     result = train(env, default_config(env_id), episodes=30, seed=0)
     assert len(result.returns) == 30 and result.visits.sum() == result.env_steps
     assert len(evaluate(greedy_policy(result.q), env, 2, seed=1)) == 2
@@ -96,14 +97,16 @@ def test_optimal_policy_scores_the_known_optima():
 def test_cli_trains_frozen_lake_and_prints_the_optimum_beside_the_greedy_figure(tmp_path):
     result = qlearn("train", "tabular", "--env", "FrozenLake-v1", "--env-kwargs",
                     '{"is_slippery": false}', "--algorithm", "double_q_learning",
-                    "--episodes", "300", "--epsilon", "0.5", "--out", "run", cwd=tmp_path)
+                    "--episodes", "300", "--epsilon", "0.5", "--eval-episodes", "50", "--out", "run",
+                    cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["eval_optimal_mean_return"] == 1.0, metrics
     assert "; optimal 1.00" in result.stdout, result.stdout
     config = json.loads((tmp_path / "run" / "config.json").read_text())
     assert config["algorithm"] == "double_q_learning" and config["episodes"] == 300
-    assert config["eval_episodes"] == 1000, "the FrozenLake recipe should apply"
+    assert config["gamma"] == 0.99 and config["alpha"].startswith("linear"), \
+        "the FrozenLake recipe should apply"
 
 
 @pytest.mark.parametrize("args, fragment", [

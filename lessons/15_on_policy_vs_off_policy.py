@@ -7,7 +7,7 @@
 # Example 6.6, Figure 6.4); and Double Q-learning undoing the maximization bias of
 # Example 6.7 through the same training loop as the others.
 #
-# **You need** Lessons 1, 3 and 9. **Takes** about 30 s (a few in `QLEARN_FAST=1` mode).
+# **You need** Lessons 1, 3 and 9. **Takes** about 20 s of CPU (5 in `QLEARN_FAST=1` mode).
 #
 # **Key equations** (`qlearn/bellman.py`; `qlearn/tabular.py` picks one per step):
 #
@@ -123,8 +123,8 @@ for name, value in plateau.items():
     print(f"{name:15s} mean sum of rewards per episode, episodes 100-{EPISODES}: {value:6.1f}")
 
 # %% [markdown]
-# Measured (100 runs, episodes 100-500, seed 0): Q-learning about -47, SARSA -24,
-# Expected SARSA -20. The book's Figure 6.4 shows Q-learning near -50 and SARSA near -25.
+# Measured (100 runs, episodes 100-500, seed 0): Q-learning -49.6, SARSA -27.9,
+# Expected SARSA -21.1. The book's Figure 6.4 shows Q-learning near -50 and SARSA near -25.
 # The check: the same runs through `train` itself, the real loop, on a few seeds.
 
 # %%
@@ -171,6 +171,10 @@ ax1.legend(loc="lower right")
 grid = np.zeros((4, 12))
 grid[3, 1:11] = 1
 ax2.imshow(grid, cmap="Greys", vmin=0, vmax=1.6)
+ax2.set_xticks(np.arange(-0.5, 12), minor=True)
+ax2.set_yticks(np.arange(-0.5, 4), minor=True)
+ax2.grid(which="minor", color="lightgray", lw=0.6)
+ax2.tick_params(which="minor", length=0)
 for name, color, dy in (("q_learning", "tab:blue", 0.12), ("sarsa", "tab:orange", -0.12)):
     rows_, cols = np.divmod(np.array(paths[name]), 12)
     ax2.plot(cols, rows_ + dy, "-o", color=color, ms=3, label=f"{name} greedy path")

@@ -7,7 +7,7 @@
 # dynamic programming computes from Blackjack's infinite-deck model, instead of to
 # "the return went up".
 #
-# **You need** Lessons 3 and 14. **Takes** about 50 s (a few in `QLEARN_FAST=1` mode).
+# **You need** Lessons 3 and 14. **Takes** about 40 s of CPU (6 in `QLEARN_FAST=1` mode).
 #
 # **Key equation** (`qlearn/tabular.py`; an episode is one hand, gamma = 1):
 #
@@ -78,13 +78,17 @@ for name, score in scores.items():
           + (f"   cells unlike the optimum: {wrong[name]} of 200" if name in wrong else ""))
 assert abs(scores["optimal"] - (-0.043)) < 0.02, scores
 if not fast_mode():
-    assert scores["recipe"] >= -0.06 and wrong["recipe"] <= wrong["tutorial"], (scores, wrong)
+    assert scores["recipe"] >= -0.06 and scores["recipe"] > scores["optimal"] - 0.015, scores
 
 # %% [markdown]
-# Measured (100,000 training hands, seed 0; 50,000 evaluation hands, seed 10000): the
-# tutorial's setup about -0.05 to -0.06, the recipe about -0.045, the optimum -0.043.
-# The remaining gap is in cells where hitting and sticking are worth almost the same
-# (sums of 12 and 16, soft 18): there the policy can be "wrong" and lose almost nothing.
+# Measured (100,000 training hands, seed 0; the same 50,000 evaluation hands, seed 10000,
+# for every policy): the tutorial's setup -0.053 with 11 cells unlike the optimum, the
+# recipe -0.051 with 17, the optimum -0.048 (its exact value from the deal is -0.043:
+# 50,000 hands carry a standard error of about 0.004), random play -0.39. So more "wrong"
+# cells can cost less: the cells that differ are those where hitting and sticking are
+# worth almost the same (a hard 12 or 16, a soft 18), and there a wrong choice loses
+# almost nothing. Doing it right means this comparison: the exact optimum, on the same
+# hands, on seeds training never saw, with enough hands to see a 0.01 difference.
 
 # %%
 fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))

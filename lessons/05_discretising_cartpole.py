@@ -16,6 +16,8 @@
 # **Reading**: Sutton & Barto (2018), section 9.5 (state aggregation and tile coding);
 # Barto, Sutton & Anderson (1983), the original cart-pole learner, used 162 boxes.
 
+#
+# **Time**: about 10 s on one CPU core; `QLEARN_FAST=1`: about 8 s.
 # %%
 import matplotlib.pyplot as plt
 import numpy as np

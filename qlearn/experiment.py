@@ -8,8 +8,6 @@ SIGTERM stops saved and resumable (:func:`run_training`, :func:`resume`); the gr
 evaluation on seeds training never used; the run folder (:mod:`qlearn.runs`).
 """
 
-import signal
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,9 +19,10 @@ from gymnasium.wrappers import TimeLimit
 from qlearn import checkpoint, dqn, runs, tabular
 from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
-from qlearn.plots import plot_learning_curve
+from qlearn.plots import VARIANT_FLAGS, plot_learning_curve, reference_lines
 from qlearn.rollout import evaluate
-from qlearn.run import TrainingDiverged, arrays_of, load_arrays
+from qlearn.run import (Progress, StopOnSignal, TrainingDiverged, arrays_of, load_arrays,
+                        signals_held)
 
 EVAL_SEED_OFFSET = 10_000         # evaluation seeds are never the training seeds
 
@@ -118,56 +117,6 @@ def resolve_config(algo, file_values=None, flags=None):
     return from_dict(cls, values, base=algorithm(algo).default_config(env_id))
 
 
-class StopOnSignal:
-    """``stop()`` for a training loop: True once Ctrl-C (SIGINT) or SIGTERM arrived. The
-    loop then saves and ends after the current step; further signals are ignored until
-    the files are written, so a second press cannot lose the run."""
-
-    def __init__(self):
-        self.requested, self._previous = False, {}
-
-    def __enter__(self):
-        def handler(signum, frame):
-            if not self.requested:
-                print(f"\n{signal.Signals(signum).name}: stopping after this step and "
-                      "saving", flush=True)
-            self.requested = True
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, handler)
-        return self
-
-    def __exit__(self, *exc):
-        for sig, previous in self._previous.items():
-            signal.signal(sig, previous)
-        return False
-
-    def __call__(self):
-        return self.requested
-
-
-class Progress:
-    """Prints ``episode | mean return of the last 100 | epsilon | steps/s`` every ``every``
-    episodes; ``history`` continues the moving mean of a resumed run."""
-
-    def __init__(self, every, history=(), stream=sys.stdout):
-        self.every, self.stream = every, stream
-        self.returns, self.t0, self.steps0 = list(history), time.perf_counter(), None
-
-    def __call__(self, info):
-        self.returns.append(info["return"])
-        if self.steps0 is None:
-            self.steps0 = info["env_steps"] - info["length"]
-        if info["episode"] % self.every:
-            return
-        now = time.perf_counter()
-        rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
-        self.t0, self.steps0 = now, info["env_steps"]
-        epsilon = "" if info["epsilon"] is None else f" | epsilon {info['epsilon']:.3f}"
-        print(f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
-              f"{epsilon} | steps {info['env_steps']:8d} | {rate:8.0f} steps/s",
-              file=self.stream, flush=True)
-
-
 def run_training(algo, config, env, out, log_every=None, resume=None, wall_before=0.0,
                  save_every=60.0):
     """Train, evaluate and write the run folder ``out``. A stop (Ctrl-C, SIGTERM) saves a
@@ -195,7 +144,7 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
             run = e.result
             checkpoint.save(out / "checkpoint.npz", arrays_of(run.components),
                             diverged=str(e), **header)
-            _write_history(out, algo, config, run, {"diverged": str(e)}, wall)
+            _write_history(out, algo, config, run, {"diverged": str(e)}, wall, env)
             raise ValueError(f"training stopped: {e}. What was learned so far is in "
                              f"{out}/") from None
         wall = wall_before + time.perf_counter() - t0
@@ -203,7 +152,7 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
             arrays, meta = result.snapshot
             checkpoint.save(out / "checkpoint.npz", arrays, resume=meta, wall_seconds=wall,
                             **header)
-            _write_history(out, algo, config, result, {"interrupted": True}, wall)
+            _write_history(out, algo, config, result, {"interrupted": True}, wall, env)
             print(f"stopped after {result.env_steps} env steps; saved to {out}/. "
                   f"Continue with: python -m qlearn train --resume {out}")
             return 130
@@ -217,7 +166,7 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
             metrics["eval_optimal_mean_return"] = float(evaluate(
                 optimal, env, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET).mean())
         checkpoint.save(out / "checkpoint.npz", arrays_of(spec.learner(result)), **header)
-        _write_history(out, algo, config, result, metrics, wall)
+        _write_history(out, algo, config, result, metrics, wall, env)
     optimum = metrics.get("eval_optimal_mean_return")
     print(f"greedy evaluation over {config.eval_episodes} episodes: "
           f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}"
@@ -228,12 +177,15 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
     return 0
 
 
-def _write_history(out, algo, config, result, metrics, wall):
+def _write_history(out, algo, config, result, metrics, wall, env):
     metrics = metrics | {"episodes": len(result.returns), "env_steps": result.env_steps,
                          "wall_seconds": round(wall, 3)}
     runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
     runs.write_json(out / "metrics.json", metrics)
-    fig = plot_learning_curve(result.returns, title=f"{algo} on {config.env}")
+    fig = plot_learning_curve(
+        result.returns, env=config.env, algo=algo, seed=config.seed,
+        variants=[f for f in VARIANT_FLAGS if getattr(config, f, False)],
+        reference=reference_lines(config.env, env, config.gamma))
     checkpoint.atomic_write(out / "learning_curve.png",
                             lambda f: fig.savefig(f, format="png", dpi=100))
 
@@ -241,11 +193,12 @@ def _write_history(out, algo, config, result, metrics, wall):
 def start(algo, config, out=None, overwrite=False, log_every=None, save_every=60.0):
     """A new run: check the env, make the folder, write ``config.json``, train."""
     env = algorithm(algo).make_env(config)                # fail on a bad env before any file
-    out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
-                           overwrite=overwrite)
-    print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
-    runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
-    return run_training(algo, config, env, out, log_every, save_every=save_every)
+    with signals_held():
+        out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
+                               overwrite=overwrite)
+        print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
+        runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
+        return run_training(algo, config, env, out, log_every, save_every=save_every)
 
 
 def resume(out, log_every=None, save_every=60.0):

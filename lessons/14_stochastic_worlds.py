@@ -7,7 +7,7 @@
 # converges to Q* only if its step size falls (Robbins-Monro), while a constant alpha
 # leaves it jittering around Q*.
 #
-# **You need** Lessons 2 and 3. **Takes** about 20 s of CPU (3 in `QLEARN_FAST=1` mode).
+# **You need** Lessons 2 and 3.
 #
 # **Key equation** (`qlearn/dynamic_programming.py::value_iteration`; the model is
 # Gymnasium's `P[s][a] = [(prob, next_state, reward, terminated), ...]`):
@@ -16,7 +16,8 @@
 #
 # **Reading**: Sutton & Barto (2018), sections 3.5-3.6 and 4.4; Robbins & Monro (1951);
 # Watkins & Dayan (1992); Even-Dar & Mansour (2003) for the step size (n + 1)^-0.8.
-
+#
+# **Time**: about 20 s on one CPU core (40,000 episodes, twice); `QLEARN_FAST=1`: about 3 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

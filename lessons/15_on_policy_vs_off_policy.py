@@ -7,7 +7,7 @@
 # Example 6.6, Figure 6.4); and Double Q-learning undoing the maximization bias of
 # Example 6.7 through the same training loop as the others.
 #
-# **You need** Lessons 1, 3 and 9. **Takes** about 20 s of CPU (5 in `QLEARN_FAST=1` mode).
+# **You need** Lessons 1, 3 and 9.
 #
 # **Key equations** (`qlearn/bellman.py`; `qlearn/tabular.py` picks one per step):
 #
@@ -18,7 +18,8 @@
 #
 # **Reading**: Sutton & Barto (2018), sections 6.4-6.7, Examples 6.6 and 6.7; van Seijen
 # et al. (2009) for Expected SARSA.
-
+#
+# **Time**: about 20 s on one CPU core (100 cliff runs); `QLEARN_FAST=1`: about 6 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

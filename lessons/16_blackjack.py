@@ -7,7 +7,7 @@
 # dynamic programming computes from Blackjack's infinite-deck model, instead of to
 # "the return went up".
 #
-# **You need** Lessons 3 and 14. **Takes** about 40 s of CPU (6 in `QLEARN_FAST=1` mode).
+# **You need** Lessons 3 and 14.
 #
 # **Key equation** (`qlearn/tabular.py`; an episode is one hand, gamma = 1):
 #
@@ -15,7 +15,8 @@
 #
 # **Reading**: Sutton & Barto (2018), Example 5.1 and Figure 5.2; Gymnasium's tutorial
 # "Solving Blackjack with Q-Learning".
-
+#
+# **Time**: about 40 s on one CPU core (2 x 100,000 hands); `QLEARN_FAST=1`: about 6 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

@@ -167,9 +167,11 @@ def q_table_shape(env):
             isinstance(s, spaces.Discrete) and s.start == 0 for s in obs.spaces):
         shape = tuple(int(s.n) for s in obs.spaces)
     else:
+        hint = ("flatten it with gymnasium.wrappers.FlattenObservation, then bin it with "
+                "qlearn.envs.DiscretizeObservation" if isinstance(obs, (spaces.Tuple, spaces.Dict))
+                else "wrap a Box observation with qlearn.envs.DiscretizeObservation (--bins)")
         raise ValueError(f"tabular Q-learning needs a Discrete, MultiDiscrete or Tuple of "
-                         f"Discrete observation space (starting at 0); got {obs}. Wrap a Box "
-                         "observation with qlearn.envs.DiscretizeObservation (--bins)")
+                         f"Discrete observation space (starting at 0); got {obs}: {hint}")
     shape += (int(act.n),)
     gb = 16 * np.prod(shape, dtype=np.float64) / 1e9               # Q (float64) + visits
     if gb * 1e9 > MAX_TABLE_BYTES:

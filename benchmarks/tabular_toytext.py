@@ -64,7 +64,7 @@ def main():
           f"{'optimum':>8s} {'target':>14s} {'ok':>5s} {'seconds':>7s}")
     for env_id in args.envs:
         rows = [measure(env_id, seed, args.algorithm) for seed in range(args.seeds)]
-        learned, best, seconds = map(np.array, zip(*rows))
+        learned, best, seconds = map(np.array, zip(*rows, strict=True))
         tol = TARGETS[env_id][1]
         if tol is None:
             target, ok = ">= -0.06", learned >= -0.06

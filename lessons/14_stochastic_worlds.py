@@ -12,7 +12,8 @@
 # **Key equation** (`qlearn/dynamic_programming.py::value_iteration`; the model is
 # Gymnasium's `P[s][a] = [(prob, next_state, reward, terminated), ...]`):
 #
-#     Q(s, a) <- sum_k prob_k * (reward_k + gamma * (1 - terminated_k) * max_a' Q(next_state_k, a'))
+#     Q(s, a) <- sum_k prob_k * (reward_k
+#                                + gamma * (1 - terminated_k) * max_a' Q(next_state_k, a'))
 #
 # **Reading**: Sutton & Barto (2018), sections 3.5-3.6 and 4.4; Robbins & Monro (1951);
 # Watkins & Dayan (1992); Even-Dar & Mansour (2003) for the step size (n + 1)^-0.8.
@@ -56,7 +57,7 @@ assert abs(by_hand - q_star[4, DOWN]) < 1e-8
 # the hole. It is worth more than "down", although "down" is the way to the goal.
 
 # %%
-print("Q*(4, .) =", {a: round(float(x), 3) for a, x in zip(ARROWS, q_star[4])})
+print("Q*(4, .) =", {a: round(float(x), 3) for a, x in zip(ARROWS, q_star[4], strict=True)})
 assert q_star[4].argmax() == LEFT and q_star[4, LEFT] > q_star[4, DOWN] + 0.1
 policy = q_star.argmax(axis=1)                                              # (16,)
 print("optimal policy:\n", np.array([ARROWS[a] for a in policy]).reshape(4, 4))

@@ -150,8 +150,8 @@ for name in ("q_learning", "sarsa"):
     q = train(cliff, episodes=EPISODES, algorithm=name, alpha=ALPHA, epsilon=EPSILON,
               gamma=1.0, seed=1).q
     cells = [START]
-    rollout(greedy_policy(q), cliff, seed=0, on_step=lambda t, obs, a, r: cells.append(
-        int(NEXT[obs, a])))
+    rollout(greedy_policy(q), cliff, seed=0,
+            on_step=lambda t, obs, a, r, cells=cells: cells.append(int(NEXT[obs, a])))
     paths[name] = cells
     print(f"{name:10s} greedy path: {len(cells) - 1} steps")
 assert len(paths["q_learning"]) - 1 == 13, "Q-learning's greedy path should be optimal"

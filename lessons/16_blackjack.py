@@ -11,7 +11,8 @@
 #
 # **Key equation** (`qlearn/tabular.py`; an episode is one hand, gamma = 1):
 #
-#     q[sum, dealer, ace, a] += alpha * (r + (1 - terminated) * max_a' q[sum', dealer, ace', a'] - q[...])
+#     y = r + (1 - terminated) * max_a' q[sum', dealer, ace', a']
+#     q[sum, dealer, ace, a] += alpha * (y - q[sum, dealer, ace, a])
 #
 # **Reading**: Sutton & Barto (2018), Example 5.1 and Figure 5.2; Gymnasium's tutorial
 # "Solving Blackjack with Q-Learning".
@@ -103,7 +104,7 @@ for row, ace in enumerate((1, 0)):
         ax.imshow(grid, origin="lower", cmap="coolwarm", vmin=0, vmax=1,
                   extent=(0.5, 10.5, 11.5, 21.5))
         diff = grid != best[12:22, 1:, ace]
-        for y, x in zip(*np.nonzero(diff)):
+        for y, x in zip(*np.nonzero(diff), strict=True):
             ax.text(x + 1, y + 12, "x", ha="center", va="center", fontsize=11)
         ax.set(xticks=range(1, 11), xticklabels=["A"] + [str(i) for i in range(2, 11)],
                yticks=range(12, 22), xlabel="dealer showing", ylabel="player sum",

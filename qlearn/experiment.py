@@ -168,9 +168,10 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
         checkpoint.save(out / "checkpoint.npz", arrays_of(spec.learner(result)), **header)
         _write_history(out, algo, config, result, metrics, wall, env)
     optimum = metrics.get("eval_optimal_mean_return")
+    digits = 3 if abs(metrics["eval_mean_return"]) < 1 else 2     # Blackjack's -0.048
     print(f"greedy evaluation over {config.eval_episodes} episodes: "
-          f"{metrics['eval_mean_return']:.2f} +- {metrics['eval_std_return']:.2f}"
-          + ("" if optimum is None else f"; optimal {optimum:.2f} (value iteration's "
+          f"{metrics['eval_mean_return']:.{digits}f} +- {metrics['eval_std_return']:.{digits}f}"
+          + ("" if optimum is None else f"; optimal {optimum:.{digits}f} (value iteration's "
              "policy on the same seeds)"))
     print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
           "checkpoint.npz)")

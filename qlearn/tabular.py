@@ -37,8 +37,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from gymnasium import spaces
 
-from qlearn.bellman import (double_td_target, expected_sarsa_target, sarsa_target,
-                            td_target, td_update)
+from qlearn.bellman import (
+    double_td_target,
+    expected_sarsa_target,
+    sarsa_target,
+    td_target,
+    td_update,
+)
 from qlearn.config import check_fields, configure, doc
 from qlearn.dynamic_programming import value_iteration
 from qlearn.run import Run
@@ -100,7 +105,8 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
     ``alpha`` and ``epsilon`` may be numbers, schedule specs or callables of the episode.
     ``seed`` (default ``config.seed``) seeds the first ``env.reset`` and the exploration
     generator: same seed, same numbers. ``progress``, ``callback``, ``stop``, ``resume``,
-    ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run` (``callback(env_steps, q)``).
+    ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run`
+    (``callback(env_steps, q)``).
     """
     config = configure(TabularConfig, config, settings)
     seed = config.seed if seed is None else seed

@@ -49,7 +49,7 @@ def test_resume_is_bit_for_bit(algorithm):
         rest = train(gymnasium.make("FrozenLake-v1"), resume=part.snapshot, **settings)
         assert rest.returns == whole.returns, f"k={k}: returns differ after resume"
         np.testing.assert_array_equal(rest.q, whole.q, err_msg=f"k={k}: resumed vs whole")
-        for mine, ref in zip(rest.tables, whole.tables):
+        for mine, ref in zip(rest.tables, whole.tables, strict=True):
             np.testing.assert_array_equal(mine, ref, err_msg=f"k={k}: a Double table")
     if algorithm == "double_q_learning":
         q1, q2 = whole.tables
@@ -97,8 +97,8 @@ def test_optimal_policy_scores_the_known_optima():
 def test_cli_trains_frozen_lake_and_prints_the_optimum_beside_the_greedy_figure(tmp_path):
     result = qlearn("train", "tabular", "--env", "FrozenLake-v1", "--env-kwargs",
                     '{"is_slippery": false}', "--algorithm", "double_q_learning",
-                    "--episodes", "300", "--epsilon", "0.5", "--eval-episodes", "50", "--out", "run",
-                    cwd=tmp_path)
+                    "--episodes", "300", "--epsilon", "0.5", "--eval-episodes", "50",
+                    "--out", "run", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["eval_optimal_mean_return"] == 1.0, metrics

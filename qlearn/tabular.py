@@ -138,7 +138,8 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
         elif algo == "sarsa":
             a_next = 0 if terminated else epsilon_greedy(q[s_next], eps, rng)  # masked if 0
             y = sarsa_target(r, q[s_next], a_next, terminated, gamma)
-            next_action[0] = -1 if terminated or truncated else a_next         # taken next
+            # a' is the next step's action; after a truncation it only valued s'
+            next_action[0] = -1 if terminated or truncated else a_next
         elif algo == "expected_sarsa":
             y = expected_sarsa_target(r, q[s_next], terminated, gamma, eps)
         else:                                                  # double_q_learning

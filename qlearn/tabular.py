@@ -255,25 +255,30 @@ RECIPES = {
         bins=[1, 1, 6, 3], low=[-2.4, -0.5, -0.2095, -0.8727],
         high=[2.4, 0.5, 0.2095, 0.8727]),
     # Slippery 4x4: gamma 0.99 has the same greedy policy as gamma 1 (P(goal) 0.740);
-    # ~230k env steps. 10,000 episodes with alpha falling to 0.005 left 1 seed in 10 more
-    # than 0.04 below the optimum; alpha falling by *visits* of each entry did worse still
-    # (rare cells near the goal kept a large alpha and noisy values).
+    # ~230k env steps. Seeds 0-9 all within 0.04 of the optimum (median 0.737 against
+    # 0.730 on the same 1,000 episodes, worst 0.729). 10,000 episodes with alpha falling
+    # to 0.005 left 1 seed in 10 more than 0.04 short; alpha falling by *visits* of each
+    # entry did worse still (rare cells near the goal kept a large alpha, noisy values).
     "FrozenLake-v1": dict(episodes=30_000, alpha="linear(0.1, 0.001, 30000)", epsilon="1.0",
                           gamma=0.99, eval_episodes=1000),
     # Slippery 8x8: gamma 0.999 (0.99 already gives a worse policy: 0.863 vs 0.886 within
-    # the 200-step limit); ~640k env steps. 12,000 episodes left 5 seeds in 10 short.
+    # the 200-step limit); ~640k env steps. Seeds 0-9 all within 0.08 (median 0.911 against
+    # 0.913, worst 0.845). 12,000 episodes left 5 seeds in 10 short.
     "FrozenLake8x8-v1": dict(episodes=20_000, alpha="linear(0.2, 0.005, 20000)",
                              epsilon="1.0", gamma=0.999, eval_episodes=1000),
-    # Sutton & Barto's Example 6.6 settings; the greedy path is the optimal 13 steps.
+    # Sutton & Barto's Example 6.6 settings; the greedy path is the optimal 13 steps (-13)
+    # on seeds 0-9.
     "CliffWalking-v1": dict(episodes=500, alpha="0.5", epsilon="0.1", gamma=1.0,
                             eval_episodes=1),
     # Taxi-v4 is deterministic unless is_rainy: alpha = 1 copies each target exactly.
-    # ~85k env steps; mean return within 0.3 of the optimum's on 1,000 episodes.
+    # ~85k env steps; seeds 0-9 all within 0.3 of the optimum's mean return on the same
+    # 1,000 episodes (median 7.873 against 7.907, worst 7.823).
     "Taxi-v4": dict(episodes=4000, alpha="1.0", epsilon="0.2", gamma=0.99,
                     eval_episodes=1000),
     # Random play (epsilon 1) reaches every (sum, dealer card, ace) state; alpha falls
     # from 0.05 to 0.002 (Gymnasium's tutorial: constant 0.01). Evaluated on 100,000 hands:
-    # mean >= -0.06 (the exact optimum, value iteration's policy, earns about -0.043).
+    # seeds 0-9 all >= -0.06 (median -0.048, worst -0.051; value iteration's policy on the
+    # same hands -0.041, its exact value from the deal -0.043).
     "Blackjack-v1": dict(episodes=100_000, alpha="linear(0.05, 0.002, 100000)",
                          epsilon="1.0", gamma=1.0, eval_episodes=100_000),
 }

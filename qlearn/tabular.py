@@ -7,6 +7,19 @@ acting epsilon-greedily: a random action with probability ``epsilon``, else the 
 (ties broken at random, so an all-zero table does not always pick action 0). The exact
 answer it is held to, value iteration, is in :mod:`qlearn.dynamic_programming`.
 
+Its siblings (``algorithm=``) run through the same loop and differ only in the target
+(one visible branch; the targets are in :mod:`qlearn.bellman`):
+
+- ``sarsa`` (section 6.4): ``Q(s', a')`` of the next action ``a'``, chosen *before* the
+  update and then actually taken: on-policy, it learns the value of exploring;
+- ``expected_sarsa`` (section 6.6): ``sum_a pi(a | s') Q(s', a)`` under the
+  epsilon-greedy policy at the current epsilon;
+- ``double_q_learning`` (section 6.7; van Hasselt 2010): two tables, a coin flip from the
+  run's generator picks the one that learns; it chooses ``a'`` and the other values it.
+  Acting is epsilon-greedy on their sum, and ``result.q`` is their **average**
+  ``(q1 + q2) / 2`` (the same greedy policy, on the scale of Q*); ``result.tables``
+  holds the two.
+
 >>> from qlearn.envs import RobotArmEnv
 >>> env = RobotArmEnv(width=3, height=1, target=(2, 0))
 >>> result = train(env, episodes=50, alpha=0.5, gamma=0.9, epsilon=0.2, seed=0)
@@ -24,12 +37,20 @@ from dataclasses import dataclass, field
 import numpy as np
 from gymnasium import spaces
 
-from qlearn.bellman import q_update
+from qlearn.bellman import (
+    double_td_target,
+    expected_sarsa_target,
+    sarsa_target,
+    td_target,
+    td_update,
+)
 from qlearn.config import check_fields, configure, doc
+from qlearn.dynamic_programming import value_iteration
 from qlearn.run import Run
 from qlearn.schedules import parse
 
 MAX_TABLE_BYTES = 2**30             # Q-table + visit counts; beyond this, refuse up front
+ALGORITHMS = ("q_learning", "sarsa", "expected_sarsa", "double_q_learning")
 
 
 @dataclass
@@ -38,9 +59,15 @@ class TabularConfig:
 
     env: str = doc("qlearn/RobotArm-v0", "gymnasium env id")
     env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")
+    algorithm: str = doc("q_learning", "the TD target: q_learning (max), sarsa (the next "
+                         "action taken), expected_sarsa (epsilon-greedy mean) or "
+                         "double_q_learning (two tables)", choices=ALGORITHMS)
     episodes: int = doc(500, "training episodes", low=1)
     alpha: str = doc("0.5", "step size: a number or a schedule of the episode, e.g. "
                      "log(0.1, 25)", low=0, high=1, low_open=True, schedule=True)
+    alpha_clock: str = doc("episode", "what alpha's schedule counts: the episode, or "
+                           "visits, the updates N(s, a) of the entry being updated (each "
+                           "state-action then decays on its own)", choices=("episode", "visits"))
     gamma: float = doc(0.9, "discount factor in [0, 1]", low=0, high=1)
     epsilon: str = doc("0.2", "exploration rate: a number or a schedule of the episode",
                        low=0, high=1, schedule=True)
@@ -65,39 +92,61 @@ class TabularResult:
     returns: list = field(default_factory=list)     # undiscounted return of each episode
     lengths: list = field(default_factory=list)     # steps in each episode
     env_steps: int = 0                              # total env steps taken
+    tables: tuple = ()                              # double_q_learning: (q1, q2); q is their mean
     snapshot: tuple | None = None                   # (arrays, meta) if stopped early
 
 
 def train(env, config=None, seed=None, *, progress=None, callback=None, stop=None,
           resume=None, save=None, save_every=60.0, **settings):
-    """Q-learning on ``env`` for ``config.episodes`` episodes, epsilon-greedy.
+    """``config.algorithm`` on ``env`` for ``config.episodes`` episodes, epsilon-greedy.
 
     ``config`` is a :class:`TabularConfig`; keyword ``settings`` override its fields, so
     ``train(env, episodes=2000, alpha=0.5, gamma=0.9, epsilon=0.3, seed=0)`` works too.
     ``alpha`` and ``epsilon`` may be numbers, schedule specs or callables of the episode.
     ``seed`` (default ``config.seed``) seeds the first ``env.reset`` and the exploration
     generator: same seed, same numbers. ``progress``, ``callback``, ``stop``, ``resume``,
-    ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run` (``callback(env_steps, q)``).
+    ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run`
+    (``callback(env_steps, q)``).
     """
     config = configure(TabularConfig, config, settings)
     seed = config.seed if seed is None else seed
-    alpha, epsilon = parse(config.alpha), parse(config.epsilon)
+    alpha, epsilon, gamma, algo = (parse(config.alpha), parse(config.epsilon), config.gamma,
+                                   config.algorithm)
     rng = np.random.default_rng(seed)
     q = np.zeros(q_table_shape(env))                                   # (*S, A)
+    q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)       # Double's 2nd table
     visits = np.zeros(q.shape, np.int64)
+    next_action = np.array([-1])          # SARSA's a', chosen before the update; -1: none
     run = Run(progress, callback, stop, resume, save, save_every)
-    _, obs = run.start(env, seed, rng=rng, q=q, visits=visits)
+    _, obs = run.start(env, seed, rng=rng, q=q, q2=q2, visits=visits, next_action=next_action)
     while len(run.returns) < config.episodes:
         episode = len(run.returns)
         eps = epsilon(episode)
         s = state_index(obs)
-        action = epsilon_greedy(q[s], eps, rng)
+        if next_action[0] >= 0:                                        # SARSA: a' from last step
+            action = int(next_action[0])
+        else:
+            action = epsilon_greedy(q[s] + q2[s] if q2.size else q[s], eps, rng)
         next_obs, reward, terminated, truncated, _ = env.step(action)
         run.record(action, reward)
-        learn_reward = reward + config.terminal_penalty if terminated else reward
-        # truncated is not passed: a time limit ends the episode, not the MDP
-        td_error = q_update(q, s, action, learn_reward, state_index(next_obs), terminated,
-                            alpha(episode), config.gamma)
+        r = reward + config.terminal_penalty if terminated else reward
+        s_next, learner = state_index(next_obs), q
+        # -- the one place the algorithms differ: what s' is worth. `terminated` masks the
+        # bootstrap; truncated is not passed: a time limit ends the episode, not the MDP.
+        if algo == "q_learning":
+            y = td_target(r, q[s_next], terminated, gamma)
+        elif algo == "sarsa":
+            a_next = 0 if terminated else epsilon_greedy(q[s_next], eps, rng)  # masked if 0
+            y = sarsa_target(r, q[s_next], a_next, terminated, gamma)
+            # a' is the next step's action; after a truncation it only valued s'
+            next_action[0] = -1 if terminated or truncated else a_next
+        elif algo == "expected_sarsa":
+            y = expected_sarsa_target(r, q[s_next], terminated, gamma, eps)
+        else:                                                  # double_q_learning
+            learner, other = (q, q2) if rng.random() < 0.5 else (q2, q)
+            y = double_td_target(r, learner[s_next], other[s_next], terminated, gamma)
+        n = episode if config.alpha_clock == "episode" else visits[s + (action,)]
+        td_error = td_update(learner, s, action, y, alpha(n))
         run.check_finite(td_error, what="TD error", hint="; rewards this large need "
                          "gamma < 1 or a smaller alpha")
         visits[s + (action,)] += 1
@@ -106,7 +155,9 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
             obs = run.end_episode(env, eps)
         if run.should_stop():
             break
-    return TabularResult(q, visits, run.returns, run.lengths, run.env_steps, run.snapshot)
+    tables = (q, q2) if q2.size else ()
+    return TabularResult((q + q2) / 2 if q2.size else q, visits, run.returns, run.lengths,
+                         run.env_steps, tables, run.snapshot)
 
 
 def q_table_shape(env):
@@ -123,9 +174,11 @@ def q_table_shape(env):
             isinstance(s, spaces.Discrete) and s.start == 0 for s in obs.spaces):
         shape = tuple(int(s.n) for s in obs.spaces)
     else:
+        hint = ("flatten it with gymnasium.wrappers.FlattenObservation, then bin it with "
+                "qlearn.envs.DiscretizeObservation" if isinstance(obs, (spaces.Tuple, spaces.Dict))
+                else "wrap a Box observation with qlearn.envs.DiscretizeObservation (--bins)")
         raise ValueError(f"tabular Q-learning needs a Discrete, MultiDiscrete or Tuple of "
-                         f"Discrete observation space (starting at 0); got {obs}. Wrap a Box "
-                         "observation with qlearn.envs.DiscretizeObservation (--bins)")
+                         f"Discrete observation space (starting at 0); got {obs}: {hint}")
     shape += (int(act.n),)
     gb = 16 * np.prod(shape, dtype=np.float64) / 1e9               # Q (float64) + visits
     if gb * 1e9 > MAX_TABLE_BYTES:
@@ -160,7 +213,35 @@ def greedy_policy(q):
     return lambda obs: int(np.argmax(q[state_index(obs)]))
 
 
+def optimal_policy(env):
+    """The policy with the best expected *undiscounted* return (what evaluation measures),
+    from ``env``'s model, as ``obs -> action``; None if the env exposes no model.
+
+    Greedy on Q* at gamma = 1; among equally good actions, the one Q* at gamma = 0.999
+    prefers (the sooner way). Without that tie-break, first-argmax on a deterministic
+    FrozenLake picks "left" into the wall forever: every path reaches the goal eventually,
+    so at gamma = 1 they all look alike."""
+    u = env.unwrapped
+    if getattr(u, "fickle_passenger", False):   # Taxi's fickle passenger is not in its P
+        return None
+    if not (hasattr(u, "model") or hasattr(u, "P") or type(u).__name__ == "BlackjackEnv"):
+        return None
+    try:
+        q, q_soon = value_iteration(env, 1.0, max_iterations=20_000), value_iteration(env, 0.999)
+    except RuntimeError:                        # gamma = 1 diverges: no undiscounted optimum
+        return None
+    best = q >= q.max(axis=-1, keepdims=True) - 1e-9                   # (*S, A)
+    actions = np.where(best, q_soon, -np.inf).argmax(axis=-1)          # (*S,)
+    return lambda obs: int(actions[state_index(obs)])
+
+
 # Known-good settings per env; `python -m qlearn train tabular --env ID` starts from these.
+# The toy-text recipes were measured with benchmarks/tabular_toytext.py (seeds 0-9 all meet
+# the bar of issue 14; greedy evaluation on seeds + 10000 against value iteration's policy
+# on the same episodes; the table, and settings that fell short: benchmarks/README.md).
+# epsilon = 1 is a uniformly random behaviour policy: Q-learning is off-policy, so it still
+# learns Q*, and random play covers every state the greedy policy could meet; a falling
+# alpha lets Q settle on Q* instead of jittering around it (Robbins-Monro).
 RECIPES = {
     # Only the pole matters: x and x_dot get 1 bin (ignored); theta gets 6 bins over the
     # +-12 degree failure range and theta_dot 3 bins over +-50 degrees/s. alpha and epsilon
@@ -173,6 +254,25 @@ RECIPES = {
         episodes=400, alpha="log(0.1, 25)", epsilon="log(0.01, 25)", gamma=1.0,
         bins=[1, 1, 6, 3], low=[-2.4, -0.5, -0.2095, -0.8727],
         high=[2.4, 0.5, 0.2095, 0.8727]),
+    # Slippery 4x4, ~230k env steps: median 0.737 against the optimum's 0.730 (1,000
+    # episodes). gamma 0.99 has the same greedy policy as gamma 1.
+    "FrozenLake-v1": dict(episodes=30_000, alpha="linear(0.1, 0.001, 30000)", epsilon="1.0",
+                          gamma=0.99, eval_episodes=1000),
+    # Slippery 8x8, ~640k env steps: median 0.911 against 0.913. gamma 0.999, because 0.99
+    # already prefers a worse policy (0.863 vs 0.886 within the 200-step limit).
+    "FrozenLake8x8-v1": dict(episodes=20_000, alpha="linear(0.2, 0.005, 20000)",
+                             epsilon="1.0", gamma=0.999, eval_episodes=1000),
+    # Sutton & Barto's Example 6.6 settings: the optimal 13-step path (-13) on every seed.
+    "CliffWalking-v1": dict(episodes=500, alpha="0.5", epsilon="0.1", gamma=1.0,
+                            eval_episodes=1),
+    # ~85k env steps: median 7.873 against 7.907. Taxi-v4 is deterministic unless is_rainy,
+    # so alpha = 1 copies each target exactly.
+    "Taxi-v4": dict(episodes=4000, alpha="1.0", epsilon="0.2", gamma=0.99,
+                    eval_episodes=1000),
+    # 100,000 hands, evaluated on 100,000: median -0.048 (optimum -0.041 on the same hands,
+    # -0.043 exactly). Gymnasium's tutorial keeps alpha at 0.01 and lets epsilon fall.
+    "Blackjack-v1": dict(episodes=100_000, alpha="linear(0.05, 0.002, 100000)",
+                         epsilon="1.0", gamma=1.0, eval_episodes=100_000),
 }
 
 

@@ -15,6 +15,7 @@ file holds the parser and one ``cmd_*`` function per command; the work is done i
 import argparse
 import dataclasses
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -134,6 +135,34 @@ def build_parser():
                     help="frames in the GIF at most [default: 300]")
     py.set_defaults(func=cmd_play)
 
+    sw = sub.add_parser("sweep", help="a grid of settings x seeds, in parallel processes",
+                        description="Run every setting of --grid on every seed of --seeds, "
+                        "--jobs at a time; each cell is a run folder under --out. Give the same "
+                        "command again to continue a stopped sweep. Writes summary.csv, "
+                        "summary.md and curves.png in --out.")
+    sweep_algos = sw.add_subparsers(dest="algo", metavar="ALGO", required=True,
+                                    parser_class=Parser)
+    for name, spec in ALGORITHMS.items():
+        p = sweep_algos.add_parser(name, help=f"sweep {name}",
+                                   description="Other flags are fixed settings of every cell "
+                                   f"(as for train {name}).")
+        p.add_argument("--seeds", default="0-2", help="seeds, e.g. 0-4 or 0,3,7 [default: 0-2]")
+        p.add_argument("--grid", nargs="*", default=[], metavar="NAME=V1,V2",
+                       help="settings to vary, e.g. lr=1e-3,2.3e-3 n_step=1,20 (lists in "
+                       "brackets: hidden=[64],[64,64])")
+        p.add_argument("--jobs", type=int, default=None,
+                       help="runs at a time [default: the number of cores]")
+        p.add_argument("--out", default=None,
+                       help=f"sweep folder [default: runs/sweep-{name}-ENV]")
+        p.add_argument("--save-every", type=float, default=None, metavar="SECONDS",
+                       help="seconds between each run's periodic checkpoints [default: 60]")
+        p.add_argument("--window", type=int, default=20,
+                       help="episodes in the moving mean of curves.png [default: 20]")
+        p.add_argument("--print-commands", action="store_true",
+                       help="print each unfinished cell's command line instead of running it")
+        _add_config_flags(p, spec.config)
+        p.set_defaults(func=cmd_sweep)
+
     ck = sub.add_parser("check", help="check an exercise you wrote yourself",
                         description="Run the tests behind a lesson exercise and say PASS or "
                         "FAIL. Exercises: " + ", ".join(sorted(teaching.CHECKS)))
@@ -228,6 +257,39 @@ def cmd_play(args):
                 ret, done, t = ret + reward, terminated or truncated, t + 1
         print(f"episode {episode + 1}: return {ret:.2f}")
     return 0
+
+
+def cmd_sweep(args):
+    from qlearn import sweep
+    names = [f.name for f in dataclasses.fields(ALGORITHMS[args.algo].config)]
+    flags = {n: getattr(args, n) for n in names if hasattr(args, n)}
+    if "seed" in flags:
+        raise ValueError("sweep takes --seeds (e.g. 0-4), not --seed")
+    jobs = len(os.sched_getaffinity(0)) if args.jobs is None else args.jobs
+    if jobs < 1 or args.window < 1:
+        raise ValueError(f"--jobs {jobs} and --window {args.window} must be positive integers")
+    env_id = experiment.resolve_config(args.algo, None, flags).env
+    out = Path(args.out or f"runs/sweep-{args.algo}-{env_id.replace('/', '_')}")
+    grid = sweep.parse_grid(ALGORITHMS[args.algo].config, args.grid)
+    cells = sweep.plan(args.algo, flags, grid, sweep.parse_seeds(args.seeds), out,
+                       args.save_every)
+    ALGORITHMS[args.algo].make_env(cells[0].config)          # a bad env id: one line, now
+    if args.print_commands:
+        sweep.print_commands(cells)
+        return 0
+    n_settings = len(cells) // len({c.seed for c in cells})
+    print(f"sweep: {n_settings} setting(s) x {len(cells) // n_settings} seed(s) = "
+          f"{len(cells)} runs, {jobs} at a time -> {out}/")
+    errors, stopped = sweep.run(cells, jobs, out / "logs")
+    text = sweep.write_summary(out, sweep.summarize(cells, errors))
+    fig = sweep.plot_sweep(cells, window=args.window)
+    fig.axes[0].set_title(f"{args.algo} on {env_id}")
+    checkpoint.atomic_write(out / "curves.png", lambda f: fig.savefig(f, format="png", dpi=100))
+    print(text + f"wrote {out}/summary.csv, summary.md, curves.png")
+    if stopped:
+        print("stopped; give the same command again to continue")
+        return 130
+    return 1 if errors else 0
 
 
 def cmd_check(args):

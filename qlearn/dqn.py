@@ -258,3 +258,18 @@ def make_buffer(config, obs_dim, rng):
 def greedy_evaluate(agent, env, episodes, seed):
     """Returns of ``episodes`` greedy episodes (no exploration), first reset at ``seed``."""
     return evaluate(lambda obs: agent.act(obs, 0.0), env, episodes, seed)
+
+
+# Measured settings per env; `python -m qlearn train dqn --env ID` starts from these, and
+# any flag overrides them. CartPole-v1 is the defaults of DQNConfig. Each recipe starts from
+# RL-Zoo's tuned DQN settings (rl-baselines3-zoo, hyperparams/dqn.yml) for the env and says
+# what was changed and what it scored: the greedy mean over 100 episodes on seeds training
+# never saw, median (worst) of seeds 0-4, from benchmarks/dqn_suite.py.
+RECIPES = {
+    "CartPole-v1": {},
+}
+
+
+def default_config(env_id):
+    """The :class:`DQNConfig` a user gets for ``env_id`` with no other setting."""
+    return DQNConfig(env=env_id, **RECIPES.get(env_id, {}))

@@ -85,7 +85,7 @@ ALGORITHMS = {
         policy=lambda r: tabular.greedy_policy(r.q),
         q_values=lambda r: (lambda obs: r.q[tabular.state_index(obs)]), log_every=100),
     "dqn": Algorithm(
-        dqn.DQNConfig, lambda env_id: dqn.DQNConfig(env=env_id), _dqn_env, dqn.train,
+        dqn.DQNConfig, dqn.default_config, _dqn_env, dqn.train,
         learner=lambda r: {"agent": r.agent}, empty=_dqn_empty,
         policy=lambda r: (lambda obs: r.agent.act(obs, 0.0)),
         q_values=lambda r: (lambda obs: r.agent.q_values(obs[None])[0]), log_every=20),

@@ -14,6 +14,11 @@ def make(env_id, env_kwargs=None, *, render_mode=None, bins=(), low=(), high=())
         kwargs["render_mode"] = render_mode
     try:
         env = gym.make(env_id, **kwargs)
+    except gym.error.DependencyNotInstalled as e:
+        if "box2d" in str(e).lower():
+            raise ValueError(f"{env_id} needs Box2D, an optional extra: "
+                             'pip install -e ".[box2d]"') from None
+        raise ValueError(f"{env_id} needs a package that is not installed: {e}") from None
     except gym.error.Error as e:
         raise ValueError(f"unknown env id {env_id!r}: {str(e).rstrip('.')}. Examples: CartPole-v1, "
                          "Acrobot-v1, qlearn/RobotArm-v0") from None

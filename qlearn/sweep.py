@@ -192,11 +192,11 @@ def command(cell, status):
     return cell.args + (["--overwrite"] if status == "restart" else [])
 
 
-def run(cells, jobs, log_dir, stream=sys.stdout):
+def run(cells, jobs, log_dir, stream=None):
     """Run the unfinished cells, ``jobs`` processes at a time, printing progress. Returns
     ``{index: error message}`` of the cells that failed in this call, and whether it was
     stopped (Ctrl-C / SIGTERM: the running cells save themselves, the rest wait)."""
-    todo, errors, durations = [], {}, []
+    todo, errors, durations, stream = [], {}, [], stream or sys.stdout
     for i, cell in enumerate(cells):
         status, message = state(cell)
         if status == "failed":
@@ -352,9 +352,10 @@ def plot_sweep(cells, window=20, ax=None, points=200):
     return ax.figure
 
 
-def print_commands(cells, stream=sys.stdout):
+def print_commands(cells, stream=None):
     """The command line of every unfinished cell, one per line."""
     for cell in cells:
         status, _ = state(cell)
+        stream = stream or sys.stdout
         if status not in ("done", "failed"):
             print(shlex.join(["python", "-m", "qlearn", *command(cell, status)]), file=stream)

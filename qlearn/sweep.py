@@ -347,7 +347,8 @@ def plot_sweep(cells, window=20, ax=None, points=200):
         line, = ax.plot(x[keep], mid[keep], label=f"{setting} ({len(seed_curves)} seeds)")
         ax.fill_between(x[keep], lo[keep], hi[keep], color=line.get_color(), alpha=0.2)
     ax.set(xlabel="env steps", ylabel=f"return ({window}-episode mean)")
-    ax.legend(loc="lower right", fontsize="small")
+    if curves:
+        ax.legend(loc="lower right", fontsize="small")
     ax.grid(alpha=0.3)
     return ax.figure
 

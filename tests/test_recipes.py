@@ -1,0 +1,91 @@
+"""DQN's per-env recipes: picked by the env id alone, overridden by flags; LunarLander's
+optional Box2D extra."""
+
+import dataclasses
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from qlearn import experiment
+from qlearn.dqn import RECIPES, DQNConfig, default_config, greedy_evaluate, train
+from qlearn.envs import make
+
+ROOT = Path(__file__).resolve().parent.parent
+HAS_BOX2D = importlib.util.find_spec("Box2D") is not None
+NO_BOX2D = 'Box2D is not installed: pip install -e ".[box2d]"'
+
+
+def test_cartpole_recipe_is_the_defaults():
+    assert RECIPES["CartPole-v1"] == {}
+    assert default_config("CartPole-v1") == DQNConfig()
+
+
+@pytest.mark.parametrize("env_id", sorted(RECIPES))
+def test_env_id_alone_picks_its_recipe(env_id):
+    gym.spec(env_id)                                       # a real gymnasium id
+    config = experiment.resolve_config("dqn", None, {"env": env_id})
+    defaults = DQNConfig()
+    for f in dataclasses.fields(DQNConfig):
+        want = RECIPES[env_id].get(f.name, env_id if f.name == "env" else
+                                   getattr(defaults, f.name))
+        assert getattr(config, f.name) == want, (env_id, f.name, getattr(config, f.name), want)
+
+
+def test_flags_and_a_config_file_override_the_recipe():
+    recipe = RECIPES["Acrobot-v1"]
+    assert recipe, "Acrobot-v1 has a recipe"
+    config = experiment.resolve_config("dqn", {"gamma": 0.9}, {"env": "Acrobot-v1",
+                                                               "lr": "1e-3", "steps": 500})
+    assert (config.lr, config.steps, config.gamma) == ("1e-3", 500, 0.9)
+    for name, value in recipe.items():
+        if name not in ("lr", "steps", "gamma"):
+            assert getattr(config, name) == value, (name, getattr(config, name), value)
+
+
+def test_an_env_without_a_recipe_gets_the_defaults():
+    assert default_config("qlearn/RobotArm-v0") == DQNConfig(env="qlearn/RobotArm-v0")
+
+
+def test_cli_run_folder_records_the_recipe_and_the_flag(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "qlearn", "train", "dqn", "--env", "MountainCar-v0", "--steps",
+         "300", "--learning-starts", "100", "--eval-episodes", "1", "--out", "run"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        env={"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1",
+             "PATH": "/usr/bin:/bin"})
+    assert result.returncode == 0, result.stderr
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    for name, value in RECIPES["MountainCar-v0"].items():
+        if name not in ("steps", "learning_starts"):
+            assert saved[name] == value, (name, saved[name], value)
+    assert (saved["steps"], saved["learning_starts"]) == (300, 100)
+
+
+def test_missing_box2d_is_one_line_naming_the_install_command():
+    code = ("import sys; sys.modules['Box2D'] = None\n"      # as if it were not installed
+            "from qlearn.envs import make\n"
+            "try:\n    make('LunarLander-v3')\n"
+            "except ValueError as e:\n    print(e)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    assert result.stdout.strip() == ('LunarLander-v3 needs Box2D, an optional extra: '
+                                     'pip install -e ".[box2d]"'), (result.stdout, result.stderr)
+
+
+@pytest.mark.skipif(not HAS_BOX2D, reason=NO_BOX2D)
+def test_lunar_lander_trains_with_its_recipe():
+    env = make("LunarLander-v3")
+    assert env.observation_space.shape == (8,) and env.action_space.n == 4
+    config = dataclasses.replace(default_config("LunarLander-v3"), steps=400,
+                                 learning_starts=100)
+    result = train(env, config, seed=0)
+    assert result.env_steps == 400 and np.isfinite(result.losses).all()
+    assert len(result.losses) > 0
+    returns = greedy_evaluate(result.agent, make("LunarLander-v3"), 2, seed=10_000)
+    assert returns.shape == (2,) and np.isfinite(returns).all()

@@ -279,7 +279,7 @@ def cmd_sweep(args):
         return 0
     n_settings = len(cells) // len({c.seed for c in cells})
     print(f"sweep: {n_settings} setting(s) x {len(cells) // n_settings} seed(s) = "
-          f"{len(cells)} runs, {jobs} at a time -> {out}/")
+          f"{len(cells)} runs, {jobs} at a time -> {out}/", flush=True)
     errors, stopped = sweep.run(cells, jobs, out / "logs")
     text = sweep.write_summary(out, sweep.summarize(cells, errors))
     fig = sweep.plot_sweep(cells, window=args.window)

@@ -267,6 +267,22 @@ def greedy_evaluate(agent, env, episodes, seed):
 # never saw, median (worst) of seeds 0-4, from benchmarks/dqn_suite.py.
 RECIPES = {
     "CartPole-v1": {},
+    # RL-Zoo's Acrobot-v1 settings (lr 6.3e-4, batch 128, buffer 50k, one gradient step per
+    # env step in bursts of 4, target sync every 250 steps, epsilon 1 -> 0.1 over 12% of
+    # 100k steps, Huber) on a 64-64 network instead of 256-256; one-step targets; the lr
+    # decays linearly to a tenth, which steadied the last policy.
+    "Acrobot-v1": dict(
+        steps=100_000, lr="linear(6.3e-4, 6e-5, 100000)", batch_size=128, buffer_size=50_000,
+        train_every=4, gradient_steps=4, target_update_every=250,
+        epsilon="linear(1.0, 0.1, 12000)", loss="huber", n_step=1),
+    # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
+    # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
+    # of 120k steps, Huber) on a 64-64 network instead of 256-256, with 3-step returns:
+    # one-step targets reached the flag in ~150 steps on seed 0, 3-step ones in ~106.
+    "MountainCar-v0": dict(
+        steps=120_000, lr="4e-3", batch_size=128, buffer_size=10_000, gamma=0.98,
+        learning_starts=1000, train_every=16, gradient_steps=8, target_update_every=600,
+        epsilon="linear(1.0, 0.07, 24000)", loss="huber", n_step=3),
 }
 
 

@@ -204,6 +204,9 @@ def run(cells, jobs, log_dir, stream=None):
         elif status != "done":
             todo.append((i, status))
     running, stopped, total = {}, False, len(cells)
+    resumed = sum(status == "resume" for _, status in todo)
+    print(f"{total - len(todo)} of {total} runs already finished; {resumed} to resume, "
+          f"{len(todo) - resumed} to start", file=stream, flush=True)
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
@@ -219,8 +222,6 @@ def run(cells, jobs, log_dir, stream=None):
                 proc = subprocess.Popen([sys.executable, "-m", "qlearn", *command(cells[i], status)],
                                         stdout=log, stderr=subprocess.STDOUT, env=env)
                 running[i] = (proc, log, time.perf_counter())
-            if stopped and not running:
-                break
             time.sleep(0.1)
             for i, (proc, log, t0) in list(running.items()):
                 if proc.poll() is None:

@@ -269,10 +269,10 @@ RECIPES = {
     "CartPole-v1": {},
     # RL-Zoo's Acrobot-v1 settings (lr 6.3e-4, batch 128, buffer 50k, one gradient step per
     # env step in bursts of 4, target sync every 250 steps, epsilon 1 -> 0.1 over 12% of
-    # 100k steps, Huber) on a 64-64 network instead of 256-256; one-step targets; the lr
-    # decays linearly to a tenth, which steadied the last policy.
+    # 100k steps, Huber) on a 64-64 network instead of 256-256, with one-step targets
+    # (3-step ones: -83 on seed 0 against -79; an lr decaying to a tenth: -85 median of 3).
     "Acrobot-v1": dict(
-        steps=100_000, lr="linear(6.3e-4, 6e-5, 100000)", batch_size=128, buffer_size=50_000,
+        steps=100_000, lr="6.3e-4", batch_size=128, buffer_size=50_000,
         train_every=4, gradient_steps=4, target_update_every=250,
         epsilon="linear(1.0, 0.1, 12000)", loss="huber", n_step=1),
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8

@@ -277,12 +277,21 @@ RECIPES = {
         epsilon="linear(1.0, 0.1, 12000)", loss="huber", n_step=1),
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
     # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
-    # of 120k steps, Huber) on a 64-64 network instead of 256-256, with 3-step returns:
-    # one-step targets reached the flag in ~150 steps on seed 0, 3-step ones in ~106.
+    # of 120k steps, Huber) on a 64-64 network instead of 256-256, with 3-step returns
+    # (one-step: -149 on seed 0, 3-step: -106) and the lr decaying to a tenth (constant:
+    # -134 and -200 on seeds 1 and 2; decaying: -119 on seed 1).
     "MountainCar-v0": dict(
-        steps=120_000, lr="4e-3", batch_size=128, buffer_size=10_000, gamma=0.98,
+        steps=120_000, lr="linear(4e-3, 4e-4, 120000)", batch_size=128, buffer_size=10_000, gamma=0.98,
         learning_starts=1000, train_every=16, gradient_steps=8, target_update_every=600,
         epsilon="linear(1.0, 0.07, 24000)", loss="huber", n_step=3),
+    # RL-Zoo's LunarLander-v2 settings, run on v3 (lr 6.3e-4, batch 128, buffer 50k, one
+    # gradient step per env step in bursts of 4, target sync every 250, epsilon 1 -> 0.1
+    # over 12% of 100k steps, Huber) on a 64-64 network instead of 256-256, one-step
+    # targets (3-step: 51 on seed 0 against 119), the lr decaying to a tenth.
+    "LunarLander-v3": dict(
+        steps=100_000, lr="linear(6.3e-4, 6.3e-5, 100000)", batch_size=128,
+        buffer_size=50_000, train_every=4, gradient_steps=4, target_update_every=250,
+        epsilon="linear(1.0, 0.1, 12000)", loss="huber", n_step=1),
 }
 
 

@@ -16,7 +16,8 @@
 #
 # and the n-step target of Lesson 8 carries a reward ``n`` steps back in one update:
 #
-#     y = r_t + gamma r_{t+1} + ... + gamma^(n-1) r_{t+n-1} + gamma^n (1 - terminated) max_a' Q_target(s_{t+n}, a')
+#     y = r_t + gamma r_{t+1} + ... + gamma^(n-1) r_{t+n-1}
+#         + gamma^n (1 - terminated) max_a' Q_target(s_{t+n}, a')
 #
 # **Reading**: Sutton & Barto (2018), sections 7.1 (n-step returns), 2.6 (optimistic
 # initial values) and 10.1 (Mountain Car); Henderson et al. (2018), "Deep Reinforcement

@@ -281,7 +281,8 @@ RECIPES = {
     # (one-step: -149 on seed 0, 3-step: -106) and the lr decaying to a tenth (constant:
     # -134 and -200 on seeds 1 and 2; decaying: -119 on seed 1).
     "MountainCar-v0": dict(
-        steps=120_000, lr="linear(4e-3, 4e-4, 120000)", batch_size=128, buffer_size=10_000, gamma=0.98,
+        steps=120_000, lr="linear(4e-3, 4e-4, 120000)", batch_size=128,
+        buffer_size=10_000, gamma=0.98,
         learning_starts=1000, train_every=16, gradient_steps=8, target_update_every=600,
         epsilon="linear(1.0, 0.07, 24000)", loss="huber", n_step=3),
     # RL-Zoo's LunarLander-v2 settings, run on v3 (lr 6.3e-4, batch 128, buffer 50k, one

@@ -219,8 +219,8 @@ def run(cells, jobs, log_dir, stream=None):
                 i, status = todo.pop(0)
                 log = open(Path(log_dir) / f"{cells[i].out.parent.name}-seed{cells[i].seed}.log",
                            "ab")
-                proc = subprocess.Popen([sys.executable, "-m", "qlearn", *command(cells[i], status)],
-                                        stdout=log, stderr=subprocess.STDOUT, env=env)
+                argv = [sys.executable, "-m", "qlearn", *command(cells[i], status)]
+                proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env)
                 running[i] = (proc, log, time.perf_counter())
             time.sleep(0.1)
             for i, (proc, log, t0) in list(running.items()):

@@ -8,8 +8,9 @@ For each env, seed by seed, qlearn and then SB3 train for the env's budget (the 
 alternate, so the noise of a shared machine falls on both); each trained agent then plays
 100 greedy episodes from reset seed 10000 + seed (never a training seed). Printed per env
 and side: the median and worst greedy score over seeds, the median wall seconds of training
-per run, env steps per second, and SB3's wall time over qlearn's. torch and NumPy use one
-thread each. LunarLander-v3 needs `pip install -e ".[box2d]"`; SB3 needs
+and CPU seconds of training per run (on a shared machine the process's CPU time leaves out
+the waits for a core), env steps per CPU second, and SB3's time over qlearn's. torch and
+NumPy use one thread each. LunarLander-v3 needs `pip install -e ".[box2d]"`; SB3 needs
 `pip install -r benchmarks/requirements.txt`.
 """
 
@@ -56,24 +57,24 @@ SUITE = {
 def run_qlearn(env_id, steps, seed):
     config = default_config(env_id)
     env = make(env_id)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = train(env, config, seed, steps=steps)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     score = evaluate(lambda o: result.agent.act(o, 0.0), make(env_id), EVAL_EPISODES,
                      seed=EVAL_SEED + seed).mean()
-    return score, wall
+    return score, wall, cpu
 
 
 def run_sb3(env_id, steps, seed):
     from stable_baselines3 import DQN
     model = DQN("MlpPolicy", gym.make(env_id), seed=seed, device="cpu", verbose=0,
                 **SUITE[env_id][1])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=steps)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     score = evaluate(lambda o: int(model.predict(o, deterministic=True)[0]), gym.make(env_id),
                      EVAL_EPISODES, seed=EVAL_SEED + seed).mean()
-    return score, wall
+    return score, wall, cpu
 
 
 def seed_list(text):
@@ -112,34 +113,35 @@ def main():
           f"gymnasium {gym.__version__}; {versions}; "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
     print(f"greedy eval: {EVAL_EPISODES} episodes from reset seed {EVAL_SEED} + seed")
-    print(f"{'env':>15} {'seed':>4} {'side':>7} {'score':>8} {'wall s':>8} {'steps/s':>8}",
-          flush=True)
+    print(f"{'env':>15} {'seed':>4} {'side':>7} {'score':>8} {'wall s':>8} {'cpu s':>8} "
+          f"{'steps/s':>8}", flush=True)
     rows = {}
     for env_id in args.envs:
         for seed in sorted(set(seeds) | set(sb3_seeds)):
             for side, fn, todo in (("qlearn", run_qlearn, seeds), ("sb3", run_sb3, sb3_seeds)):
                 if seed not in todo:
                     continue
-                score, wall = fn(env_id, budgets[env_id], seed)
-                rows.setdefault((env_id, side), []).append((score, wall))
-                print(f"{env_id:>15} {seed:4d} {side:>7} {score:8.1f} {wall:8.1f} "
-                      f"{budgets[env_id] / wall:8.0f}", flush=True)
+                score, wall, cpu = fn(env_id, budgets[env_id], seed)
+                rows.setdefault((env_id, side), []).append((score, wall, cpu))
+                print(f"{env_id:>15} {seed:4d} {side:>7} {score:8.1f} {wall:8.1f} {cpu:8.1f} "
+                      f"{budgets[env_id] / cpu:8.0f}", flush=True)
     print("\n| env | steps | side | seeds | median score | worst score | median wall s | "
-          "env steps/s | SB3 / qlearn wall |\n| --- | --- | --- | --- | --- | --- | --- | --- "
-          "| --- |")
+          "median CPU s | env steps/s (CPU) | SB3 / qlearn (wall, CPU) |")
+    print("| --- " * 10 + "|")
     for env_id in args.envs:
-        walls = {}
+        med = {}
         for side in ("qlearn", "sb3"):
             r = rows.get((env_id, side))
             if not r:
                 continue
-            scores, w = np.array(r).T
-            walls[side] = np.median(w)
-            ratio = (f"{walls['sb3'] / walls['qlearn']:.1f}x"
-                     if side == "sb3" and "qlearn" in walls else "")
+            scores, wall, cpu = np.array(r).T
+            med[side] = np.median(wall), np.median(cpu)
+            ratio = (f"{med['sb3'][0] / med['qlearn'][0]:.1f}x, "
+                     f"{med['sb3'][1] / med['qlearn'][1]:.1f}x"
+                     if side == "sb3" and "qlearn" in med else "")
             print(f"| {env_id} | {budgets[env_id]} | {side} | {len(r)} | "
-                  f"{np.median(scores):.1f} | {scores.min():.1f} | {walls[side]:.1f} | "
-                  f"{budgets[env_id] / walls[side]:.0f} | {ratio} |")
+                  f"{np.median(scores):.1f} | {scores.min():.1f} | {med[side][0]:.1f} | "
+                  f"{med[side][1]:.1f} | {budgets[env_id] / med[side][1]:.0f} | {ratio} |")
 
 
 if __name__ == "__main__":

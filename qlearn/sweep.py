@@ -247,7 +247,7 @@ def run(cells, jobs, log_dir, stream=None):
         stopped = True
         print(f"stopping: waiting for {len(running)} running cell(s) to save", file=stream,
               flush=True)
-        for proc, log, _ in running.values():
+        for proc, _, _ in running.values():
             proc.send_signal(signal.SIGINT)
         for proc, log, _ in running.values():
             proc.wait()

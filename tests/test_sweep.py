@@ -134,7 +134,7 @@ def test_summary_statistics_against_hand_worked_quartiles(tmp_path):
     table = sweep.summarize(cells, errors)
     want = [("n_step=1", 5, 3.0, 2.0, 4.0, 2.0, 1.0, 10.0, 3.0),
             ("n_step=2", 4, 15.0, 7.5, 25.0, 17.5, 0.0, 40.0, 2.5)]
-    for row, (setting, n, med, q25, q75, iqr, lo, hi, wall) in zip(table, want):
+    for row, (setting, n, med, q25, q75, iqr, lo, hi, wall) in zip(table, want, strict=True):
         mine = tuple(row[k] for k in ("setting", "finished", "median", "q25", "q75", "iqr",
                                       "min", "max", "wall_median"))
         assert mine == (setting, n, med, q25, q75, iqr, lo, hi, wall), (mine, "reference:",

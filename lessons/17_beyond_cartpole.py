@@ -4,8 +4,7 @@
 # **You will learn** what changes when DQN leaves CartPole for Acrobot, MountainCar and
 # LunarLander (reward scale and sparsity, episode length and gamma, exploration), and how
 # to compare two settings honestly: a sweep over seeds, a band for their spread, and a
-# look at seed variance before trusting a difference. About 1 minute on 2 cores
-# (`QLEARN_FAST=1`: seconds).
+# look at seed variance before trusting a difference.
 #
 # **You need** Lessons 4 and 8.
 #
@@ -22,6 +21,9 @@
 # **Reading**: Sutton & Barto (2018), sections 7.1 (n-step returns), 2.6 (optimistic
 # initial values) and 10.1 (Mountain Car); Henderson et al. (2018), "Deep Reinforcement
 # Learning that Matters" (seeds and significance).
+#
+# **Time**: under a minute on 2 CPU cores (a sweep of 6 short Acrobot runs, 2 at a time);
+# `QLEARN_FAST=1`: about 10 s.
 
 # %%
 import itertools

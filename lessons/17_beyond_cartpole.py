@@ -22,7 +22,7 @@
 # initial values) and 10.1 (Mountain Car); Henderson et al. (2018), "Deep Reinforcement
 # Learning that Matters" (seeds and significance).
 #
-# **Time**: under a minute on 2 CPU cores (a sweep of 6 short Acrobot runs, 2 at a time);
+# **Time**: about 30 s on 2 CPU cores (a sweep of 6 short Acrobot runs, 2 at a time);
 # `QLEARN_FAST=1`: about 10 s.
 
 # %%

@@ -17,7 +17,7 @@
 # **Reading**: Sutton & Barto (2018), Example 5.1 and Figure 5.2; Gymnasium's tutorial
 # "Solving Blackjack with Q-Learning".
 #
-# **Time**: about 40 s on one CPU core (2 x 100,000 hands); `QLEARN_FAST=1`: about 6 s.
+# **Time**: about 30 s on one CPU core (2 x 100,000 hands); `QLEARN_FAST=1`: about 6 s.
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

@@ -280,8 +280,9 @@ RECIPES = {
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
     # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
     # of 120k steps, Huber, 256-256) with 3-step returns and the lr decaying to a tenth.
-    # 256 units, not 64: with 64 the seeds ranged from -106 to -200 (one-step: -149 on
-    # seed 0; constant lr: -134 and -200 on seeds 1 and 2), with 256 seeds 0 and 1 gave -101.
+    # Median -100.0, worst -101.5 (RL-Zoo: -100.8). 256 units, not 64: with 64 the seeds
+    # ranged from -106 to -200 (one-step: -149 on seed 0; constant lr: -134 and -200 on
+    # seeds 1 and 2).
     "MountainCar-v0": dict(
         steps=120_000, lr="linear(4e-3, 4e-4, 120000)", batch_size=128,
         buffer_size=10_000, gamma=0.98,

@@ -18,7 +18,8 @@ def make(env_id, env_kwargs=None, *, render_mode=None, bins=(), low=(), high=())
         if "box2d" in str(e).lower():
             raise ValueError(f"{env_id} needs Box2D, an optional extra: "
                              'pip install -e ".[box2d]"') from None
-        raise ValueError(f"{env_id} needs a package that is not installed: {e}") from None
+        raise ValueError(f"env {env_id!r} with {kwargs or 'no arguments'} needs a package "
+                         f"that is not installed: {e}") from None
     except gym.error.Error as e:
         raise ValueError(f"unknown env id {env_id!r}: {str(e).rstrip('.')}. Examples: CartPole-v1, "
                          "Acrobot-v1, qlearn/RobotArm-v0") from None

@@ -117,8 +117,10 @@ class DQNAgent:
         self.config, self.rng, self.n_actions = config, rng, n_actions
         self.online = MLP(sizes, rng=rng, init=config.init, dueling=config.dueling)
         self.target = MLP(sizes, rng=rng, init=config.init, dueling=config.dueling)
-        hard_update(self.target.params, self.online.params)
-        self.optimizer = Adam(self.online.params, lr=parse(config.lr)(0))
+        self.sync_target(tau=1.0)
+        # One flat vector each (qlearn.nn.Sequential): Adam, clipping and the target sync
+        # are then one array operation instead of one per weight matrix.
+        self.optimizer = Adam([self.online.flat_params], lr=parse(config.lr)(0))
         self.loss_fn = huber_loss if config.loss == "huber" else mse_loss
 
     def q_values(self, obs_batch):
@@ -153,17 +155,20 @@ class DQNAgent:
         dq[rows, batch.action] = dq_sa               # only the taken actions get a gradient
         self.online.backward(dq)
         if self.config.grad_clip > 0:
-            clip_grad_norm(self.online.grads, self.config.grad_clip)
+            clip_grad_norm([self.online.flat_grads], self.config.grad_clip)
         if lr is not None:
             self.optimizer.lr = lr
-        self.optimizer.step(self.online.grads)
+        self.optimizer.step([self.online.flat_grads])
         return loss, y - q_sa
 
-    def sync_target(self):
-        if self.config.tau >= 1.0:
-            hard_update(self.target.params, self.online.params)
+    def sync_target(self, tau=None):
+        """``target <- online`` (``tau`` = 1) or Polyak ``target <- (1 - tau) target + tau
+        online``; ``tau`` defaults to ``config.tau``."""
+        tau = self.config.tau if tau is None else tau
+        if tau >= 1.0:
+            hard_update([self.target.flat_params], [self.online.flat_params])
         else:
-            soft_update(self.target.params, self.online.params, self.config.tau)
+            soft_update([self.target.flat_params], [self.online.flat_params], tau)
 
     def state(self):
         """Everything that defines the trained agent, as named arrays for a checkpoint."""
@@ -171,7 +176,8 @@ class DQNAgent:
                 | {f"adam.{k}": v for k, v in self.optimizer.state().items()})
 
     def load_state(self, arrays):
-        """The inverse of :meth:`state` (names and shapes are checked first)."""
+        """The inverse of :meth:`state` (names and shapes are checked first; a mismatch
+        raises ``ValueError``)."""
         load_state_dict(self.online, arrays, "online.")
         load_state_dict(self.target, arrays, "target.")
         self.optimizer.load_state({k[5:]: v for k, v in arrays.items() if k.startswith("adam.")})

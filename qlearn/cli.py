@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qlearn import checkpoint, experiment, play, plots, runs, teaching
+from qlearn import checkpoint, experiment, play, plots, runs, sweep, teaching
 from qlearn.envs import make
 from qlearn.experiment import ALGORITHMS, load_agent
 
@@ -297,7 +297,6 @@ def cmd_play(args):
 
 
 def cmd_sweep(args):
-    from qlearn import sweep
     names = [f.name for f in dataclasses.fields(ALGORITHMS[args.algo].config)]
     flags = {n: getattr(args, n) for n in names if hasattr(args, n)}
     if "seed" in flags:

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from qlearn.dqn import DQNAgent, DQNConfig
-from qlearn.losses import huber_loss
 from qlearn.prioritized import PrioritizedReplayBuffer, SumTree
 
 
@@ -23,6 +22,22 @@ def test_sum_tree_totals_and_prefix_search_match_brute_force(capacity):
     assert tree.total == pytest.approx(values.sum())
     u = rng.uniform(0, values.sum(), 500)
     np.testing.assert_array_equal(tree.find(u), [brute_force_find(values, x) for x in u])
+
+
+def test_sum_tree_leaves_are_the_capacity_rounded_up_to_a_power_of_two():
+    for capacity, n in ((1, 1), (2, 2), (3, 4), (4, 4), (5, 8), (8, 8), (9, 16), (1000, 1024)):
+        tree = SumTree(capacity)
+        assert (tree.n, tree.tree.shape, tree.depth) == (n, (2 * n,), n.bit_length() - 1), \
+            (capacity, tree.n, tree.tree.shape)
+
+
+def test_sum_tree_finds_integer_prefix_masses_too():
+    tree = SumTree(4)
+    tree.update(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]))
+    u = [0, 1, 3, 6, 9]
+    assert tree.find(u).tolist() == [brute_force_find([1, 2, 3, 4], x) for x in u] == \
+        [0, 1, 2, 3, 3]
+    assert u == [0, 1, 3, 6, 9]                                  # the caller's list untouched
 
 
 def test_sum_tree_single_set_matches_batched_update():
@@ -59,6 +74,8 @@ def filled(capacity=6, alpha=0.6, seed=0):
 
 def test_new_transitions_get_the_maximum_priority():
     buf = filled(4)
+    np.testing.assert_array_equal(buf.tree.values(np.arange(4)), 1.0)    # p = 1 at first
+    assert buf.max_priority == 1.0
     buf.update_priorities(np.array([0, 1]), np.array([3.0, 0.5]))
     i = buf.add([9], 1, 9.0, [10], False)           # overwrites slot 0
     assert i == 0
@@ -89,13 +106,48 @@ def test_importance_weights_equal_the_formula():
     prob = p_alpha / p_alpha.sum()
     w = (5 * prob[batch.indices]) ** -0.5
     np.testing.assert_allclose(batch.weights, w / w.max(), rtol=1e-5)
-    assert batch.weights.max() == pytest.approx(1.0)
+    assert batch.weights.max() == pytest.approx(1.0) and batch.weights.dtype == np.float32
+    default = buf.sample(16)                                   # beta defaults to 0.4
+    w = (5 * prob[default.indices]) ** -0.4
+    np.testing.assert_allclose(default.weights, w / w.max(), rtol=1e-5)
+
+
+def test_each_stratum_draws_its_own_uniform():
+    # 4 equal leaves, batch 2: segment [0, 2) holds leaves 0-1, segment [2, 4) leaves 2-3.
+    # Independent draws per segment give all four pairs; one shared draw only (0, 2), (1, 3).
+    buf = filled(4, seed=7)
+    pairs = {tuple(buf.sample(2).indices.tolist()) for _ in range(200)}
+    assert pairs == {(0, 2), (0, 3), (1, 2), (1, 3)}, pairs
+
+
+def test_obs_dtype_is_passed_on():
+    buf = PrioritizedReplayBuffer(2, (2,), rng=np.random.default_rng(0), obs_dtype=np.uint8)
+    assert buf.obs.dtype == buf.next_obs.dtype == np.uint8
 
 
 def test_updated_priorities_are_abs_td_error_plus_eps():
     buf = filled(4, alpha=1.0)
     buf.update_priorities(np.array([1, 3]), np.array([-2.5, 0.0]))
     np.testing.assert_allclose(buf.tree.values([1, 3]), [2.5 + 1e-6, 1e-6])
+
+
+def test_priorities_are_computed_in_float64_from_float32_td_errors():
+    # The network's TD errors arrive as float32; |delta| + eps is formed in float64, so a
+    # zero error gets exactly eps (float32 would round 1e-6 to 9.99999997e-07).
+    buf = filled(3, alpha=1.0)
+    buf.update_priorities(np.array([0, 1]), np.array([0.0, -0.3], np.float32))
+    np.testing.assert_allclose(buf.tree.values([0, 1]),
+                               [1e-6, float(np.float32(0.3)) + 1e-6], rtol=1e-13, atol=0)
+
+
+def test_a_single_transition_can_be_sampled_and_an_empty_buffer_cannot():
+    buf = PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="^cannot sample from an empty replay buffer$"):
+        buf.sample(2)
+    buf.add([5], 1, 5.0, [6], False)
+    batch = buf.sample(3)
+    np.testing.assert_array_equal(batch.indices, [0, 0, 0])
+    np.testing.assert_array_equal(batch.weights, [1.0, 1.0, 1.0])
 
 
 def test_alpha_zero_is_uniform():
@@ -112,25 +164,45 @@ def test_never_samples_an_unwritten_slot():
         assert buf.sample(8).indices.max() < 3
 
 
-def test_the_loss_uses_the_importance_weights_and_td_errors_feed_priorities():
+def manual_q(params, x):
+    """Q-values of a 1-hidden-layer ReLU net by plain matrix algebra, independent of nn.py."""
+    w1, b1, w2, b2 = params
+    return np.maximum(x @ w1 + b1, 0) @ w2 + b2
+
+
+def test_the_loss_uses_the_importance_weights_and_returns_the_td_errors():
+    # Huber (delta = 1) written out: 0.5 d^2 for |d| <= 1, |d| - 0.5 beyond; the weighted
+    # loss is mean_i w_i huber(d_i); d_i = y_i - Q(s_i, a_i) with y_i from the target net.
     rng = np.random.default_rng(4)
     agent = DQNAgent(1, 2, DQNConfig(hidden=[8], prioritized=True, loss="huber"), rng)
+    for p in agent.target.params:               # a target net unlike the online one
+        p += rng.normal(scale=1.0, size=p.shape).astype(p.dtype)
     buf = filled(6)
     buf.update_priorities(np.arange(6), np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0]))
     batch = buf.sample(8, beta=0.4)
-    q_sa = agent.q_values(batch.obs)[np.arange(8), batch.action]
-    expected_loss, _ = huber_loss(q_sa, agent.targets(batch), weights=batch.weights)
-    unweighted, _ = huber_loss(q_sa, agent.targets(batch))
+    rows = np.arange(8)
+    y = batch.reward + 0.99 * (1 - batch.terminated) * manual_q(
+        agent.target.params, batch.next_obs).max(axis=1)
+    d = y - manual_q(agent.online.params, batch.obs)[rows, batch.action]
+    huber = np.where(np.abs(d) <= 1, 0.5 * d ** 2, np.abs(d) - 0.5)
+    assert np.any(np.abs(d) > 1) and np.any(np.abs(d) <= 1), d     # both branches
+    assert not np.allclose(batch.weights, 1.0)
     loss, td_errors = agent.update(batch)
-    assert loss == pytest.approx(expected_loss, rel=1e-5)
-    assert abs(loss - unweighted) > 1e-6
-    np.testing.assert_allclose(td_errors, agent_targets_minus_q(batch, q_sa, agent),
-                               rtol=1e-5)
+    assert loss == pytest.approx(np.mean(batch.weights * huber), rel=1e-5), \
+        (loss, np.mean(batch.weights * huber))
+    np.testing.assert_allclose(td_errors, d, rtol=1e-5, atol=1e-6)
 
 
-def agent_targets_minus_q(batch, q_sa_before, agent):
-    # targets depend only on the (unchanged) target network, so recomputing them is exact
-    return agent.targets(batch) - q_sa_before
+def test_state_round_trip_restores_the_tree_and_max_priority():
+    a = filled(5, alpha=0.7, seed=3)
+    a.update_priorities(np.array([0, 2, 4]), np.array([3.0, 0.2, 7.5]))
+    b = PrioritizedReplayBuffer(5, (1,), rng=np.random.default_rng(3), alpha=0.7)
+    b.load_state({k: v.copy() for k, v in a.state().items()})
+    np.testing.assert_array_equal(b.tree.tree, a.tree.tree)
+    assert b.max_priority == a.max_priority == pytest.approx(7.5 + 1e-6)
+    b.add([9], 0, 9.0, [9], False)                      # a new transition: max priority
+    assert b.tree.values([0])[0] == pytest.approx((7.5 + 1e-6) ** 0.7)
+    np.testing.assert_array_equal(b.reward, [9.0, 1.0, 2.0, 3.0, 4.0])
 
 
 def test_bad_arguments_are_refused():

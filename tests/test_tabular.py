@@ -1,12 +1,16 @@
-"""qlearn/tabular.py: value iteration against hand-worked values, Q-learning against Q*."""
+"""qlearn/tabular.py: value iteration against hand-worked values, Q-learning against Q*,
+and the default recipe balancing CartPole-v1."""
 
 import numpy as np
 import pytest
+from gymnasium import spaces
 
-from qlearn.envs import RobotArmEnv
+from qlearn.envs import RobotArmEnv, make
 from qlearn.dynamic_programming import value_iteration
-from qlearn.rollout import evaluate
-from qlearn.tabular import epsilon_greedy, greedy_action, greedy_policy, train
+from qlearn.rollout import evaluate, rollout
+from qlearn.plots import moving_mean
+from qlearn.tabular import (TabularConfig, default_config, epsilon_greedy, greedy_action,
+                            greedy_policy, q_table_shape, state_index, train)
 
 
 def discounted_return_from(env, policy, start, gamma):
@@ -77,6 +81,58 @@ def test_same_seed_same_numbers():
     assert a.returns == b.returns
     c = train(env, episodes=30, alpha=0.5, gamma=0.9, epsilon=0.2, seed=8)
     assert a.returns != c.returns
+    # no seed argument: the config's seed
+    d = train(env, TabularConfig(episodes=30, alpha="0.5", gamma=0.9, epsilon="0.2", seed=7))
+    assert d.returns == a.returns
+
+
+def test_visits_count_every_update_of_each_entry():
+    env = RobotArmEnv(width=3, height=2, target=(2, 1), start=None, max_steps=10)
+    counts = np.zeros((3, 2, 4), np.int64)
+    last = {}
+
+    class Recorder:
+        def __getattr__(self, name):
+            return getattr(env, name)
+
+        def reset(self, **kw):
+            obs, info = env.reset(**kw)
+            last["obs"] = obs
+            return obs, info
+
+        def step(self, action):
+            counts[tuple(last["obs"]) + (int(action),)] += 1
+            out = env.step(action)
+            last["obs"] = out[0]
+            return out
+
+    r = train(Recorder(), episodes=20, alpha=0.5, gamma=0.9, epsilon=0.5, seed=2)
+    assert r.visits.dtype == np.int64
+    np.testing.assert_array_equal(r.visits, counts)
+    assert r.visits.sum() == r.env_steps == sum(r.lengths)
+
+
+def test_an_exploding_td_error_stops_with_the_step_and_a_hint():
+    from qlearn.run import TrainingDiverged
+
+    class Huge(RobotArmEnv):
+        def step(self, action):
+            obs, reward, terminated, truncated, info = super().step(action)
+            return obs, reward * 1e308, terminated, truncated, info
+
+    with pytest.raises(TrainingDiverged, match=r"^the TD error became -?inf at env step \d+; "
+                                               r"rewards this large need gamma < 1 or a "
+                                               r"smaller alpha$"):
+        train(Huge(width=5, height=1, target=(4, 0)), episodes=5, alpha=1.0, gamma=1.0,
+              epsilon=0.5, seed=0)
+
+
+def test_schedules_are_checked_over_the_episodes_that_will_run():
+    # alpha = linear(0.5 -> 0 over 2000 episodes) stays > 0 for a 500-episode run, but
+    # reaches 0 (invalid) within a 3000-episode one.
+    assert TabularConfig(episodes=500, alpha="linear(0.5, 0.0, 2000)").episodes == 500
+    with pytest.raises(ValueError, match=r"alpha=linear\(0.5, 0.0, 2000\) gives 0.0 at t=2999"):
+        TabularConfig(episodes=3000, alpha="linear(0.5, 0.0, 2000)")
 
 
 def test_schedules_are_called_with_the_episode_index():
@@ -108,7 +164,71 @@ def test_greedy_action_breaks_ties_at_random():
     rng = np.random.default_rng(0)
     picks = [greedy_action(np.zeros(4), rng) for _ in range(400)]
     assert set(picks) == {0, 1, 2, 3}
+    picks = [greedy_action(np.array([0.0, 2.0, -1.0, 2.0]), rng) for _ in range(200)]
+    assert set(picks) == {1, 3}                                  # a two-way tie
+    before = rng.bit_generator.state
     assert greedy_action(np.array([0.0, 1.0, 1.0 - 1e-9]), rng) == 1
+    assert rng.bit_generator.state == before, "a unique maximum must not draw from rng"
+
+
+class Spaces:
+    """Just the two spaces q_table_shape looks at."""
+
+    def __init__(self, observation_space, action_space=spaces.Discrete(3)):
+        self.observation_space, self.action_space = observation_space, action_space
+
+
+@pytest.mark.parametrize("obs_space, shape", [
+    (spaces.Discrete(5), (5, 3)),
+    (spaces.MultiDiscrete([4, 2]), (4, 2, 3)),
+    (spaces.Tuple((spaces.Discrete(2), spaces.Discrete(6))), (2, 6, 3)),
+])
+def test_q_table_shape_is_states_per_axis_then_actions(obs_space, shape):
+    assert q_table_shape(Spaces(obs_space)) == shape
+
+
+def test_a_table_of_exactly_the_memory_limit_is_allowed():
+    # 8192 x 2048 x 4 entries x 16 bytes (Q float64 + visits int64) = 2^30 bytes: the limit
+    from qlearn.tabular import MAX_TABLE_BYTES
+    assert MAX_TABLE_BYTES == 2 ** 30
+    assert q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))) == \
+        (8192, 2048, 4)
+    with pytest.raises(ValueError, match="would need 1.3 GB"):
+        q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(5)))
+
+
+@pytest.mark.parametrize("obs_space, action_space, fragment", [
+    (spaces.Discrete(5), spaces.Box(-1, 1, (2,)),
+     r"^tabular Q-learning needs a Discrete action space; got Box"),
+    (spaces.Discrete(5, start=1), spaces.Discrete(2), "starting at 0"),
+    (spaces.MultiDiscrete([3, 3], start=[1, 0]), spaces.Discrete(2), "starting at 0"),
+    (spaces.Tuple((spaces.Discrete(2), spaces.Box(0, 1, (1,)))), spaces.Discrete(2),
+     "DiscretizeObservation"),
+    (spaces.MultiDiscrete([1000, 1000, 1000]), spaces.Discrete(2),
+     r"would need 32.0 GB of memory; use fewer bins"),
+    (spaces.MultiDiscrete([10 ** 7] * 3), spaces.Discrete(2),      # past int64: no overflow
+     r"would need 32000000000000.0 GB"),
+])
+def test_q_table_shape_refuses_what_a_table_cannot_index(obs_space, action_space, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        q_table_shape(Spaces(obs_space, action_space))
+
+
+def test_state_index_of_every_observation_kind():
+    assert state_index(3) == (3,) and state_index(np.int64(2)) == (2,)
+    assert state_index(np.array(4)) == (4,)                        # a 0-d array
+    assert state_index((1, 2)) == (1, 2) and state_index(np.array([5, 0, 1])) == (5, 0, 1)
+    assert all(type(i) is int for i in state_index(np.array([5, 0])))
+
+
+def test_default_config_is_the_recipe_for_cartpole_and_the_defaults_elsewhere():
+    config = default_config("CartPole-v1")
+    assert (config.env, config.episodes, config.gamma, config.bins) == \
+        ("CartPole-v1", 400, 1.0, [1, 1, 6, 3])
+    assert (config.alpha, config.epsilon) == ("log(0.1, 25)", "log(0.01, 25)")
+    arm = default_config("qlearn/RobotArm-v0")
+    assert arm.env == "qlearn/RobotArm-v0" and (arm.episodes, arm.alpha, arm.bins) == \
+        (500, "0.5", [])
 
 
 def test_epsilon_greedy_explores_at_rate_epsilon():
@@ -119,13 +239,70 @@ def test_epsilon_greedy_explores_at_rate_epsilon():
     assert abs(np.mean(picks == 1) - 0.7) < 0.015
 
 
-def test_evaluate_is_greedy_and_seeded():
-    env = RobotArmEnv(start=None)
-    q_star = value_iteration(env, 0.9)
-    a = evaluate(greedy_policy(q_star), env, 20, seed=3)
-    b = evaluate(greedy_policy(q_star), env, 20, seed=3)
-    np.testing.assert_array_equal(a, b)
-    assert a.shape == (20,)
+def test_evaluate_runs_the_policy_it_is_given():
+    # 3 cells in a row, start x=0, target x=2, 5 steps at most. Hand-worked undiscounted
+    # returns: "right" twice scores -1 then 0; "left" bumps the wall 5 times at distance 2.
+    env = RobotArmEnv(width=3, height=1, target=(2, 0), start=(0, 0), max_steps=5)
+    np.testing.assert_array_equal(evaluate(lambda obs: 1, env, 3, seed=0), [-1.0] * 3)
+    np.testing.assert_array_equal(evaluate(lambda obs: 3, env, 2, seed=0), [-10.0] * 2)
+    # From x=1 "right" is one step to the target.
+    np.testing.assert_array_equal(evaluate(greedy_policy(value_iteration(env, 0.9)), env, 2,
+                                           seed=0), [-1.0] * 2)
+
+
+def test_rollout_returns_the_undiscounted_return_and_length_and_shows_every_step():
+    env = RobotArmEnv(width=4, height=1, target=(3, 0), start=(0, 0), max_steps=10)
+    steps = []
+    ret, length = rollout(lambda obs: 1, env, seed=0,
+                          on_step=lambda t, obs, a, r: steps.append((t, int(obs[0]), a, r)))
+    # right x3: distances 2, 1, 0 after each step
+    assert (ret, length) == (-3.0, 3)
+    assert steps == [(0, 0, 1, -2.0), (1, 1, 1, -1.0), (2, 2, 1, 0.0)]
+    assert rollout(lambda obs: 3, env, seed=0) == (-30.0, 10)       # truncated at 10 steps
+
+
+def test_evaluate_seeds_the_first_reset_and_continues_the_stream():
+    # Random starts: episode i of evaluate(seed=s) starts where the i-th reset of an env
+    # seeded with s does, and scores what a plain loop of the same policy scores from there.
+    env = RobotArmEnv(width=4, height=3, target=(3, 2), start=None)
+    policy = greedy_policy(value_iteration(env, 0.9))
+    returns = evaluate(policy, env, 6, seed=3)
+    probe = RobotArmEnv(width=4, height=3, target=(3, 2), start=None)
+    starts = [probe.reset(seed=3)[0]] + [probe.reset()[0] for _ in range(5)]
+    expected = [discounted_return_from(probe, policy, tuple(s), gamma=1.0) for s in starts]
+    np.testing.assert_allclose(returns, expected, atol=1e-12)
+    assert len(set(map(tuple, starts))) > 1
+    with pytest.raises(ValueError, match="episodes=0"):
+        evaluate(policy, env, 0, seed=0)
+    with pytest.raises(ValueError, match="seed=-1"):
+        evaluate(policy, env, 1, seed=-1)
+
+
+def test_the_alpha_schedule_sets_each_episodes_step_size():
+    # Two cells, start x=0, target x=1, one step per episode (max_steps=1), gamma=0 and
+    # uniformly random actions: Q(0, a) only ever averages the reward of a. "right" scores
+    # 0; up, down and left bump a wall at distance 1 (-1). After the updates of a at
+    # episodes e_1, e_2, ..., Q(0, a) = -(1 - prod_k (1 - alpha(e_k))).
+    env = RobotArmEnv(width=2, height=1, target=(1, 0), start=(0, 0), max_steps=1)
+    alpha = lambda episode: 0.9 if episode % 2 == 0 else 0.2          # noqa: E731
+    episodes = 12
+    actions = []
+
+    class Recorder:
+        def __getattr__(self, name):
+            return getattr(env, name)
+
+        def step(self, action):
+            actions.append(int(action))
+            return env.step(action)
+
+    r = train(Recorder(), episodes=episodes, alpha=alpha, gamma=0.0, epsilon=1.0, seed=4)
+    assert r.lengths == [1] * episodes
+    for a in range(4):
+        keep = np.prod([1 - alpha(e) for e, taken in enumerate(actions) if taken == a])
+        expected = 0.0 if a == 1 else -(1 - keep)
+        assert r.q[0, 0, a] == pytest.approx(expected, abs=1e-12), (a, r.q[0, 0], expected)
+    assert len(set(actions[::2])) > 1 and len(set(actions[1::2])) > 1
 
 
 @pytest.mark.parametrize("kwargs, fragment", [
@@ -146,3 +323,137 @@ def test_box_observation_is_refused_with_a_hint():
     import gymnasium
     with pytest.raises(ValueError, match="DiscretizeObservation"):
         train(gymnasium.make("CartPole-v1"), episodes=1, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)
+
+
+# -- CartPole-v1 with the default discretisation -------------------------------------------
+def cartpole_run(config, seed, episodes=None):
+    env = make(config.env, bins=config.bins, low=config.low, high=config.high)
+    return env, train(env, config, seed, episodes=episodes or config.episodes)
+
+
+def test_default_recipe_balances_the_pole_greedily():
+    """The headline claim: the CartPole-v1 recipe, one fixed seed, a greedy 475+."""
+    env, result = cartpole_run(default_config("CartPole-v1"), seed=0)
+    returns = evaluate(greedy_policy(result.q), env, 20, seed=10_000)
+    assert result.q.shape == (1, 1, 6, 3, 2)
+    assert returns.mean() >= 475, f"greedy evaluation {returns.mean():.1f} < 475"
+
+
+def episodes_to_reach(returns, level, window=50):
+    mean = moving_mean(returns, window)
+    hits = np.flatnonzero(mean >= level)
+    return int(hits[0]) + 1 if hits.size else len(returns) + 1
+
+
+@pytest.mark.slow
+def test_coarse_bins_learn_faster_than_bins_on_the_cart_too():
+    # Ignoring the cart, (1, 1, 6, 6) has 36 cells; binning x and x_dot as well,
+    # (3, 3, 6, 6) has 324, each visited 9x less often. Measured on seeds 0-3: the coarse
+    # table reaches a 50-episode mean of 150 in 129-148 episodes, the fine one in 163-183.
+    # (Splitting only the pole finer, 12 x 12, did *not* slow learning with this schedule.)
+    coarse = default_config("CartPole-v1")
+    coarse.bins = [1, 1, 6, 6]
+    fine = default_config("CartPole-v1")
+    fine.bins, fine.low, fine.high = ([3, 3, 6, 6], [-2.4, -1.0, -0.2095, -0.8727],
+                                      [2.4, 1.0, 0.2095, 0.8727])
+    for seed in (0, 1):
+        fast = episodes_to_reach(cartpole_run(coarse, seed, episodes=250)[1].returns, 150)
+        slow = episodes_to_reach(cartpole_run(fine, seed, episodes=250)[1].returns, 150)
+        assert fast < slow, f"seed {seed}: coarse took {fast} episodes, fine {slow}"
+
+
+def test_moving_mean_hand_worked():
+    np.testing.assert_allclose(moving_mean([1, 2, 3, 4], window=2), [1, 1.5, 2.5, 3.5])
+
+
+# -- Issue 14: SARSA, Expected SARSA and Double Q-learning through the same loop ---------------
+# A two-state world whose every transition the env itself logs, so each update of `train`
+# can be worked by hand from what actually happened (the actions, the coin flips seen in
+# which table moved) with plain-float formulas that share no code with qlearn.bellman.
+
+import gymnasium  # noqa: E402
+
+A, B = 0, 1
+R_A = (0.0, -0.5)          # from A, either action leads to B with this reward
+
+
+class TwoStates(gymnasium.Env):
+    """A -> B (reward R_A[a]); from B, action 0 *terminates* (+1) and action 1 is
+    *truncated* (+0.5, next observation A: a time limit, so its target bootstraps)."""
+
+    observation_space = gymnasium.spaces.Discrete(2)
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def __init__(self):
+        self.log, self.s = [], A                # (s, a, r, s_next, terminated, truncated)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = A
+        return A, {}
+
+    def step(self, a):
+        if self.s == A:
+            step = (A, a, R_A[a], B, False, False)
+        else:
+            step = (B, a, 1.0, A, True, False) if a == 0 else (B, a, 0.5, A, False, True)
+        self.log.append(step)
+        self.s = step[3]
+        return step[3], step[2], step[4], step[5], {}
+
+
+ALPHA, GAMMA, EPS = 0.5, 0.9, 0.6
+
+
+def by_hand(algorithm, log, snapshots):
+    """The table each algorithm must hold after the logged steps, updated with scalars:
+    Q(s, a) += alpha * (r + gamma * (1 - terminated) * v_next - Q(s, a))."""
+    q = [[0.0, 0.0], [0.0, 0.0]]
+    q2 = [[0.0, 0.0], [0.0, 0.0]]
+    for t, (s, a, r, s_next, terminated, truncated) in enumerate(log):
+        learn, other = q, q2
+        if terminated:
+            v_next = 0.0
+        elif algorithm == "q_learning":
+            v_next = max(q[s_next])
+        elif algorithm == "sarsa":
+            if not truncated:                   # the action actually taken next
+                v_next = q[s_next][log[t + 1][1]]
+            else:                               # a' was drawn but the episode ended: either
+                candidates = [r + GAMMA * q[s_next][b] for b in (0, 1)]
+                done = snapshots[t][s][a]
+                target = min(candidates, key=lambda y: abs(q[s][a] + ALPHA * (y - q[s][a]) - done))
+                v_next = (target - r) / GAMMA
+        elif algorithm == "expected_sarsa":
+            best = [b for b in (0, 1) if q[s_next][b] == max(q[s_next])]
+            pi = [EPS / 2 + (1 - EPS) * (b in best) / len(best) for b in (0, 1)]
+            v_next = pi[0] * q[s_next][0] + pi[1] * q[s_next][1]
+        if algorithm == "double_q_learning":
+            # which table learned: the one whose entry moved (q1 is what callback sees)
+            if snapshots[t][s][a] == q[s][a]:
+                learn, other = q2, q
+            pick = 0 if learn[s_next][0] >= learn[s_next][1] else 1
+            v_next = 0.0 if terminated else other[s_next][pick]
+        learn[s][a] += ALPHA * (r + GAMMA * v_next - learn[s][a])
+    return np.array(q), np.array(q2)
+
+
+@pytest.mark.parametrize("algorithm", ["q_learning", "sarsa", "expected_sarsa",
+                                       "double_q_learning"])
+def test_each_algorithm_step_matches_the_hand_worked_update(algorithm):
+    env, snapshots = TwoStates(), []
+    result = train(env, episodes=8, algorithm=algorithm, alpha=ALPHA, gamma=GAMMA,
+                   epsilon=EPS, seed=2, callback=lambda n, q: snapshots.append(q.tolist()))
+    kinds = {(s, term, trunc) for s, _, _, _, term, trunc in env.log}
+    assert kinds == {(A, False, False), (B, True, False), (B, False, True)}, \
+        f"seed 2 must cover a plain, a terminated and a truncated step; got {kinds}"
+    q, q2 = by_hand(algorithm, env.log, snapshots)
+    if algorithm == "double_q_learning":
+        q1_mine, q2_mine = result.tables
+        np.testing.assert_allclose(q1_mine, q, err_msg="q1: mine vs by hand")
+        np.testing.assert_allclose(q2_mine, q2, err_msg="q2: mine vs by hand")
+        np.testing.assert_allclose(result.q, (q + q2) / 2, err_msg="result.q is the average")
+        assert q.any() and q2.any(), "both tables must have learned in this run"
+    else:
+        np.testing.assert_allclose(result.q, q, err_msg=f"{algorithm}: mine vs by hand")
+

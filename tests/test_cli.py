@@ -66,9 +66,15 @@ def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_r
         config = json.loads((run / "config.json").read_text())
         # the line printed at the end is the number in metrics.json ...
         line = next(x for x in out.splitlines() if x.startswith("greedy evaluation"))
+        optimum = metrics.get("eval_optimal_mean_return")       # envs with a model
         assert line == (f"greedy evaluation over {config['eval_episodes']} episodes: "
                         f"{metrics['eval_mean_return']:.2f} +- "
-                        f"{metrics['eval_std_return']:.2f}"), (line, metrics)
+                        f"{metrics['eval_std_return']:.2f}"
+                        + ("" if optimum is None else f"; optimal {optimum:.2f} (value "
+                           "iteration's policy on the same seeds)")), (line, metrics)
+        # RobotArm has a model: its optimum is value iteration's, -32.387 worked in
+        # tests/test_plots.py
+        assert config["algo"] == "dqn" or optimum == pytest.approx(-32.387, abs=1e-3)
         # ... which is what the saved agent scores on the seeds the run says it used
         returns, _, seed = experiment.evaluate_run(run, config["eval_episodes"])
         assert seed == config["seed"] + 10_000 and metrics["eval_episodes"] == len(returns)

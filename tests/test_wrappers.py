@@ -41,7 +41,22 @@ def test_space_is_multidiscrete_bins_and_obs_belong_to_it():
 def test_one_bin_dimension_is_ignored_even_with_infinite_bounds():
     env = DiscretizeObservation(gym.make("CartPole-v1"), (1, 1, 2, 2),
                                 (-np.inf, -np.inf, -0.2, -1), (np.inf, np.inf, 0.2, 1))
-    assert env.observation(np.array([1e9, -1e9, 0.1, -0.5]))[:2].tolist() == [0, 0]
+    for x in (1e9, -1e9, 0.0, 1.0, -1.0):
+        assert env.observation(np.array([x, x, 0.1, -0.5])).tolist() == [0, 0, 1, 0], x
+
+
+def test_only_a_flat_box_can_be_discretized():
+    grid = RobotArmEnv()
+    with pytest.raises(ValueError, match=r"^DiscretizeObservation needs a 1-D Box observation; "
+                                         r"got MultiDiscrete"):
+        DiscretizeObservation(grid, [2, 2], [0, 0], [1, 1])
+
+    class Image(gym.Env):
+        observation_space = spaces.Box(0, 1, (2, 2))
+        action_space = spaces.Discrete(2)
+
+    with pytest.raises(ValueError, match=r"needs a 1-D Box observation; got Box"):
+        DiscretizeObservation(Image(), [2, 2], [0, 0], [1, 1])
 
 
 @pytest.mark.parametrize("bins, low, high, fragment", [
@@ -49,7 +64,9 @@ def test_one_bin_dimension_is_ignored_even_with_infinite_bounds():
     ((1, 1, 0, 3), (0,) * 4, (1,) * 4, "must be positive whole numbers"),
     ((1, 1, 6, 3), (0, 0, 0.2, -1), (0, 0, 0.2, 1), "dimension 2: low=0.2 and high=0.2"),
     ((1, 1, 6, 3), (0, 0, 0.3, -1), (0, 0, 0.2, 1), "low < high"),
-    ((1, 1, 6, 3), (0, 0, -0.2), (0, 0, 0.2, 1), "low=.* has 3 entries"),
+    ((1, 1, 6, 3), (0, 0, -0.2), (0, 0, 0.2, 1),
+     r"^low=\[0.0, 0.0, -0.2\] has 3 entries; the observation has 4 dimensions$"),
+    ((1, 1, 6, 3), (0, 0, -0.2, -1), (0, 0.2, 1), r"^high=\[0.0, 0.2, 1.0\] has 3 entries"),
 ])
 def test_bad_bins_or_bounds_name_the_value(bins, low, high, fragment):
     with pytest.raises(ValueError, match=fragment):
@@ -61,6 +78,17 @@ def test_one_hot_grid_cells():
     obs, _ = env.reset(seed=0, options={"start": (1, 1)})
     assert obs.shape == (6,) and obs[1 * 2 + 1] == 1.0 and obs.sum() == 1.0
     assert env.observation_space.contains(obs)
+    assert env.observation_space == spaces.Box(0.0, 1.0, (6,), np.float32)
+
+
+def test_one_hot_of_a_discrete_observation():
+    class Chain(gym.Env):
+        observation_space = spaces.Discrete(5)
+        action_space = spaces.Discrete(2)
+
+    env = OneHotObservation(Chain())
+    assert env.observation_space == spaces.Box(0.0, 1.0, (5,), np.float32)
+    np.testing.assert_array_equal(env.observation(3), [0, 0, 0, 1, 0])
 
 
 # -- qlearn/envs/make.py: gymnasium.make with errors a learner can act on ----------------------

@@ -203,7 +203,7 @@ def test_a_table_of_exactly_the_memory_limit_is_allowed():
     (spaces.Discrete(5, start=1), spaces.Discrete(2), "starting at 0"),
     (spaces.MultiDiscrete([3, 3], start=[1, 0]), spaces.Discrete(2), "starting at 0"),
     (spaces.Tuple((spaces.Discrete(2), spaces.Box(0, 1, (1,)))), spaces.Discrete(2),
-     "DiscretizeObservation"),
+     r"Wrap a Box observation with qlearn.envs.DiscretizeObservation \(--bins\)$"),
     (spaces.MultiDiscrete([1000, 1000, 1000]), spaces.Discrete(2),
      r"would need 32.0 GB of memory; use fewer bins"),
     (spaces.MultiDiscrete([10 ** 7] * 3), spaces.Discrete(2),      # past int64: no overflow

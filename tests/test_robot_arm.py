@@ -67,6 +67,24 @@ def test_random_start_is_uniform_over_non_target_cells_and_seeded():
     assert a == b
 
 
+def test_random_start_skips_a_target_off_the_diagonal():
+    # The non-target cells are numbered x * height + y with the target's number skipped;
+    # a target with x != y checks that numbering.
+    for target in ((0, 1), (2, 0), (1, 0)):
+        env = RobotArmEnv(width=3, height=2, target=target, start=None)
+        env.reset(seed=1)
+        starts = [env.reset()[0] for _ in range(600)]
+        cells = {tuple(int(i) for i in s) for s in starts}
+        assert target not in cells and len(cells) == 5, (target, cells)
+        assert all(s.dtype == np.int64 for s in starts)
+
+
+def test_default_arguments_are_the_documented_ones():
+    env = RobotArmEnv()
+    assert (env.width, env.height, env.max_steps) == (10, 10, 100)
+    assert tuple(env.target) == (5, 5) and tuple(env.start) == (0, 0)
+
+
 def test_reset_option_start():
     env = RobotArmEnv(start=None)
     obs, _ = env.reset(seed=0, options={"start": (7, 2)})
@@ -115,10 +133,27 @@ def test_ansi_render_draws_arm_and_target():
     ({"start": (5, 5)}, "start=(5, 5) is the target"),
     ({"width": 1, "height": 1, "target": (0, 0)}, "no room"),
     ({"render_mode": "human"}, "render_mode='human'"),
+    ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid; x must be in [0, 9] and y in "
+                          "[0, 9]$"),
+    ({"width": 4, "height": 3, "target": (0, 3)}, "target=(0, 3) is off the 4x3 grid; x must "
+                                                  "be in [0, 3] and y in [0, 2]$"),
+    ({"start": (1.5, 2)}, "^start=(1.5, 2) must be a pair of integers (x, y)$"),
+    ({"start": (1, 2, 3)}, "^start=(1, 2, 3) must be a pair of integers"),
+    ({"start": (5, 5)}, "^start=(5, 5) is the target; the arm must start somewhere else$"),
 ])
 def test_bad_arguments_name_the_value(kwargs, fragment):
-    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(")", r"\)")):
+    pattern = fragment.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[") \
+        .replace("]", r"\]").replace(".", r"\.")
+    with pytest.raises(ValueError, match=pattern):
         RobotArmEnv(**kwargs)
+
+
+def test_a_bad_start_in_reset_options_is_named_as_the_start():
+    env = RobotArmEnv()
+    with pytest.raises(ValueError, match=r"^start=\(5, 5\) is the target"):
+        env.reset(options={"start": (5, 5)})
+    with pytest.raises(ValueError, match=r"^start=\(0, 10\) is off the 10x10 grid"):
+        env.reset(options={"start": (0, 10)})
 
 
 def test_bad_action_names_valid_actions():

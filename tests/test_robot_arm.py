@@ -168,16 +168,16 @@ def test_rgb_render_paints_the_documented_picture():
     # 24-pixel cells on a 245 background with 200 grid lines every 24 pixels; y grows
     # upward, so cell (x, y) is image rows (H - 1 - y) * 24 ...; the target (2, 1) is a
     # green square 2 pixels in from its cell's edges, the arm (0, 0) a red one 6 pixels in.
-    env = RobotArmEnv(width=3, height=2, target=(2, 1), start=(0, 0), render_mode="rgb_array")
+    env = RobotArmEnv(width=3, height=3, target=(2, 1), start=(0, 0), render_mode="rgb_array")
     env.reset(seed=0)
-    expected = np.full((48, 72, 3), 245, np.uint8)
+    expected = np.full((72, 72, 3), 245, np.uint8)
     expected[::24, :] = 200
     expected[:, ::24] = 200
-    expected[0 + 2:24 - 2, 48 + 2:72 - 2] = (60, 170, 75)
-    expected[24 + 6:48 - 6, 0 + 6:24 - 6] = (215, 50, 40)
+    expected[24 + 2:48 - 2, 48 + 2:72 - 2] = (60, 170, 75)        # target: image row 1
+    expected[48 + 6:72 - 6, 0 + 6:24 - 6] = (215, 50, 40)         # arm: image row 2
     image = env.render()
     assert image.dtype == np.uint8
     np.testing.assert_array_equal(image, expected)
     env.step(0)                                                     # up to (0, 1)
     moved = env.render()
-    np.testing.assert_array_equal(moved[6:18, 6:18], np.full((12, 12, 3), (215, 50, 40)))
+    np.testing.assert_array_equal(moved[30:42, 6:18], np.full((12, 12, 3), (215, 50, 40)))

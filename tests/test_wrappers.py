@@ -107,7 +107,8 @@ def test_make_passes_kwargs_and_render_mode_and_wraps_with_bins():
 
 def test_make_names_an_unknown_id_or_a_bad_keyword():
     from qlearn.envs import make
-    with pytest.raises(ValueError, match=r"^unknown env id 'NoSuchEnv-v0': .*[^.]\. Examples: "
+    with pytest.raises(ValueError, match=r"^unknown env id 'NoSuchEnv-v0': .*NoSuchEnv.*[^.]\. "
+                                         r"Examples: "
                                          r"CartPole-v1, Acrobot-v1, qlearn/RobotArm-v0$"):
         make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match=r"^env 'qlearn/RobotArm-v0' does not take "

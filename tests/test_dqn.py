@@ -367,3 +367,46 @@ def test_updates_clip_the_global_gradient_norm():
     np.testing.assert_allclose(grads[1e-3], raw * 1e-3 / norm, rtol=1e-4)
     assert np.linalg.norm(grads[1e-3]) == pytest.approx(1e-3, rel=1e-4)
     np.testing.assert_array_equal(grads[1e9], raw)           # under the limit: untouched
+
+
+def test_the_agent_is_built_from_its_config():
+    agent = make_agent(lr="linear(0.01, 0.001, 100)", loss="mse")
+    assert agent.optimizer.lr == 0.01                            # the schedule at step 0
+    assert make_agent().optimizer.lr == pytest.approx(2.3e-3)
+    # mse: the loss of an update is mean (Q(s, a) - y)^2, whatever the TD errors' size
+    rng = np.random.default_rng(8)
+    batch = make_batch(rng, n=16)._replace(reward=np.full(16, 50.0, np.float32))
+    q_sa = manual_forward(agent.online.params, batch.obs)[np.arange(16), batch.action]
+    loss, td = agent.update(batch)
+    assert loss == pytest.approx(np.mean(td ** 2), rel=1e-5) and np.abs(td).min() > 10
+    np.testing.assert_allclose(td, agent.targets(batch) - q_sa, rtol=1e-5)
+    assert agent.q_values(np.zeros((2, 4))).dtype == np.float32
+
+
+def test_a_dueling_agent_has_a_dueling_target_network():
+    agent = make_agent(dueling=True)
+    assert agent.target.param_names() == agent.online.param_names()
+    obs = np.random.default_rng(0).normal(size=(5, 4)).astype(np.float32)
+    np.testing.assert_array_equal(agent.target.predict(obs), agent.online.predict(obs))
+
+
+def test_polyak_sync_moves_the_target_by_tau():
+    agent = make_agent(tau=0.1)
+    rng = np.random.default_rng(9)
+    for p in agent.online.params:
+        p += rng.normal(size=p.shape).astype(p.dtype)
+    before = [t.copy() for t in agent.target.params]
+    agent.sync_target()
+    for t, b, o in zip(agent.target.params, before, agent.online.params):
+        np.testing.assert_allclose(t, 0.9 * b + 0.1 * o, rtol=1e-5, atol=1e-6)
+
+
+def test_greedy_acting_draws_nothing_and_epsilon_explores_at_its_rate():
+    agent = make_agent()
+    obs = np.ones(4, np.float32)
+    greedy = int(agent.q_values(obs[None])[0].argmax())
+    before = agent.rng.bit_generator.state
+    assert agent.act(obs, 0.0) == greedy and agent.rng.bit_generator.state == before
+    picks = np.array([agent.act(obs, 0.3) for _ in range(4000)])
+    # greedy with probability 1 - 0.3 + 0.3 / 2 = 0.85
+    assert abs(np.mean(picks == greedy) - 0.85) < 0.025, np.mean(picks == greedy)

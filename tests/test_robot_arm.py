@@ -67,6 +67,24 @@ def test_random_start_is_uniform_over_non_target_cells_and_seeded():
     assert a == b
 
 
+def test_random_start_skips_a_target_off_the_diagonal():
+    # The non-target cells are numbered x * height + y with the target's number skipped;
+    # a target with x != y checks that numbering.
+    for target in ((0, 1), (2, 0), (1, 0)):
+        env = RobotArmEnv(width=3, height=2, target=target, start=None)
+        env.reset(seed=1)
+        starts = [env.reset()[0] for _ in range(600)]
+        cells = {tuple(int(i) for i in s) for s in starts}
+        assert target not in cells and len(cells) == 5, (target, cells)
+        assert all(s.dtype == np.int64 for s in starts)
+
+
+def test_default_arguments_are_the_documented_ones():
+    env = RobotArmEnv()
+    assert (env.width, env.height, env.max_steps) == (10, 10, 100)
+    assert tuple(env.target) == (5, 5) and tuple(env.start) == (0, 0)
+
+
 def test_reset_option_start():
     env = RobotArmEnv(start=None)
     obs, _ = env.reset(seed=0, options={"start": (7, 2)})
@@ -115,14 +133,51 @@ def test_ansi_render_draws_arm_and_target():
     ({"start": (5, 5)}, "start=(5, 5) is the target"),
     ({"width": 1, "height": 1, "target": (0, 0)}, "no room"),
     ({"render_mode": "human"}, "render_mode='human'"),
+    ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid; x must be in [0, 9] and y in "
+                          "[0, 9]$"),
+    ({"width": 4, "height": 3, "target": (0, 3)}, "target=(0, 3) is off the 4x3 grid; x must "
+                                                  "be in [0, 3] and y in [0, 2]$"),
+    ({"start": (1.5, 2)}, "^start=(1.5, 2) must be a pair of integers (x, y)$"),
+    ({"start": (1, 2, 3)}, "^start=(1, 2, 3) must be a pair of integers"),
+    ({"start": (5, 5)}, "^start=(5, 5) is the target; the arm must start somewhere else$"),
 ])
 def test_bad_arguments_name_the_value(kwargs, fragment):
-    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(")", r"\)")):
+    pattern = fragment.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[") \
+        .replace("]", r"\]").replace(".", r"\.")
+    with pytest.raises(ValueError, match=pattern):
         RobotArmEnv(**kwargs)
+
+
+def test_a_bad_start_in_reset_options_is_named_as_the_start():
+    env = RobotArmEnv()
+    with pytest.raises(ValueError, match=r"^start=\(5, 5\) is the target"):
+        env.reset(options={"start": (5, 5)})
+    with pytest.raises(ValueError, match=r"^start=\(0, 10\) is off the 10x10 grid"):
+        env.reset(options={"start": (0, 10)})
 
 
 def test_bad_action_names_valid_actions():
     env = RobotArmEnv()
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="action=4"):
+    with pytest.raises(ValueError, match=r"^action=4; valid actions are 0 \(up\), 1 \(right\), "
+                                         r"2 \(down\), 3 \(left\)$"):
         env.step(4)
+
+
+def test_rgb_render_paints_the_documented_picture():
+    # 24-pixel cells on a 245 background with 200 grid lines every 24 pixels; y grows
+    # upward, so cell (x, y) is image rows (H - 1 - y) * 24 ...; the target (2, 1) is a
+    # green square 2 pixels in from its cell's edges, the arm (0, 0) a red one 6 pixels in.
+    env = RobotArmEnv(width=3, height=3, target=(2, 1), start=(0, 0), render_mode="rgb_array")
+    env.reset(seed=0)
+    expected = np.full((72, 72, 3), 245, np.uint8)
+    expected[::24, :] = 200
+    expected[:, ::24] = 200
+    expected[24 + 2:48 - 2, 48 + 2:72 - 2] = (60, 170, 75)        # target: image row 1
+    expected[48 + 6:72 - 6, 0 + 6:24 - 6] = (215, 50, 40)         # arm: image row 2
+    image = env.render()
+    assert image.dtype == np.uint8
+    np.testing.assert_array_equal(image, expected)
+    env.step(0)                                                     # up to (0, 1)
+    moved = env.render()
+    np.testing.assert_array_equal(moved[30:42, 6:18], np.full((12, 12, 3), (215, 50, 40)))

@@ -24,10 +24,19 @@ from qlearn.rollout import evaluate
 
 STEPS, EVAL_EVERY = 50_000, 2_500
 # rl-baselines3-zoo, hyperparams/dqn.yml, CartPole-v1
-SB3_ZOO = dict(learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
-               gamma=0.99, target_update_interval=10, train_freq=256, gradient_steps=128,
-               exploration_fraction=0.16, exploration_final_eps=0.04,
-               policy_kwargs=dict(net_arch=[256, 256]))
+SB3_ZOO = dict(
+    learning_rate=2.3e-3,
+    batch_size=64,
+    buffer_size=100_000,
+    learning_starts=1000,
+    gamma=0.99,
+    target_update_interval=10,
+    train_freq=256,
+    gradient_steps=128,
+    exploration_fraction=0.16,
+    exploration_final_eps=0.04,
+    policy_kwargs=dict(net_arch=[256, 256]),
+)
 
 
 class PeriodicEval:
@@ -50,17 +59,22 @@ class PeriodicEval:
 def run_qlearn(seed):
     probe = PeriodicEval(seed)
     t0 = time.perf_counter()
-    result = train(gym.make("CartPole-v1"), DQNConfig(steps=STEPS), seed,
-                   callback=lambda step, agent: probe(step, lambda o: agent.act(o, 0.0)))
+    result = train(
+        gym.make("CartPole-v1"),
+        DQNConfig(steps=STEPS),
+        seed,
+        callback=lambda step, agent: probe(step, lambda o: agent.act(o, 0.0)),
+    )
     wall = time.perf_counter() - t0 - probe.seconds
     t0 = time.perf_counter()
-    returns = evaluate(lambda o: result.agent.act(o, 0.0), gym.make("CartPole-v1"), 100,
-                       seed=10_000 + seed)
+    returns = evaluate(
+        lambda o: result.agent.act(o, 0.0), gym.make("CartPole-v1"), 100, seed=10_000 + seed
+    )
     EVAL_COST.append((time.perf_counter() - t0, env_only_seconds(int(returns.sum()))))
     return returns.mean(), probe.first_475, wall
 
 
-EVAL_COST = []          # (seconds of qlearn's final greedy evaluation, of its env steps alone)
+EVAL_COST = []  # (seconds of qlearn's final greedy evaluation, of its env steps alone)
 
 
 def env_only_seconds(steps):
@@ -83,17 +97,21 @@ def run_sb3(seed):
 
     class Probe(BaseCallback):
         def _on_step(self):
-            probe(self.num_timesteps,
-                  lambda o: int(self.model.predict(o, deterministic=True)[0]))
+            probe(self.num_timesteps, lambda o: int(self.model.predict(o, deterministic=True)[0]))
             return True
 
-    model = DQN("MlpPolicy", gym.make("CartPole-v1"), seed=seed, device="cpu", verbose=0,
-                **SB3_ZOO)
+    model = DQN(
+        "MlpPolicy", gym.make("CartPole-v1"), seed=seed, device="cpu", verbose=0, **SB3_ZOO
+    )
     t0 = time.perf_counter()
     model.learn(total_timesteps=STEPS, callback=Probe())
     wall = time.perf_counter() - t0 - probe.seconds
-    final = evaluate(lambda o: int(model.predict(o, deterministic=True)[0]),
-                     gym.make("CartPole-v1"), 100, seed=10_000 + seed).mean()
+    final = evaluate(
+        lambda o: int(model.predict(o, deterministic=True)[0]),
+        gym.make("CartPole-v1"),
+        100,
+        seed=10_000 + seed,
+    ).mean()
     return final, probe.first_475, wall
 
 
@@ -107,38 +125,55 @@ def main():
         try:
             import stable_baselines3
             import torch
+
             torch.set_num_threads(1)
             sides["sb3"] = run_sb3
-            versions = f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}"
+            versions = (
+                f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}"
+            )
         except ImportError:
             versions = "stable-baselines3 not installed"
     else:
         versions = "SB3 skipped"
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores; numpy {np.__version__}; "
-          f"{versions}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores; numpy {np.__version__}; "
+        f"{versions}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}"
+    )
     print(f"{STEPS} env steps per run; greedy eval: 100 episodes, seeds 10000+seed")
-    header = f"{'seed':>4} {'side':>7} {'final eval':>11} {'step->475':>10} {'steps/s':>8} {'wall s':>7}"
+    header = (
+        f"{'seed':>4} {'side':>7} {'final eval':>11} {'step->475':>10} {'steps/s':>8} "
+        f"{'wall s':>7}"
+    )
     print(header)
     rows = {name: [] for name in sides}
     for seed in range(args.seeds):
-        for name, run in sides.items():                    # alternate sides seed by seed
+        for name, run in sides.items():  # alternate sides seed by seed
             final, first, wall = run(seed)
             rows[name].append((final, first, wall))
-            print(f"{seed:4d} {name:>7} {final:11.1f} {first if first else 'never':>10} "
-                  f"{STEPS / wall:8.0f} {wall:7.2f}", flush=True)
+            print(
+                f"{seed:4d} {name:>7} {final:11.1f} {first if first else 'never':>10} "
+                f"{STEPS / wall:8.0f} {wall:7.2f}",
+                flush=True,
+            )
     print()
     for name, r in rows.items():
         finals = [f for f, _, _ in r]
         firsts = [f if f else np.inf for _, f, _ in r]
         walls = [w for _, _, w in r]
-        print(f"{name:>7}: {sum(f >= 475 for f in finals)}/{len(r)} seeds with final greedy "
-              f"eval >= 475; median final {np.median(finals):.1f}; median step->475 "
-              f"{np.median(firsts):.0f}; median wall {np.median(walls):.2f} s")
+        print(
+            f"{name:>7}: {sum(f >= 475 for f in finals)}/{len(r)} seeds with final greedy "
+            f"eval >= 475; median final {np.median(finals):.1f}; median step->475 "
+            f"{np.median(firsts):.0f}; median wall {np.median(walls):.2f} s"
+        )
     evals, envs = np.median(EVAL_COST, axis=0)
-    print(f"qlearn's greedy evaluation of 100 episodes: median {evals:.2f} s; the same number "
-          f"of env steps with no agent: {envs:.2f} s (ratio {evals / envs:.2f})")
+    print(
+        f"qlearn's greedy evaluation of 100 episodes: median {evals:.2f} s; the same number "
+        f"of env steps with no agent: {envs:.2f} s (ratio {evals / envs:.2f})"
+    )
     if "sb3" in rows:
-        ratio = np.median([w for *_, w in rows["sb3"]]) / np.median([w for *_, w in rows["qlearn"]])
+        ratio = np.median([w for *_, w in rows["sb3"]]) / np.median(
+            [w for *_, w in rows["qlearn"]]
+        )
         print(f"median wall time, SB3 / qlearn: {ratio:.1f}x")
 
 

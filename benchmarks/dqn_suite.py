@@ -31,26 +31,70 @@ EVAL_EPISODES, EVAL_SEED = 100, 10_000
 # env: (env steps, RL-Zoo's DQN settings: rl-baselines3-zoo, hyperparams/dqn.yml; the
 # LunarLander entry is RL-Zoo's LunarLander-v2 one, run on v3)
 SUITE = {
-    "CartPole-v1": (50_000, dict(
-        learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
-        gamma=0.99, target_update_interval=10, train_freq=256, gradient_steps=128,
-        exploration_fraction=0.16, exploration_final_eps=0.04,
-        policy_kwargs=dict(net_arch=[256, 256]))),
-    "Acrobot-v1": (100_000, dict(
-        learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
-        gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
-        exploration_fraction=0.12, exploration_final_eps=0.1,
-        policy_kwargs=dict(net_arch=[256, 256]))),
-    "MountainCar-v0": (120_000, dict(
-        learning_rate=4e-3, batch_size=128, buffer_size=10_000, learning_starts=1000,
-        gamma=0.98, target_update_interval=600, train_freq=16, gradient_steps=8,
-        exploration_fraction=0.2, exploration_final_eps=0.07,
-        policy_kwargs=dict(net_arch=[256, 256]))),
-    "LunarLander-v3": (100_000, dict(
-        learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
-        gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
-        exploration_fraction=0.12, exploration_final_eps=0.1,
-        policy_kwargs=dict(net_arch=[256, 256]))),
+    "CartPole-v1": (
+        50_000,
+        dict(
+            learning_rate=2.3e-3,
+            batch_size=64,
+            buffer_size=100_000,
+            learning_starts=1000,
+            gamma=0.99,
+            target_update_interval=10,
+            train_freq=256,
+            gradient_steps=128,
+            exploration_fraction=0.16,
+            exploration_final_eps=0.04,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
+    "Acrobot-v1": (
+        100_000,
+        dict(
+            learning_rate=6.3e-4,
+            batch_size=128,
+            buffer_size=50_000,
+            learning_starts=0,
+            gamma=0.99,
+            target_update_interval=250,
+            train_freq=4,
+            gradient_steps=-1,
+            exploration_fraction=0.12,
+            exploration_final_eps=0.1,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
+    "MountainCar-v0": (
+        120_000,
+        dict(
+            learning_rate=4e-3,
+            batch_size=128,
+            buffer_size=10_000,
+            learning_starts=1000,
+            gamma=0.98,
+            target_update_interval=600,
+            train_freq=16,
+            gradient_steps=8,
+            exploration_fraction=0.2,
+            exploration_final_eps=0.07,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
+    "LunarLander-v3": (
+        100_000,
+        dict(
+            learning_rate=6.3e-4,
+            batch_size=128,
+            buffer_size=50_000,
+            learning_starts=0,
+            gamma=0.99,
+            target_update_interval=250,
+            train_freq=4,
+            gradient_steps=-1,
+            exploration_fraction=0.12,
+            exploration_final_eps=0.1,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
 }
 
 
@@ -60,20 +104,27 @@ def run_qlearn(env_id, steps, seed):
     t0, c0 = time.perf_counter(), time.process_time()
     result = train(env, config, seed, steps=steps)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    score = evaluate(lambda o: result.agent.act(o, 0.0), make(env_id), EVAL_EPISODES,
-                     seed=EVAL_SEED + seed).mean()
+    score = evaluate(
+        lambda o: result.agent.act(o, 0.0), make(env_id), EVAL_EPISODES, seed=EVAL_SEED + seed
+    ).mean()
     return score, wall, cpu
 
 
 def run_sb3(env_id, steps, seed):
     from stable_baselines3 import DQN
-    model = DQN("MlpPolicy", gym.make(env_id), seed=seed, device="cpu", verbose=0,
-                **SUITE[env_id][1])
+
+    model = DQN(
+        "MlpPolicy", gym.make(env_id), seed=seed, device="cpu", verbose=0, **SUITE[env_id][1]
+    )
     t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=steps)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    score = evaluate(lambda o: int(model.predict(o, deterministic=True)[0]), gym.make(env_id),
-                     EVAL_EPISODES, seed=EVAL_SEED + seed).mean()
+    score = evaluate(
+        lambda o: int(model.predict(o, deterministic=True)[0]),
+        gym.make(env_id),
+        EVAL_EPISODES,
+        seed=EVAL_SEED + seed,
+    ).mean()
     return score, wall, cpu
 
 
@@ -89,11 +140,17 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--envs", nargs="+", default=list(SUITE), choices=list(SUITE))
     parser.add_argument("--seeds", default="0-4", help="qlearn's seeds [default: 0-4]")
-    parser.add_argument("--sb3-seeds", default=None,
-                        help="SB3's seeds [default: the same as --seeds]")
+    parser.add_argument(
+        "--sb3-seeds", default=None, help="SB3's seeds [default: the same as --seeds]"
+    )
     parser.add_argument("--no-sb3", action="store_true", help="run qlearn only")
-    parser.add_argument("--steps", nargs="*", default=[], metavar="ENV=STEPS",
-                        help="another budget for an env, e.g. LunarLander-v3=300000")
+    parser.add_argument(
+        "--steps",
+        nargs="*",
+        default=[],
+        metavar="ENV=STEPS",
+        help="another budget for an env, e.g. LunarLander-v3=300000",
+    )
     args = parser.parse_args()
     budgets = {env: SUITE[env][0] for env in args.envs}
     for item in args.steps:
@@ -107,14 +164,20 @@ def main():
     if sb3_seeds:
         import stable_baselines3
         import torch
+
         torch.set_num_threads(1)
         versions = f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}"
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores; numpy {np.__version__}; "
-          f"gymnasium {gym.__version__}; {versions}; "
-          f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores; numpy {np.__version__}; "
+        f"gymnasium {gym.__version__}; {versions}; "
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}"
+    )
     print(f"greedy eval: {EVAL_EPISODES} episodes from reset seed {EVAL_SEED} + seed")
-    print(f"{'env':>15} {'seed':>4} {'side':>7} {'score':>8} {'wall s':>8} {'cpu s':>8} "
-          f"{'steps/s':>8}", flush=True)
+    print(
+        f"{'env':>15} {'seed':>4} {'side':>7} {'score':>8} {'wall s':>8} {'cpu s':>8} "
+        f"{'steps/s':>8}",
+        flush=True,
+    )
     rows = {}
     for env_id in args.envs:
         for seed in sorted(set(seeds) | set(sb3_seeds)):
@@ -123,10 +186,15 @@ def main():
                     continue
                 score, wall, cpu = fn(env_id, budgets[env_id], seed)
                 rows.setdefault((env_id, side), []).append((score, wall, cpu))
-                print(f"{env_id:>15} {seed:4d} {side:>7} {score:8.1f} {wall:8.1f} {cpu:8.1f} "
-                      f"{budgets[env_id] / cpu:8.0f}", flush=True)
-    print("\n| env | steps | side | seeds | median score | worst score | median wall s | "
-          "median CPU s | env steps/s (CPU) | SB3 / qlearn (wall, CPU) |")
+                print(
+                    f"{env_id:>15} {seed:4d} {side:>7} {score:8.1f} {wall:8.1f} {cpu:8.1f} "
+                    f"{budgets[env_id] / cpu:8.0f}",
+                    flush=True,
+                )
+    print(
+        "\n| env | steps | side | seeds | median score | worst score | median wall s | "
+        "median CPU s | env steps/s (CPU) | SB3 / qlearn (wall, CPU) |"
+    )
     print("| --- " * 10 + "|")
     for env_id in args.envs:
         med = {}
@@ -136,12 +204,16 @@ def main():
                 continue
             scores, wall, cpu = np.array(r).T
             med[side] = np.median(wall), np.median(cpu)
-            ratio = (f"{med['sb3'][0] / med['qlearn'][0]:.1f}x, "
-                     f"{med['sb3'][1] / med['qlearn'][1]:.1f}x"
-                     if side == "sb3" and "qlearn" in med else "")
-            print(f"| {env_id} | {budgets[env_id]} | {side} | {len(r)} | "
-                  f"{np.median(scores):.1f} | {scores.min():.1f} | {med[side][0]:.1f} | "
-                  f"{med[side][1]:.1f} | {budgets[env_id] / med[side][1]:.0f} | {ratio} |")
+            ratio = (
+                f"{med['sb3'][0] / med['qlearn'][0]:.1f}x, {med['sb3'][1] / med['qlearn'][1]:.1f}x"
+                if side == "sb3" and "qlearn" in med
+                else ""
+            )
+            print(
+                f"| {env_id} | {budgets[env_id]} | {side} | {len(r)} | "
+                f"{np.median(scores):.1f} | {scores.min():.1f} | {med[side][0]:.1f} | "
+                f"{med[side][1]:.1f} | {budgets[env_id] / med[side][1]:.0f} | {ratio} |"
+            )
 
 
 if __name__ == "__main__":

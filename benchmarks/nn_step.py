@@ -46,16 +46,16 @@ def numpy_case(sizes, batch, rng):
     predict = getattr(net, "predict", net.forward)
 
     def update():
-        q = net.forward(x)                                  # (B, A)
-        _, dq_sa = mse_loss(q[rows, actions], target)       # (B,)
+        q = net.forward(x)  # (B, A)
+        _, dq_sa = mse_loss(q[rows, actions], target)  # (B,)
         dq = np.zeros_like(q)
-        dq[rows, actions] = dq_sa                           # only the taken actions
+        dq[rows, actions] = dq_sa  # only the taken actions
         net.backward(dq)
         clip_grad_norm(grads, MAX_NORM)
         opt.step(grads)
 
     def act():
-        return int(predict(obs).argmax())             # the method: np.argmax adds ~0.7 us
+        return int(predict(obs).argmax())  # the method: np.argmax adds ~0.7 us
 
     return update, act, floor_case(net, x)
 
@@ -70,9 +70,9 @@ def floor_case(net, x):
     d_acts[-1][...] = 0.01
 
     def floor():
-        for i, w in enumerate(weights):                     # forward: h_{i+1} = h_i @ W_i
+        for i, w in enumerate(weights):  # forward: h_{i+1} = h_i @ W_i
             np.matmul(acts[i], w, out=acts[i + 1])
-        for i in reversed(range(len(weights))):             # backward: dW_i, dh_i
+        for i in reversed(range(len(weights))):  # backward: dW_i, dh_i
             np.matmul(acts[i].T, d_acts[i + 1], out=d_weights[i])
             np.matmul(d_acts[i + 1], weights[i].T, out=d_acts[i])
 
@@ -81,6 +81,7 @@ def floor_case(net, x):
 
 def torch_case(sizes, batch, rng):
     import torch
+
     torch.manual_seed(0)
     layers = []
     for n_in, n_out in zip(sizes[:-2], sizes[1:-1]):
@@ -121,7 +122,7 @@ def medians(sides, reps, rounds, clock):
     """``{name: median us per call}``, the sides alternating inside every round."""
     times = {name: [] for name in sides}
     for fn in sides.values():
-        per_call_us(fn, max(reps // 10, 1), clock)          # warm up
+        per_call_us(fn, max(reps // 10, 1), clock)  # warm up
     for _ in range(rounds):
         for name, fn in sides.items():
             times[name].append(per_call_us(fn, reps, clock))
@@ -139,18 +140,24 @@ def main():
     clock = CLOCKS[args.clock]
     try:
         import torch
+
         torch.set_num_threads(args.threads)
         have_torch = f"torch {torch.__version__}, {args.threads} thread(s)"
     except ImportError:
         have_torch = None
     env = {k: os.environ.get(k, "unset") for k in ("OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE")}
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"numpy {np.__version__}, {', '.join(f'{k}={v}' for k, v in env.items())}; "
-          f"{have_torch or 'torch not installed'}")
-    print(f"median over {args.rounds} alternating rounds, microseconds per call "
-          f"({args.clock} time)")
-    print(f"{'case':30s} {'numpy':>8s} {'floor':>8s} {'numpy/floor':>12s} {'torch':>8s} "
-          f"{'torch/numpy':>12s}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+        f"numpy {np.__version__}, {', '.join(f'{k}={v}' for k, v in env.items())}; "
+        f"{have_torch or 'torch not installed'}"
+    )
+    print(
+        f"median over {args.rounds} alternating rounds, microseconds per call ({args.clock} time)"
+    )
+    print(
+        f"{'case':30s} {'numpy':>8s} {'floor':>8s} {'numpy/floor':>12s} {'torch':>8s} "
+        f"{'torch/numpy':>12s}"
+    )
     cases = [([4, h, h, 2], 64) for h in args.hidden] + [([4, 64, 64, 2], 128)]
     for sizes, batch in cases:
         rng = np.random.default_rng(0)
@@ -158,13 +165,15 @@ def main():
         sides = {"numpy": update, "floor": floor}
         if have_torch:
             sides["torch"] = torch_case(sizes, batch, rng)[0]
-        reps = max(10, args.reps * 64 * 64 // (sizes[1] * sizes[2]))   # ~same time per round
+        reps = max(10, args.reps * 64 * 64 // (sizes[1] * sizes[2]))  # ~same time per round
         med = medians(sides, reps, args.rounds, clock)
         label = f"update {'-'.join(map(str, sizes))} B={batch}"
         torch_us = med.get("torch", float("nan"))
         ratio = f"{torch_us / med['numpy']:11.2f}x" if have_torch else f"{'-':>12s}"
-        print(f"{label:30s} {med['numpy']:8.1f} {med['floor']:8.1f} "
-              f"{med['numpy'] / med['floor']:11.2f}x {torch_us:8.1f} {ratio}")
+        print(
+            f"{label:30s} {med['numpy']:8.1f} {med['floor']:8.1f} "
+            f"{med['numpy'] / med['floor']:11.2f}x {torch_us:8.1f} {ratio}"
+        )
     for hidden in (64, 256):
         sizes, rng = [4, hidden, hidden, 2], np.random.default_rng(0)
         sides = {"numpy": numpy_case(sizes, 64, rng)[1]}
@@ -173,8 +182,10 @@ def main():
         med = medians(sides, args.reps, args.rounds, clock)
         torch_us = med.get("torch", float("nan"))
         ratio = f"{torch_us / med['numpy']:11.2f}x" if have_torch else f"{'-':>12s}"
-        print(f"{'act (1 obs) ' + '-'.join(map(str, sizes)):30s} {med['numpy']:8.1f} "
-              f"{'':8s} {'':12s} {torch_us:8.1f} {ratio}")
+        print(
+            f"{'act (1 obs) ' + '-'.join(map(str, sizes)):30s} {med['numpy']:8.1f} "
+            f"{'':8s} {'':12s} {torch_us:8.1f} {ratio}"
+        )
 
 
 if __name__ == "__main__":

@@ -33,8 +33,10 @@ def main():
     args = parser.parse_args()
     config = default_config("CartPole-v1")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, numpy {np.__version__}")
-    print(f"recipe: bins {config.bins}, alpha {config.alpha}, epsilon {config.epsilon}, "
-          f"gamma {config.gamma}, {config.episodes} episodes")
+    print(
+        f"recipe: bins {config.bins}, alpha {config.alpha}, epsilon {config.epsilon}, "
+        f"gamma {config.gamma}, {config.episodes} episodes"
+    )
     print(f"{'seed':>4} {'ep->475':>8} {'greedy eval':>12} {'env steps':>10} {'seconds':>8}")
     rows, t_all = [], time.perf_counter()
     for seed in range(args.seeds):
@@ -45,14 +47,21 @@ def main():
         ev = evaluate(greedy_policy(result.q), env, 100, seed=10_000 + seed).mean()
         hit = first_reaching(result.returns, 475)
         rows.append((hit, ev, result.env_steps, seconds))
-        print(f"{seed:4d} {hit if hit else 'never':>8} {ev:12.1f} {result.env_steps:10d} "
-              f"{seconds:8.2f}", flush=True)
+        print(
+            f"{seed:4d} {hit if hit else 'never':>8} {ev:12.1f} {result.env_steps:10d} "
+            f"{seconds:8.2f}",
+            flush=True,
+        )
     hits = [h if h else np.inf for h, *_ in rows]
     evals = [e for _, e, *_ in rows]
-    print(f"{'med':>4} {np.median(hits):8.0f} {np.median(evals):12.1f} "
-          f"{np.median([r[2] for r in rows]):10.0f} {np.median([r[3] for r in rows]):8.2f}")
-    print(f"seeds with greedy eval >= 475: {sum(e >= 475 for e in evals)}/{len(rows)}; "
-          f"total wall {time.perf_counter() - t_all:.1f} s")
+    print(
+        f"{'med':>4} {np.median(hits):8.0f} {np.median(evals):12.1f} "
+        f"{np.median([r[2] for r in rows]):10.0f} {np.median([r[3] for r in rows]):8.2f}"
+    )
+    print(
+        f"seeds with greedy eval >= 475: {sum(e >= 475 for e in evals)}/{len(rows)}; "
+        f"total wall {time.perf_counter() - t_all:.1f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ TARGETS = {
     "FrozenLake8x8-v1": ({}, 0.08),
     "CliffWalking-v1": ({}, 0.0),
     "Taxi-v4": ({}, 0.3),
-    "Blackjack-v1": ({}, None),            # absolute: mean >= -0.06
+    "Blackjack-v1": ({}, None),  # absolute: mean >= -0.06
     "qlearn/RobotArm-v0": ({}, 0.0),
 }
 
@@ -60,8 +60,10 @@ def main():
     parser.add_argument("--envs", nargs="+", default=list(TARGETS), choices=list(TARGETS))
     parser.add_argument("--algorithm", default=None, help="override the recipe's algorithm")
     args = parser.parse_args()
-    print(f"{'env':20s} {'algorithm':18s} {'episodes':>8s} {'median':>8s} {'min':>8s} "
-          f"{'optimum':>8s} {'target':>14s} {'ok':>5s} {'seconds':>7s}")
+    print(
+        f"{'env':20s} {'algorithm':18s} {'episodes':>8s} {'median':>8s} {'min':>8s} "
+        f"{'optimum':>8s} {'target':>14s} {'ok':>5s} {'seconds':>7s}"
+    )
     for env_id in args.envs:
         rows = [measure(env_id, seed, args.algorithm) for seed in range(args.seeds)]
         learned, best, seconds = map(np.array, zip(*rows, strict=True))
@@ -71,10 +73,12 @@ def main():
         else:
             target, ok = f"opt - {tol:g}", learned - best >= -tol - 1e-9
         config = default_config(env_id)
-        print(f"{env_id:20s} {args.algorithm or config.algorithm:18s} {config.episodes:8d} "
-              f"{np.median(learned):8.3f} {learned.min():8.3f} {np.median(best):8.3f} "
-              f"{target:>14s} {ok.sum():2d}/{len(ok):<2d} {np.median(seconds):7.1f}",
-              flush=True)
+        print(
+            f"{env_id:20s} {args.algorithm or config.algorithm:18s} {config.episodes:8d} "
+            f"{np.median(learned):8.3f} {learned.min():8.3f} {np.median(best):8.3f} "
+            f"{target:>14s} {ok.sum():2d}/{len(ok):<2d} {np.median(seconds):7.1f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -53,8 +53,9 @@ by_hand_new = q[0, 1] + alpha * (by_hand_target - q[0, 1])
 print(f"by hand: target {by_hand_target:.2f}, new Q(0, 1) = {by_hand_new:.2f}")
 
 # Now the library does the same, in place, and returns the TD error:
-td_error = qlearn.q_update(q, 0, 1, reward=1.0, next_state=1, terminated=False,
-                           alpha=alpha, gamma=gamma)
+td_error = qlearn.q_update(
+    q, 0, 1, reward=1.0, next_state=1, terminated=False, alpha=alpha, gamma=gamma
+)
 print(f"qlearn.q_update: td_error {td_error:.2f}, Q(0, 1) = {q[0, 1]:.2f}")
 assert np.isclose(q[0, 1], by_hand_new) and np.isclose(td_error, 4.6)
 
@@ -89,7 +90,7 @@ assert np.isclose(truncated_target, 1.0 + gamma * 4.0)
 fig, ax = plt.subplots(figsize=(6, 3.5))
 steps = 12
 for a in (0.1, 0.5, 1.0):
-    table = np.zeros((2, 1))                          # state 1 is terminal: target = reward
+    table = np.zeros((2, 1))  # state 1 is terminal: target = reward
     values = []
     for _ in range(steps):
         qlearn.q_update(table, 0, 0, reward=1.0, next_state=1, terminated=True, alpha=a, gamma=0.9)

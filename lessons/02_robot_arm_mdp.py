@@ -37,9 +37,11 @@ from qlearn.teaching import show
 env = RobotArmEnv(width=10, height=10, target=(5, 5), start=(0, 0), render_mode="ansi")
 obs, info = env.reset(seed=0)
 print(env.render(), "\n")
-obs, reward, terminated, truncated, info = env.step(1)          # right
-print(f"after 'right': obs {obs}, reward {reward:.4f} = -sqrt(4^2 + 5^2) = "
-      f"{-np.hypot(4, 5):.4f}, terminated {terminated}")
+obs, reward, terminated, truncated, info = env.step(1)  # right
+print(
+    f"after 'right': obs {obs}, reward {reward:.4f} = -sqrt(4^2 + 5^2) = "
+    f"{-np.hypot(4, 5):.4f}, terminated {terminated}"
+)
 assert np.isclose(reward, -np.hypot(4, 5))
 
 # %% [markdown]
@@ -61,13 +63,13 @@ gamma = 0.9
 q = np.zeros(reward.shape)
 index = (next_state[..., 0], next_state[..., 1])
 changes = []
-for sweep in range(200):
-    q_new = qlearn.td_target(reward, q[index], terminated, gamma)     # all (s, a) at once
+for _sweep in range(200):
+    q_new = qlearn.td_target(reward, q[index], terminated, gamma)  # all (s, a) at once
     changes.append(np.max(np.abs(q_new - q)))
     q = q_new
     if changes[-1] < 1e-10:
         break
-print(f"converged after {sweep + 1} sweeps")
+print(f"converged after {len(changes)} sweeps")
 q_star = qlearn.value_iteration(env, gamma)
 assert np.allclose(q, q_star, atol=1e-9)
 

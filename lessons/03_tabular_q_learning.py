@@ -28,7 +28,7 @@ from qlearn.teaching import fast_mode, show
 
 EPISODES = 300 if fast_mode() else 3000
 gamma = 0.9
-env = RobotArmEnv(start=None)              # a random non-target start every episode
+env = RobotArmEnv(start=None)  # a random non-target start every episode
 q_star = qlearn.value_iteration(env, gamma)
 
 # %% [markdown]
@@ -45,7 +45,7 @@ def greedy_is_optimal(q):
     """Fraction of cells where the greedy action of q is an optimal action of Q*."""
     chosen = np.take_along_axis(q_star, q.argmax(-1)[..., None], -1)[..., 0]
     ok = np.isclose(chosen, q_star.max(-1))
-    ok[5, 5] = True                                       # the target: no decision there
+    ok[5, 5] = True  # the target: no decision there
     return ok.mean()
 
 
@@ -54,12 +54,15 @@ errors = {}
 for epsilon in (0.3, 1.0):
     errors[epsilon] = []
     for n in checkpoints:
-        result = qlearn.train(env, episodes=int(n), alpha=0.5, gamma=gamma, epsilon=epsilon,
-                              seed=0)
+        result = qlearn.train(
+            env, episodes=int(n), alpha=0.5, gamma=gamma, epsilon=epsilon, seed=0
+        )
         errors[epsilon].append(np.abs(result.q - q_star)[result.visits > 0].max())
-        print(f"epsilon {epsilon}: {n:5d} episodes, max |Q - Q*| on visited "
-              f"{errors[epsilon][-1]:8.4f}, greedy optimal in "
-              f"{100 * greedy_is_optimal(result.q):5.1f}% of cells")
+        print(
+            f"epsilon {epsilon}: {n:5d} episodes, max |Q - Q*| on visited "
+            f"{errors[epsilon][-1]:8.4f}, greedy optimal in "
+            f"{100 * greedy_is_optimal(result.q):5.1f}% of cells"
+        )
 
 # %% [markdown]
 # The random behaviour learns Q* *faster*: Q-learning is **off-policy**, it learns the
@@ -70,7 +73,7 @@ for epsilon in (0.3, 1.0):
 # "Optimal" means its discounted return from each start equals V*(start) = max_a Q*(start, a).
 
 # %%
-policy = qlearn.greedy_policy(result.q)            # the last run: epsilon = 1.0
+policy = qlearn.greedy_policy(result.q)  # the last run: epsilon = 1.0
 worst = 0.0
 for x, y in np.ndindex(10, 10):
     if (x, y) == (5, 5):

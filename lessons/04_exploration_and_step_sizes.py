@@ -37,20 +37,26 @@ env = RobotArmEnv(start=None)
 # %%
 eps_linear = schedules.parse("linear(1.0, 0.05, 200)")
 print(eps_linear, "->", [round(eps_linear(t), 3) for t in (0, 100, 200, 300)])
-assert np.isclose(eps_linear(100), 1.0 + 0.5 * (0.05 - 1.0))        # by hand: 0.525
+assert np.isclose(eps_linear(100), 1.0 + 0.5 * (0.05 - 1.0))  # by hand: 0.525
 
 # %% [markdown]
 # ## Compare epsilon settings on the same seeds
 # The measure is the *training* return: what the agent actually collects while exploring.
 
 # %%
-settings = {"epsilon = 0.01": 0.01, "epsilon = 0.1": 0.1, "epsilon = 0.5": 0.5,
-            "linear(1.0, 0.01, 100)": "linear(1.0, 0.01, 100)"}
+settings = {
+    "epsilon = 0.01": 0.01,
+    "epsilon = 0.1": 0.1,
+    "epsilon = 0.5": 0.5,
+    "linear(1.0, 0.01, 100)": "linear(1.0, 0.01, 100)",
+}
 eps_curves, final = {}, {}
 for label, epsilon in settings.items():
-    runs = [qlearn.train(env, episodes=EPISODES, alpha=0.5, gamma=0.9, epsilon=epsilon, seed=s)
-            for s in range(SEEDS)]
-    eps_curves[label] = np.array([moving_mean(r.returns, 20) for r in runs])   # (seeds, episodes)
+    runs = [
+        qlearn.train(env, episodes=EPISODES, alpha=0.5, gamma=0.9, epsilon=epsilon, seed=s)
+        for s in range(SEEDS)
+    ]
+    eps_curves[label] = np.array([moving_mean(r.returns, 20) for r in runs])  # (seeds, episodes)
     final[label] = eps_curves[label][:, -1].mean()
     print(f"{label:24s} mean return over the last 20 episodes: {final[label]:8.2f}")
 
@@ -66,11 +72,21 @@ for label, epsilon in settings.items():
 # %%
 alpha_curves = {}
 for alpha in (0.1, 0.5, 1.0):
-    alpha_curves[f"alpha = {alpha}"] = np.array([
-        moving_mean(qlearn.train(env, episodes=EPISODES, alpha=alpha, gamma=0.9,
-                                 epsilon=0.1, seed=s).returns, 20) for s in range(SEEDS)])
-    print(f"alpha = {alpha}: mean return over the last 20 episodes: "
-          f"{alpha_curves[f'alpha = {alpha}'][:, -1].mean():8.2f}")
+    alpha_curves[f"alpha = {alpha}"] = np.array(
+        [
+            moving_mean(
+                qlearn.train(
+                    env, episodes=EPISODES, alpha=alpha, gamma=0.9, epsilon=0.1, seed=s
+                ).returns,
+                20,
+            )
+            for s in range(SEEDS)
+        ]
+    )
+    print(
+        f"alpha = {alpha}: mean return over the last 20 episodes: "
+        f"{alpha_curves[f'alpha = {alpha}'][:, -1].mean():8.2f}"
+    )
 
 # %% [markdown]
 # Both comparisons side by side: the line is the mean over the seeds, the band runs from
@@ -78,12 +94,19 @@ for alpha in (0.1, 0.5, 1.0):
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
-for ax, curves, what in ((axes[0], eps_curves, "epsilon (alpha = 0.5)"),
-                         (axes[1], alpha_curves, "alpha (epsilon = 0.1)")):
+for ax, curves, what in (
+    (axes[0], eps_curves, "epsilon (alpha = 0.5)"),
+    (axes[1], alpha_curves, "alpha (epsilon = 0.1)"),
+):
     for label, runs in curves.items():
-        line, = ax.plot(np.arange(1, EPISODES + 1), runs.mean(0), label=label)
-        ax.fill_between(np.arange(1, EPISODES + 1), runs.min(0), runs.max(0), alpha=0.15,
-                        color=line.get_color())
+        (line,) = ax.plot(np.arange(1, EPISODES + 1), runs.mean(0), label=label)
+        ax.fill_between(
+            np.arange(1, EPISODES + 1),
+            runs.min(0),
+            runs.max(0),
+            alpha=0.15,
+            color=line.get_color(),
+        )
     ax.set(xlabel="episode", title=f"RobotArm: {what}, seeds 0-{SEEDS - 1}")
     ax.legend(loc="lower right")
     ax.grid(alpha=0.3)

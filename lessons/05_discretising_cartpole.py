@@ -30,8 +30,13 @@ from qlearn.tabular import default_config
 from qlearn.teaching import fast_mode, show
 
 config = default_config("CartPole-v1")
-print("the default recipe:", {k: getattr(config, k) for k in
-                              ("bins", "low", "high", "alpha", "epsilon", "gamma", "episodes")})
+print(
+    "the default recipe:",
+    {
+        k: getattr(config, k)
+        for k in ("bins", "low", "high", "alpha", "epsilon", "gamma", "episodes")
+    },
+)
 
 # %% [markdown]
 # ## Binning, checked by hand
@@ -44,7 +49,7 @@ env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
 print(env.observation_space)
 cell = env.observation(np.array([1.0, -0.3, 0.05, 2.0]))
 print("obs (1.0, -0.3, 0.05, 2.0) ->", cell)
-assert cell.tolist() == [0, 0, 3, 2]                     # theta_dot 2.0 clips into the top bin
+assert cell.tolist() == [0, 0, 3, 2]  # theta_dot 2.0 clips into the top bin
 
 # %% [markdown]
 # ## Train the default recipe
@@ -53,8 +58,9 @@ assert cell.tolist() == [0, 0, 3, 2]                     # theta_dot 2.0 clips i
 
 # %%
 episodes = 300 if fast_mode() else config.episodes
-result = qlearn.train(env, episodes=episodes, alpha=config.alpha, gamma=config.gamma,
-                      epsilon=config.epsilon, seed=0)
+result = qlearn.train(
+    env, episodes=episodes, alpha=config.alpha, gamma=config.gamma, epsilon=config.epsilon, seed=0
+)
 greedy = qlearn.evaluate(qlearn.greedy_policy(result.q), env, 20, seed=10_000)
 print(f"greedy evaluation over 20 episodes: {greedy.mean():.1f} (max possible 500)")
 assert greedy.mean() >= 475
@@ -76,6 +82,7 @@ show(fig, "05_cartpole_tabular.png")
 # cell is visited 9x less often and learning slows (tests/test_tabular_cartpole.py checks
 # this on two seeds). Splitting the *pole* finer, 12 x 12, did not slow learning here.
 
+
 # %%
 def episodes_to_reach(returns, level=150, window=50):
     """First episode at which the 50-episode mean return reaches ``level``."""
@@ -84,9 +91,12 @@ def episodes_to_reach(returns, level=150, window=50):
 
 
 coarse, fine = default_config("CartPole-v1"), default_config("CartPole-v1")
-coarse.bins = [1, 1, 6, 6]                                         # 36 cells
-fine.bins, fine.low, fine.high = ([3, 3, 6, 6], [-2.4, -1.0, -0.2095, -0.8727],
-                                  [2.4, 1.0, 0.2095, 0.8727])      # 324 cells
+coarse.bins = [1, 1, 6, 6]  # 36 cells
+fine.bins, fine.low, fine.high = (
+    [3, 3, 6, 6],
+    [-2.4, -1.0, -0.2095, -0.8727],
+    [2.4, 1.0, 0.2095, 0.8727],
+)  # 324 cells
 reached = {}
 for name, c in (("coarse (1,1,6,6)", coarse), ("fine (3,3,6,6)", fine)):
     e = make("CartPole-v1", bins=c.bins, low=c.low, high=c.high)

@@ -35,15 +35,18 @@ rng = np.random.default_rng(0)
 # ## Backprop written out by hand for a 3-4-2 network, float64
 
 # %%
-x = rng.normal(size=(5, 3))                                       # (B, D)
-dense1, relu, dense2 = (Dense(3, 4, rng=rng, dtype=np.float64), ReLU(),
-                        Dense(4, 2, rng=rng, dtype=np.float64))
+x = rng.normal(size=(5, 3))  # (B, D)
+dense1, relu, dense2 = (
+    Dense(3, 4, rng=rng, dtype=np.float64),
+    ReLU(),
+    Dense(4, 2, rng=rng, dtype=np.float64),
+)
 dense1.b[:] = 0.1 * rng.normal(size=4)
 target = rng.normal(size=(5, 2))
 
-h = x @ dense1.W + dense1.b                                        # (B, H)
+h = x @ dense1.W + dense1.b  # (B, H)
 a = np.maximum(h, 0)
-y = a @ dense2.W + dense2.b                                        # (B, A)
+y = a @ dense2.W + dense2.b  # (B, A)
 loss = np.mean((y - target) ** 2)
 dy = 2 * (y - target) / y.size
 dW2, db2, da = a.T @ dy, dy.sum(0), dy @ dense2.W.T
@@ -59,8 +62,13 @@ net = Sequential(dense1, relu, dense2)
 lib_loss, lib_dy = mse_loss(net.forward(x), target)
 lib_dx = net.backward(lib_dy)
 assert np.isclose(lib_loss, loss)
-for mine, lib in ((dW1, dense1.dW), (db1, dense1.db), (dW2, dense2.dW), (db2, dense2.db),
-                  (dx, lib_dx)):
+for mine, lib in (
+    (dW1, dense1.dW),
+    (db1, dense1.db),
+    (dW2, dense2.dW),
+    (db2, dense2.db),
+    (dx, lib_dx),
+):
     assert np.allclose(mine, lib)
 print("the hand-written backward and qlearn.nn agree on every gradient")
 
@@ -68,6 +76,7 @@ print("the hand-written backward and qlearn.nn agree on every gradient")
 # ## The proof: centred finite differences
 # `(L(w + eps) - L(w - eps)) / (2 eps)` for each weight, against the analytic gradient.
 # Relative error near 1e-10 means right; near 1e-2 means a bug.
+
 
 # %%
 def loss_of_params():
@@ -105,13 +114,13 @@ assert max(errs.values()) < 1e-6
 # `backward` differentiates.
 
 # %%
-W2 = big.params[2]                                                # (16, 16), layer 2's W
+W2 = big.params[2]  # (16, 16), layer 2's W
 assert np.shares_memory(W2, big.flat_params) and big.layers[2].W is W2
 before = W2[0, 0]
-big.flat_params[big.params[0].size + big.params[1].size] += 1.0   # W2 starts after W1, b1
-assert W2[0, 0] == before + 1.0                                   # the view saw the change
+big.flat_params[big.params[0].size + big.params[1].size] += 1.0  # W2 starts after W1, b1
+assert W2[0, 0] == before + 1.0  # the view saw the change
 x_big = rng.normal(size=(3, 4))
-assert np.array_equal(big.predict(x_big), big.forward(x_big))     # bit for bit
+assert np.array_equal(big.predict(x_big), big.forward(x_big))  # bit for bit
 print(f"{len(big.params)} parameter arrays, {big.flat_params.size} numbers in one vector")
 
 # %% [markdown]

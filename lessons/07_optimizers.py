@@ -47,10 +47,10 @@ for scale in (1e-3, 1.0, 1e3):
 # %%
 b1, b2, g = 0.9, 0.999, 1.0
 t = np.arange(1, 51)
-m = (1 - b1 ** t) * g                      # the closed form of the running averages for constant g
-v = (1 - b2 ** t) * g * g
+m = (1 - b1**t) * g  # the closed form of the running averages for constant g
+v = (1 - b2**t) * g * g
 uncorrected = m / np.sqrt(v)
-corrected = (m / (1 - b1 ** t)) / np.sqrt(v / (1 - b2 ** t))
+corrected = (m / (1 - b1**t)) / np.sqrt(v / (1 - b2**t))
 assert np.allclose(corrected, 1.0)
 
 # %% [markdown]
@@ -58,14 +58,17 @@ assert np.allclose(corrected, 1.0)
 # `f(p) = 0.5 * (100 p0^2 + p1^2)`: one direction 100x steeper. SGD's learning rate must
 # stay below 2/100 to stay stable, and then crawls along p1; Adam scales each coordinate.
 
+
 # %%
 def grad(p):
     return np.array([100.0, 1.0]) * p
 
 
 paths = {}
-for name, make in {"SGD lr=0.015": lambda p: SGD(p, lr=0.015),
-                   "Adam lr=0.05": lambda p: Adam(p, lr=0.05)}.items():
+for name, make in {
+    "SGD lr=0.015": lambda p: SGD(p, lr=0.015),
+    "Adam lr=0.05": lambda p: Adam(p, lr=0.05),
+}.items():
     p = [np.array([1.0, 1.0])]
     opt, path = make(p), [p[0].copy()]
     for _ in range(STEPS):

@@ -65,19 +65,25 @@ while terminal_slot is None or len(buffer) < 40:
     if terminated and terminal_slot is None:
         terminal_slot = slot
     obs = next_obs if not (terminated or truncated) else env.reset()[0]
-not_terminal = np.flatnonzero(buffer.terminated[:len(buffer)] == 0)
-rows = np.append(rng.choice(not_terminal, 3, replace=False), terminal_slot)    # (4,) slots
-batch = Batch(buffer.obs[rows], buffer.action[rows], buffer.reward[rows],
-              buffer.next_obs[rows], buffer.terminated[rows], rows)
+not_terminal = np.flatnonzero(buffer.terminated[: len(buffer)] == 0)
+rows = np.append(rng.choice(not_terminal, 3, replace=False), terminal_slot)  # (4,) slots
+batch = Batch(
+    buffer.obs[rows],
+    buffer.action[rows],
+    buffer.reward[rows],
+    buffer.next_obs[rows],
+    buffer.terminated[rows],
+    rows,
+)
 
-next_q = agent.target.forward(batch.next_obs)                  # (B, A) from the target net
+next_q = agent.target.forward(batch.next_obs)  # (B, A) from the target net
 y = batch.reward + config.gamma * (1 - batch.terminated) * next_q.max(axis=1)
 print(" r   terminated   max_a' Q_target(s', a')   y = r + 0.99 (1 - terminated) max")
 for r, done, best, target in zip(batch.reward, batch.terminated, next_q.max(axis=1), y):
     print(f"{r:3.0f}   {done:5.0f}        {best:12.4f}            {target:8.4f}")
-assert y[-1] == batch.reward[-1] == 1.0                       # terminal row: y is just r
+assert y[-1] == batch.reward[-1] == 1.0  # terminal row: y is just r
 assert np.allclose(y, qlearn.td_target(batch.reward, next_q, batch.terminated, config.gamma))
-assert np.allclose(y, agent.targets(batch))                    # what the agent trains on
+assert np.allclose(y, agent.targets(batch))  # what the agent trains on
 
 # %% [markdown]
 # The last row is the pole falling: nothing follows a terminal state, so its target is the
@@ -109,10 +115,12 @@ for t in range(5):
     completed += n_step.push(obs, t % 2, reward, next_obs, terminated, terminated or truncated)
     obs = next_obs
 s0, a0, R0, s3, done0, discount0 = completed[0]
-print(f"{len(completed)} transitions completed after 5 steps; the first: R = {R0:.4f} "
-      f"(= 1 + 0.99 + 0.99^2 = {1 + 0.99 + 0.99 ** 2:.4f}), discount {discount0:.6f} "
-      f"(= 0.99^3)")
-assert np.isclose(R0, 1 + 0.99 + 0.99 ** 2) and np.isclose(discount0, 0.99 ** 3)
+print(
+    f"{len(completed)} transitions completed after 5 steps; the first: R = {R0:.4f} "
+    f"(= 1 + 0.99 + 0.99^2 = {1 + 0.99 + 0.99**2:.4f}), discount {discount0:.6f} "
+    f"(= 0.99^3)"
+)
+assert np.isclose(R0, 1 + 0.99 + 0.99**2) and np.isclose(discount0, 0.99**3)
 
 # %% [markdown]
 # ## Solving CartPole-v1 with the default recipe
@@ -121,12 +129,23 @@ assert np.isclose(R0, 1 + 0.99 + 0.99 ** 2) and np.isclose(discount0, 0.99 ** 3)
 
 # %%
 recipe = DQNConfig(steps=12_000) if fast_mode() else DQNConfig()
-for name in ("steps", "learning_starts", "train_every", "gradient_steps", "batch_size",
-             "target_update_every", "n_step", "gamma", "epsilon"):
+for name in (
+    "steps",
+    "learning_starts",
+    "train_every",
+    "gradient_steps",
+    "batch_size",
+    "target_update_every",
+    "n_step",
+    "gamma",
+    "epsilon",
+):
     print(f"{name:20s} {getattr(recipe, name)}")
 bursts = [s for s in range(recipe.learning_starts, recipe.steps) if s % recipe.train_every == 0]
-print(f"-> {len(bursts)} bursts of {recipe.gradient_steps} gradient steps = "
-      f"{len(bursts) * recipe.gradient_steps} updates of {recipe.batch_size} transitions")
+print(
+    f"-> {len(bursts)} bursts of {recipe.gradient_steps} gradient steps = "
+    f"{len(bursts) * recipe.gradient_steps} updates of {recipe.batch_size} transitions"
+)
 
 # %% [markdown]
 # - **Bursts.** The first `learning_starts` = 1,000 steps only collect. After that, every
@@ -148,9 +167,11 @@ print(f"-> {len(bursts)} bursts of {recipe.gradient_steps} gradient steps = "
 # %%
 result = train(gym.make("CartPole-v1"), recipe, seed=0)
 returns = greedy_evaluate(result.agent, gym.make("CartPole-v1"), 20, seed=10_000)
-print(f"trained {result.env_steps} env steps, {len(result.losses)} gradient steps, in "
-      f"{result.wall_seconds:.1f} s; greedy evaluation over 20 episodes: {returns.mean():.1f}")
-assert len(result.losses) == len(bursts) * recipe.gradient_steps     # the schedule above
+print(
+    f"trained {result.env_steps} env steps, {len(result.losses)} gradient steps, in "
+    f"{result.wall_seconds:.1f} s; greedy evaluation over 20 episodes: {returns.mean():.1f}"
+)
+assert len(result.losses) == len(bursts) * recipe.gradient_steps  # the schedule above
 if not fast_mode():
     assert returns.mean() >= 475
 
@@ -164,12 +185,16 @@ if not fast_mode():
 burst_losses = np.reshape(result.losses, (len(bursts), recipe.gradient_steps))
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 plot_learning_curve(result.returns, ax=ax1, title="DQN on CartPole-v1: training returns, seed 0")
-ax2.fill_between(bursts, burst_losses.min(1), burst_losses.max(1), alpha=0.25,
-                 label="min to max within a burst")
+ax2.fill_between(
+    bursts, burst_losses.min(1), burst_losses.max(1), alpha=0.25, label="min to max within a burst"
+)
 ax2.plot(bursts, burst_losses.mean(1), marker=".", label="mean over the burst")
-ax2.set(yscale="log", xlabel="env step", ylabel="MSE loss (log scale)",
-        title=f"TD loss: {recipe.gradient_steps} gradient steps every {recipe.train_every} "
-              "env steps")
+ax2.set(
+    yscale="log",
+    xlabel="env step",
+    ylabel="MSE loss (log scale)",
+    title=f"TD loss: {recipe.gradient_steps} gradient steps every {recipe.train_every} env steps",
+)
 ax2.legend(loc="lower right")
 ax2.grid(alpha=0.3)
 show(fig, "08_dqn_cartpole.png")

@@ -10,7 +10,8 @@
 # **Key equations** (`qlearn/bellman.py`):
 #
 #     td_target:         y = r + gamma * (1 - terminated) * max_a' q_target[s', a']
-#     double_td_target:  y = r + gamma * (1 - terminated) * q_target[s', argmax_a' q_online[s', a']]
+#     double_td_target:  y = r + gamma * (1 - terminated)
+#                                * q_target[s', argmax_a' q_online[s', a']]
 #
 # **Reading**: Sutton & Barto (2018), section 6.7 and Example 6.7; van Hasselt (2010);
 # van Hasselt, Guez & Silver (2016), "Deep Reinforcement Learning with Double Q-learning".
@@ -44,7 +45,7 @@ LEFT, RIGHT = 0, 1
 
 def run(double, rng):
     q1 = np.zeros((3, 10))
-    q1[A, 2:] = -np.inf                    # A has only two actions
+    q1[A, 2:] = -np.inf  # A has only two actions
     q2 = q1.copy()
     went_left = np.zeros(EPISODES)
     for episode in range(EPISODES):
@@ -60,7 +61,7 @@ def run(double, rng):
             terminated = s_next == END
             if not double:
                 qlearn.q_update(q1, s, a, r, s_next, terminated, alpha=0.1, gamma=1.0)
-            else:                              # update one table, valued by the other
+            else:  # update one table, valued by the other
                 online, target = (q1, q2) if rng.random() < 0.5 else (q2, q1)
                 y = qlearn.double_td_target(r, online[s_next], target[s_next], terminated, 1.0)
                 online[s, a] += 0.1 * (y - online[s, a])
@@ -71,8 +72,10 @@ def run(double, rng):
 rng = np.random.default_rng(0)
 left_q = np.mean([run(False, rng) for _ in range(RUNS)], axis=0)
 left_double = np.mean([run(True, rng) for _ in range(RUNS)], axis=0)
-print(f"'left' from A over episodes 1-50: Q-learning {100 * left_q[:50].mean():.1f}%, "
-      f"Double Q-learning {100 * left_double[:50].mean():.1f}% (optimal: 5%)")
+print(
+    f"'left' from A over episodes 1-50: Q-learning {100 * left_q[:50].mean():.1f}%, "
+    f"Double Q-learning {100 * left_double[:50].mean():.1f}% (optimal: 5%)"
+)
 assert left_q[:50].mean() > left_double[:50].mean() + 0.05
 
 # %% [markdown]
@@ -88,26 +91,36 @@ gaps = {}
 for double in (False, True):
     gaps[double] = []
     for seed in seeds:
-        result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, double=double, n_step=1),
-                       seed=seed)
-        predicted, realised = q_estimate_vs_return(result.agent, gym.make("CartPole-v1"), 5,
-                                                   seed=10_000)
+        result = train(
+            gym.make("CartPole-v1"), DQNConfig(steps=steps, double=double, n_step=1), seed=seed
+        )
+        predicted, realised = q_estimate_vs_return(
+            result.agent, gym.make("CartPole-v1"), 5, seed=10_000
+        )
         gaps[double].append(predicted - realised)
-        print(f"{'Double DQN' if double else 'DQN':10s} seed {seed}: predicted Q {predicted:6.2f},"
-              f" realised return {realised:6.2f}, gap {predicted - realised:+6.2f}")
+        print(
+            f"{'Double DQN' if double else 'DQN':10s} seed {seed}: predicted Q {predicted:6.2f},"
+            f" realised return {realised:6.2f}, gap {predicted - realised:+6.2f}"
+        )
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 ax1.plot(100 * left_q, label="Q-learning")
 ax1.plot(100 * left_double, label="Double Q-learning")
 ax1.axhline(5, color="gray", ls="--", label="optimal (epsilon / 2)")
-ax1.set(xlabel="episode", ylabel="% 'left' from A", ylim=(0, 100),
-        title=f"Maximization bias (S&B Example 6.7), mean of {RUNS} runs")
+ax1.set(
+    xlabel="episode",
+    ylabel="% 'left' from A",
+    ylim=(0, 100),
+    title=f"Maximization bias (S&B Example 6.7), mean of {RUNS} runs",
+)
 ax1.legend()
 ax2.bar(["DQN", "Double DQN"], [np.mean(gaps[False]), np.mean(gaps[True])])
 ax2.axhline(0, color="black", lw=0.8)
-ax2.set(ylabel="predicted Q - realised return (mean over 5 greedy episodes)",
-        title=f"Overestimation on CartPole-v1, {steps:,} steps, "
-              f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}")
+ax2.set(
+    ylabel="predicted Q - realised return (mean over 5 greedy episodes)",
+    title=f"Overestimation on CartPole-v1, {steps:,} steps, "
+    f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}",
+)
 show(fig, "09_double_dqn.png")
 
 # %% [markdown]

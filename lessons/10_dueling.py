@@ -37,13 +37,13 @@ rng = np.random.default_rng(0)
 
 # %%
 head = DuelingHead(3, 2, rng=rng, dtype=np.float64)
-h = np.array([[1.0, 0.0, 2.0], [0.0, 3.0, -1.0]])             # two different states
-v = h @ head.value.W + head.value.b                             # (2, 1)
-a = h @ head.advantage.W + head.advantage.b                     # (2, 2)
+h = np.array([[1.0, 0.0, 2.0], [0.0, 3.0, -1.0]])  # two different states
+v = h @ head.value.W + head.value.b  # (2, 1)
+a = h @ head.advantage.W + head.advantage.b  # (2, 2)
 q_by_hand = v + a - a.mean(axis=1, keepdims=True)
 print("V:", v.ravel().round(3), "\nA:\n", a.round(3), "\nQ:\n", q_by_hand.round(3))
 assert np.allclose(head.forward(h), q_by_hand)
-assert np.allclose(head.forward(h).mean(axis=1), v.ravel())    # V is the mean of Q(s, .)
+assert np.allclose(head.forward(h).mean(axis=1), v.ravel())  # V is the mean of Q(s, .)
 
 # %% [markdown]
 # A common bug takes the mean over the whole batch (`a.mean()`), mixing states: then one
@@ -71,7 +71,10 @@ assert max(errors.values()) < 1e-6
 # %%
 steps = 15_000 if fast_mode() else 50_000
 result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, dueling=True), seed=0)
-print(f"greedy evaluation: {greedy_evaluate(result.agent, gym.make('CartPole-v1'), 5, 10_000).mean():.1f}")
+print(
+    "greedy evaluation: "
+    f"{greedy_evaluate(result.agent, gym.make('CartPole-v1'), 5, 10_000).mean():.1f}"
+)
 env = gym.make("CartPole-v1")
 obs, _ = env.reset(seed=10_000)
 values, gaps, done = [], [], False
@@ -89,11 +92,14 @@ ax1.plot(values, lw=0.6, alpha=0.5, label="V(s), each step")
 ax1.plot(moving_mean(values, 10), lw=2, label="10-step mean")
 ax1.set(xlabel="step", ylabel="V(s)", title="value stream along a greedy episode")
 ax1.legend(loc="lower right")
-first = min(60, len(gaps))               # the first steps only: each flip must be visible
+first = min(60, len(gaps))  # the first steps only: each flip must be visible
 ax2.plot(range(first), gaps[:first], marker=".")
 ax2.axhline(0, color="gray", lw=0.8)
-ax2.set(xlabel="step", ylabel="A(s, right) - A(s, left)",
-        title=f"advantage stream, first {first} steps (> 0: push right)")
+ax2.set(
+    xlabel="step",
+    ylabel="A(s, right) - A(s, left)",
+    title=f"advantage stream, first {first} steps (> 0: push right)",
+)
 show(fig, "10_dueling.png")
 
 # %% [markdown]

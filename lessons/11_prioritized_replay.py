@@ -35,11 +35,12 @@ from qlearn.teaching import fast_mode, show
 # %%
 tree = SumTree(4)
 tree.update(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]))
-print("tree array (root at index 1):", tree.tree[1:])           # [10, 3, 7, 1, 2, 3, 4]
+print("tree array (root at index 1):", tree.tree[1:])  # [10, 3, 7, 1, 2, 3, 4]
 assert tree.tree[1:].tolist() == [10.0, 3.0, 7.0, 1.0, 2.0, 3.0, 4.0]
-# u = 6.5: root -> left sum 3 <= 6.5, go right with u = 3.5 -> left child 3 <= 3.5, go right: leaf 3
+# u = 6.5: root -> left sum 3 <= 6.5, go right with u = 3.5
+#          -> left child 3 <= 3.5, go right: leaf 3
 assert tree.find(np.array([6.5]))[0] == 3
-assert tree.find(np.array([2.9]))[0] == 1                       # 1 <= 2.9 < 1 + 2
+assert tree.find(np.array([2.9]))[0] == 1  # 1 <= 2.9 < 1 + 2
 
 # %% [markdown]
 # ## Sampling frequencies against P(i)
@@ -79,8 +80,9 @@ for prioritized in (False, True):
     label = "prioritized" if prioritized else "uniform"
     curves[label] = []
     for seed in seeds:
-        result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps, prioritized=prioritized),
-                       seed=seed)
+        result = train(
+            gym.make("CartPole-v1"), DQNConfig(steps=steps, prioritized=prioritized), seed=seed
+        )
         curves[label].append(result.returns)
         ev = greedy_evaluate(result.agent, gym.make("CartPole-v1"), 5, 10_000).mean()
         print(f"{label:11s} seed {seed}: greedy evaluation {ev:.1f}, {result.wall_seconds:.1f} s")

@@ -71,14 +71,23 @@ for seed in seeds:
     for name in scores:
         env = make("CartPole-v1", bins=config.bins, low=config.low, high=config.high)
         train_env = TruncationAsTermination(env) if name == "tutorial" else env
-        r = qlearn.train(train_env, episodes=episodes, alpha=config.alpha, gamma=0.99,
-                         epsilon=config.epsilon, seed=seed, terminal_penalty=-10.0)
+        r = qlearn.train(
+            train_env,
+            episodes=episodes,
+            alpha=config.alpha,
+            gamma=0.99,
+            epsilon=config.epsilon,
+            seed=seed,
+            terminal_penalty=-10.0,
+        )
         scores[name].append(qlearn.evaluate(qlearn.greedy_policy(r.q), env, 20, 10_000).mean())
-        centre_value[name].append(r.q[0, 0].max())        # best value over the pole's bins
+        centre_value[name].append(r.q[0, 0].max())  # best value over the pole's bins
         agents[name, seed] = r
 for name in scores:
-    print(f"{name:9s}: greedy evaluation {np.round(scores[name], 1)}, "
-          f"max Q {np.round(centre_value[name], 1)} (true value of balancing ~ 1/(1-0.99) = 100)")
+    print(
+        f"{name:9s}: greedy evaluation {np.round(scores[name], 1)}, "
+        f"max Q {np.round(centre_value[name], 1)} (true value of balancing ~ 1/(1-0.99) = 100)"
+    )
 assert np.mean(scores["correct"]) > np.mean(scores["tutorial"]) + 100
 assert max(centre_value["tutorial"]) < min(centre_value["correct"])
 
@@ -96,8 +105,10 @@ r = agents["correct", 0]
 rng = np.random.default_rng(0)
 eval_scores = {}
 for eps in (0.0, 0.1, 0.3, 0.5):
+
     def policy(obs, eps=eps):
         return int(rng.integers(2)) if rng.random() < eps else int(np.argmax(r.q[tuple(obs)]))
+
     eval_scores[eps] = qlearn.evaluate(policy, env, 20, 10_000).mean()
     print(f"evaluation with epsilon = {eps}: {eval_scores[eps]:.1f}")
 assert eval_scores[0.0] >= 475 and eval_scores[0.5] < eval_scores[0.0] - 100
@@ -118,10 +129,11 @@ batch = buffer.sample(32)
 
 def per_sample_update():
     for i in range(32):
-        target = agent.q_values(batch.obs[i:i + 1]).copy()          # predict(state)
-        target[0, batch.action[i]] = batch.reward[i] + 0.95 * agent.q_values(
-            batch.next_obs[i:i + 1]).max()                           # predict(next_state)
-        q = agent.online.forward(batch.obs[i:i + 1])                 # fit, one sample
+        target = agent.q_values(batch.obs[i : i + 1]).copy()  # predict(state)
+        target[0, batch.action[i]] = (
+            batch.reward[i] + 0.95 * agent.q_values(batch.next_obs[i : i + 1]).max()
+        )  # predict(next_state)
+        q = agent.online.forward(batch.obs[i : i + 1])  # fit, one sample
         _, dq = mse_loss(q, target)
         agent.online.backward(dq)
         agent.optimizer.step(agent.online.grads)
@@ -151,18 +163,27 @@ assert timings["per sample (tutorial)"] > 3 * timings["batched"]
 # network synced every 500 steps.
 
 # %%
-steps = 4_000 if fast_mode() else 6_000       # one update per env step is slow; 6k shows it
-every_step = dict(steps=steps, train_every=1, gradient_steps=1, n_step=1, learning_starts=1000,
-                  epsilon=f"linear(1.0, 0.04, {int(0.8 * steps)})")
+steps = 4_000 if fast_mode() else 6_000  # one update per env step is slow; 6k shows it
+every_step = dict(
+    steps=steps,
+    train_every=1,
+    gradient_steps=1,
+    n_step=1,
+    learning_starts=1000,
+    epsilon=f"linear(1.0, 0.04, {int(0.8 * steps)})",
+)
 q_scale = {}
 for label, every in (("no target network", 1), ("target synced every 500", 500)):
     q_scale[label] = []
     for seed in seeds:
-        result = qlearn.dqn.train(gym.make("CartPole-v1"),
-                                  DQNConfig(target_update_every=every, **every_step), seed=seed)
+        result = qlearn.dqn.train(
+            gym.make("CartPole-v1"), DQNConfig(target_update_every=every, **every_step), seed=seed
+        )
         q_scale[label].append(float(result.agent.q_values(np.zeros((1, 4))).max()))
-    print(f"{label:24s}: max Q at the upright state {np.round(q_scale[label], 1)} "
-          f"(no return can exceed 1 / (1 - 0.99) = 100)")
+    print(
+        f"{label:24s}: max Q at the upright state {np.round(q_scale[label], 1)} "
+        f"(no return can exceed 1 / (1 - 0.99) = 100)"
+    )
 
 assert min(q_scale["no target network"]) > 100 >= max(q_scale["target synced every 500"])
 
@@ -177,20 +198,38 @@ x = np.arange(len(seeds))
 ax1.bar(x - 0.2, scores["correct"], 0.4, label="terminated only (correct)")
 ax1.bar(x + 0.2, scores["tutorial"], 0.4, label="truncation as terminal (tutorial)")
 ax1.axhline(500, color="gray", ls="--", lw=1)
-ax1.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], ylabel="greedy evaluation return",
-        ylim=(0, 700), title="2. the -10 penalty: where it is applied")
+ax1.set(
+    xticks=x,
+    xticklabels=[f"seed {s}" for s in seeds],
+    ylabel="greedy evaluation return",
+    ylim=(0, 700),
+    title="2. the -10 penalty: where it is applied",
+)
 ax1.legend(loc="upper center", ncol=1)
 ax2.bar(list(timings), list(timings.values()), color="tab:green")
-ax2.set(ylabel="microseconds per 32-transition update",
-        title=f"4. per-sample predict/fit vs one batch: {ratio:.0f}x")
+ax2.set(
+    ylabel="microseconds per 32-transition update",
+    title=f"4. per-sample predict/fit vs one batch: {ratio:.0f}x",
+)
 ax3.bar(x - 0.2, q_scale["no target network"], 0.4, label="no target network", color="tab:red")
-ax3.bar(x + 0.2, q_scale["target synced every 500"], 0.4, label="target synced every 500",
-        color="tab:blue")
-ax3.axhline(100, color="gray", ls="--", lw=1,
-            label="1 / (1 - gamma) = 100:\nthe most any return is")
-ax3.set(xticks=x, xticklabels=[f"seed {s}" for s in seeds], yscale="log",
-        ylabel="max Q at the upright state (log scale)",
-        title=f"5. no target network, {steps:,} steps", ylim=(1, 1e5))
+ax3.bar(
+    x + 0.2,
+    q_scale["target synced every 500"],
+    0.4,
+    label="target synced every 500",
+    color="tab:blue",
+)
+ax3.axhline(
+    100, color="gray", ls="--", lw=1, label="1 / (1 - gamma) = 100:\nthe most any return is"
+)
+ax3.set(
+    xticks=x,
+    xticklabels=[f"seed {s}" for s in seeds],
+    yscale="log",
+    ylabel="max Q at the upright state (log scale)",
+    title=f"5. no target network, {steps:,} steps",
+    ylim=(1, 1e5),
+)
 ax3.legend(loc="upper right", fontsize=8)
 show(fig, "12_tutorial_mistakes.png")
 

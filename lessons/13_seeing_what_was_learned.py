@@ -34,11 +34,12 @@ from qlearn.teaching import fast_mode, figure_dir, show
 # %%
 env = RobotArmEnv(start=None, render_mode="rgb_array")
 q_star = qlearn.value_iteration(env, 0.9)
-result = qlearn.train(env, episodes=300 if fast_mode() else 1000, alpha=0.5, gamma=0.9,
-                      epsilon=1.0, seed=0)
+result = qlearn.train(
+    env, episodes=300 if fast_mode() else 1000, alpha=0.5, gamma=0.9, epsilon=1.0, seed=0
+)
 chosen = np.take_along_axis(q_star, result.q.argmax(-1)[..., None], -1)[..., 0]
-optimal = np.isclose(chosen, q_star.max(-1))          # ties: any best action is optimal
-optimal[5, 5] = True                                  # the target cell: nothing to decide
+optimal = np.isclose(chosen, q_star.max(-1))  # ties: any best action is optimal
+optimal[5, 5] = True  # the target cell: nothing to decide
 print(f"the greedy action is optimal (by value iteration) in {100 * optimal.mean():.0f}% of cells")
 assert optimal.all()
 
@@ -52,19 +53,25 @@ steps = 15_000 if fast_mode() else 30_000
 dqn_result = train(gym.make("CartPole-v1"), DQNConfig(steps=steps), seed=0)
 agent = dqn_result.agent
 cart_env = gym.make("CartPole-v1", render_mode="rgb_array")
-frames, qs, ret = record_episode(lambda o: agent.act(o), lambda o: agent.q_values(o[None])[0],
-                                 cart_env, seed=10_000, max_frames=60 if fast_mode() else 300)
+frames, qs, ret = record_episode(
+    lambda o: agent.act(o),
+    lambda o: agent.q_values(o[None])[0],
+    cart_env,
+    seed=10_000,
+    max_frames=60 if fast_mode() else 300,
+)
 print(f"episode return {ret:.0f}; recorded {len(frames)} frames")
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
 plot_policy_grid(result.q, ax=ax1, arrows=ACTION_ARROWS, title="RobotArm: learned V and policy")
-shown = min(80, len(qs))                 # the first steps only: each crossing must be visible
+shown = min(80, len(qs))  # the first steps only: each crossing must be visible
 ax2.plot(qs[:shown, 0], marker=".", label="Q(s, left)")
 ax2.plot(qs[:shown, 1], marker=".", label="Q(s, right)")
-ax2.set(xlabel="step", ylabel="Q",
-        title=f"CartPole: Q-values, first {shown} steps of a greedy episode")
+ax2.set(
+    xlabel="step", ylabel="Q", title=f"CartPole: Q-values, first {shown} steps of a greedy episode"
+)
 low, high = qs[:shown].min(), qs[:shown].max()
-ax2.set_ylim(low - 0.05 * (high - low), high + 0.3 * (high - low))   # room for the legend
+ax2.set_ylim(low - 0.05 * (high - low), high + 0.3 * (high - low))  # room for the legend
 ax2.legend(loc="upper center", ncol=2)
 show(fig, "13_what_was_learned.png")
 
@@ -75,7 +82,7 @@ show(fig, "13_what_was_learned.png")
 
 # %%
 gif = figure_dir() / "13_cartpole.gif"
-gif_frames = 30 if fast_mode() else 60           # each frame is a matplotlib drawing: slow
+gif_frames = 30 if fast_mode() else 60  # each frame is a matplotlib drawing: slow
 write_gif(gif, frames[:gif_frames], qs[:gif_frames], action_names=["left", "right"])
 print(f"animation of the first {gif_frames} steps saved to {gif}")
 assert gif.stat().st_size > 0

@@ -30,7 +30,7 @@ from qlearn.teaching import fast_mode, show
 
 LEFT, DOWN, RIGHT, UP = range(4)
 ARROWS = "←↓→↑"
-env = gym.make("FrozenLake-v1")             # 4 x 4, slippery, TimeLimit 100
+env = gym.make("FrozenLake-v1")  # 4 x 4, slippery, TimeLimit 100
 P = env.unwrapped.P
 print(env.unwrapped.desc.astype(str))
 
@@ -44,7 +44,7 @@ print(env.unwrapped.desc.astype(str))
 for a in (DOWN, LEFT):
     print(f"P[4][{ARROWS[a]}] =", [(round(p, 3), s, r, t) for p, s, r, t in P[4][a]])
 gamma = 0.99
-q_star = value_iteration(env, gamma)                                        # (16, 4)
+q_star = value_iteration(env, gamma)  # (16, 4)
 
 # One backup by hand: Q*(4, down) = 1/3 Q*(8) + 1/3 Q*(5 = hole, terminated: 0) + 1/3 Q*(4)
 by_hand = sum(p * (r + gamma * (not t) * q_star[s].max()) for p, s, r, t in P[4][DOWN])
@@ -59,7 +59,7 @@ assert abs(by_hand - q_star[4, DOWN]) < 1e-8
 # %%
 print("Q*(4, .) =", {a: round(float(x), 3) for a, x in zip(ARROWS, q_star[4], strict=True)})
 assert q_star[4].argmax() == LEFT and q_star[4, LEFT] > q_star[4, DOWN] + 0.1
-policy = q_star.argmax(axis=1)                                              # (16,)
+policy = q_star.argmax(axis=1)  # (16,)
 print("optimal policy:\n", np.array([ARROWS[a] for a in policy]).reshape(4, 4))
 
 # %% [markdown]
@@ -98,17 +98,29 @@ def error_curve(alpha, clock):
         if env_steps % 2000 == 0:
             steps.append(env_steps)
             errors.append(np.abs(q - q_g)[live].max())
-    train(env, episodes=EPISODES, alpha=alpha, alpha_clock=clock, epsilon=1.0, gamma=g,
-          seed=0, callback=watch)
+
+    train(
+        env,
+        episodes=EPISODES,
+        alpha=alpha,
+        alpha_clock=clock,
+        epsilon=1.0,
+        gamma=g,
+        seed=0,
+        callback=watch,
+    )
     return np.array(steps), np.array(errors)
 
 
-curves = {"constant alpha = 0.1": error_curve(0.1, "episode"),
-          "alpha_n = (n + 1)^-0.8 per state-action": error_curve(lambda n: (n + 1) ** -0.8,
-                                                                  "visits")}
+curves = {
+    "constant alpha = 0.1": error_curve(0.1, "episode"),
+    "alpha_n = (n + 1)^-0.8 per state-action": error_curve(lambda n: (n + 1) ** -0.8, "visits"),
+}
 for name, (steps, errors) in curves.items():
-    print(f"{name:40s} max |Q - Q*| after {steps[-1]} steps: {errors[-1]:.4f} "
-          f"(spread over the last third: {np.ptp(errors[2 * len(errors) // 3:]):.4f})")
+    print(
+        f"{name:40s} max |Q - Q*| after {steps[-1]} steps: {errors[-1]:.4f} "
+        f"(spread over the last third: {np.ptp(errors[2 * len(errors) // 3 :]):.4f})"
+    )
 constant, falling = (errors for _, errors in curves.values())
 if not fast_mode():
     assert falling[-1] < 0.5 * constant[-1], (falling[-1], constant[-1])
@@ -127,14 +139,28 @@ for s in range(16):
     r, c = divmod(s, 4)
     cell = env.unwrapped.desc[r, c].decode()
     label = cell if cell in "HG" else f"{ARROWS[policy[s]]}\n{v[r, c]:.2f}"
-    ax1.text(c, r, label, ha="center", va="center", fontsize=12,
-             color="white" if v[r, c] < 0.5 else "black")
-ax1.set(xticks=[], yticks=[], title=f"V* and the optimal action (gamma {gamma}); "
-        f"P(goal) = {v_best[0]:.2f}")
+    ax1.text(
+        c,
+        r,
+        label,
+        ha="center",
+        va="center",
+        fontsize=12,
+        color="white" if v[r, c] < 0.5 else "black",
+    )
+ax1.set(
+    xticks=[],
+    yticks=[],
+    title=f"V* and the optimal action (gamma {gamma}); P(goal) = {v_best[0]:.2f}",
+)
 for name, (steps, errors) in curves.items():
     ax2.plot(steps, errors, label=name)
-ax2.set(yscale="log", xlabel="env steps", ylabel="max |Q - Q*| (non-terminal states)",
-        title="Q-learning on slippery FrozenLake, random behaviour")
+ax2.set(
+    yscale="log",
+    xlabel="env steps",
+    ylabel="max |Q - Q*| (non-terminal states)",
+    title="Q-learning on slippery FrozenLake, random behaviour",
+)
 ax2.legend()
 show(fig, "14_stochastic_worlds.png")
 

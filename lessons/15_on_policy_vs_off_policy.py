@@ -43,11 +43,16 @@ RUNS, EPISODES = (10, 300) if fast_mode() else (100, 500)
 next_q = np.array([-5.0, -2.0, -2.0, -9.0])
 pi = epsilon_greedy_probs(next_q, 0.1)
 print("pi(. | s') =", pi)
-by_hand = {"q_learning": -1 + -2.0, "sarsa, a' = 3": -1 + -9.0,
-           "expected_sarsa": -1 + 0.025 * -5 + 0.475 * -2 + 0.475 * -2 + 0.025 * -9}
-mine = {"q_learning": td_target(-1.0, next_q, False, 1.0),
-        "sarsa, a' = 3": sarsa_target(-1.0, next_q, 3, False, 1.0),
-        "expected_sarsa": expected_sarsa_target(-1.0, next_q, False, 1.0, 0.1)}
+by_hand = {
+    "q_learning": -1 + -2.0,
+    "sarsa, a' = 3": -1 + -9.0,
+    "expected_sarsa": -1 + 0.025 * -5 + 0.475 * -2 + 0.475 * -2 + 0.025 * -9,
+}
+mine = {
+    "q_learning": td_target(-1.0, next_q, False, 1.0),
+    "sarsa, a' = 3": sarsa_target(-1.0, next_q, 3, False, 1.0),
+    "expected_sarsa": expected_sarsa_target(-1.0, next_q, False, 1.0, 0.1),
+}
 for name in by_hand:
     print(f"{name:15s} mine {mine[name]:7.3f}   by hand {by_hand[name]:7.3f}")
     assert abs(mine[name] - by_hand[name]) < 1e-12
@@ -76,9 +81,9 @@ for name in by_hand:
 # %%
 cliff = gym.make("CliffWalking-v1")
 P = cliff.unwrapped.P
-NEXT = np.array([[P[s][a][0][1] for a in range(4)] for s in range(48)])          # (48, 4)
+NEXT = np.array([[P[s][a][0][1] for a in range(4)] for s in range(48)])  # (48, 4)
 REWARD = np.array([[P[s][a][0][2] for a in range(4)] for s in range(48)], float)  # (48, 4)
-DONE = np.array([[P[s][a][0][3] for a in range(4)] for s in range(48)])           # (48, 4)
+DONE = np.array([[P[s][a][0][3] for a in range(4)] for s in range(48)])  # (48, 4)
 START, ALPHA, EPSILON = 36, 0.5, 0.1
 
 
@@ -96,12 +101,12 @@ def cliff_runs(algorithm, runs, episodes, rng):
     a = act(q[rows, s], rng)
     sums = np.zeros((runs, episodes))
     while (episode < episodes).any():
-        learning = episode < episodes                                   # runs not yet done
+        learning = episode < episodes  # runs not yet done
         s_next, r, done = NEXT[s, a], REWARD[s, a], DONE[s, a]
         if algorithm == "q_learning":
             y = td_target(r, q[rows, s_next], done, 1.0)
         elif algorithm == "sarsa":
-            a_next = act(q[rows, s_next], rng)                          # chosen before the update
+            a_next = act(q[rows, s_next], rng)  # chosen before the update
             y = sarsa_target(r, q[rows, s_next], a_next, done, 1.0)
         else:
             y = expected_sarsa_target(r, q[rows, s_next], done, 1.0, EPSILON)
@@ -110,15 +115,17 @@ def cliff_runs(algorithm, runs, episodes, rng):
         sums[rows[done & learning], episode[done & learning]] = ret[done & learning]
         episode, ret = episode + done, np.where(done, 0.0, ret)
         s = np.where(done, START, s_next)
-        if algorithm != "sarsa":                                        # acting after the update
+        if algorithm != "sarsa":  # acting after the update
             a_next = act(q[rows, s], rng)
         a = np.where(done, act(q[rows, s], rng), a_next)
     return sums
 
 
 rng = np.random.default_rng(0)
-curves = {name: cliff_runs(name, RUNS, EPISODES, rng) for name in
-          ("q_learning", "sarsa", "expected_sarsa")}
+curves = {
+    name: cliff_runs(name, RUNS, EPISODES, rng)
+    for name in ("q_learning", "sarsa", "expected_sarsa")
+}
 plateau = {name: c[:, 100:].mean() for name, c in curves.items()}
 for name, value in plateau.items():
     print(f"{name:15s} mean sum of rewards per episode, episodes 100-{EPISODES}: {value:6.1f}")
@@ -129,10 +136,23 @@ for name, value in plateau.items():
 # The check: the same runs through `train` itself, the real loop, on a few seeds.
 
 # %%
-loop = {name: np.mean([train(cliff, episodes=200, algorithm=name, alpha=ALPHA,
-                             epsilon=EPSILON, gamma=1.0, seed=seed).returns[100:]
-                       for seed in range(3 if fast_mode() else 6)])
-        for name in ("q_learning", "sarsa", "expected_sarsa")}
+loop = {
+    name: np.mean(
+        [
+            train(
+                cliff,
+                episodes=200,
+                algorithm=name,
+                alpha=ALPHA,
+                epsilon=EPSILON,
+                gamma=1.0,
+                seed=seed,
+            ).returns[100:]
+            for seed in range(3 if fast_mode() else 6)
+        ]
+    )
+    for name in ("q_learning", "sarsa", "expected_sarsa")
+}
 print("through train, episodes 100-200:", {k: round(float(v), 1) for k, v in loop.items()})
 assert plateau["q_learning"] < plateau["sarsa"] - 10 and loop["q_learning"] < loop["sarsa"] - 5
 assert -65 < plateau["q_learning"] < -35 and -40 < plateau["sarsa"] < -15, plateau
@@ -147,27 +167,40 @@ assert -30 < plateau["expected_sarsa"] < -15, plateau
 # %%
 paths = {}
 for name in ("q_learning", "sarsa"):
-    q = train(cliff, episodes=EPISODES, algorithm=name, alpha=ALPHA, epsilon=EPSILON,
-              gamma=1.0, seed=1).q
+    q = train(
+        cliff, episodes=EPISODES, algorithm=name, alpha=ALPHA, epsilon=EPSILON, gamma=1.0, seed=1
+    ).q
     cells = [START]
-    rollout(greedy_policy(q), cliff, seed=0,
-            on_step=lambda t, obs, a, r, cells=cells: cells.append(int(NEXT[obs, a])))
+    rollout(
+        greedy_policy(q),
+        cliff,
+        seed=0,
+        on_step=lambda t, obs, a, r, cells=cells: cells.append(int(NEXT[obs, a])),
+    )
     paths[name] = cells
     print(f"{name:10s} greedy path: {len(cells) - 1} steps")
 assert len(paths["q_learning"]) - 1 == 13, "Q-learning's greedy path should be optimal"
-edge = set(range(25, 35))                               # the row just above the cliff
-assert len(paths["sarsa"]) - 1 > 13 and not edge & set(paths["sarsa"]), \
+edge = set(range(25, 35))  # the row just above the cliff
+assert len(paths["sarsa"]) - 1 > 13 and not edge & set(paths["sarsa"]), (
     "SARSA's greedy path should stay off the row next to the cliff"
+)
 
 # %%
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 4), gridspec_kw={"width_ratios": [1.1, 1]})
 window = 10
 for name, c in curves.items():
     smooth = np.convolve(c.mean(axis=0), np.ones(window) / window, mode="valid")
-    ax1.plot(np.arange(window, EPISODES + 1), smooth,
-             label=f"{name.replace('_', ' ')} (plateau {plateau[name]:.0f})")
-ax1.set(ylim=(-100, -10), xlabel="episode", ylabel="sum of rewards during episode",
-        title=f"The cliff, Sutton & Barto Fig. 6.4 ({RUNS} runs, {window}-episode mean)")
+    ax1.plot(
+        np.arange(window, EPISODES + 1),
+        smooth,
+        label=f"{name.replace('_', ' ')} (plateau {plateau[name]:.0f})",
+    )
+ax1.set(
+    ylim=(-100, -10),
+    xlabel="episode",
+    ylabel="sum of rewards during episode",
+    title=f"The cliff, Sutton & Barto Fig. 6.4 ({RUNS} runs, {window}-episode mean)",
+)
 ax1.legend(loc="lower right")
 grid = np.zeros((4, 12))
 grid[3, 1:11] = 1
@@ -227,25 +260,37 @@ def left_rate(algorithm, runs, episodes=300):
     rates = []
     for seed in range(runs):
         env = MaximizationBias()
-        train(env, episodes=episodes, algorithm=algorithm, alpha=0.1, epsilon=0.1,
-              gamma=1.0, seed=seed)
+        train(
+            env,
+            episodes=episodes,
+            algorithm=algorithm,
+            alpha=0.1,
+            epsilon=0.1,
+            gamma=1.0,
+            seed=seed,
+        )
         rates.append(env.went_left)
-    return np.mean(rates, axis=0)                                       # (episodes,)
+    return np.mean(rates, axis=0)  # (episodes,)
 
 
 RUNS_67 = 40 if fast_mode() else 300
 left = {name: left_rate(name, RUNS_67) for name in ("q_learning", "double_q_learning")}
 for name, rate in left.items():
-    print(f"{name:18s} 'left' from A, episodes 1-50: {100 * rate[:50].mean():5.1f}%, "
-          f"251-300: {100 * rate[250:].mean():5.1f}%")
+    print(
+        f"{name:18s} 'left' from A, episodes 1-50: {100 * rate[:50].mean():5.1f}%, "
+        f"251-300: {100 * rate[250:].mean():5.1f}%"
+    )
 assert left["q_learning"][:50].mean() > left["double_q_learning"][:50].mean() + 0.05
 
 fig, ax = plt.subplots(figsize=(7, 4))
 for name, rate in left.items():
     ax.plot(100 * np.convolve(rate, np.ones(5) / 5, mode="valid"), label=name.replace("_", " "))
 ax.axhline(1, color="gray", ls="--", label="best possible with epsilon 0.1 (1%)")
-ax.set(xlabel="episode", ylabel="% of episodes going left from A",
-       title=f"Maximization bias through qlearn.tabular.train ({RUNS_67} runs)")
+ax.set(
+    xlabel="episode",
+    ylabel="% of episodes going left from A",
+    title=f"Maximization bias through qlearn.tabular.train ({RUNS_67} runs)",
+)
 ax.legend()
 show(fig, "15_maximization_bias.png")
 

@@ -30,7 +30,7 @@ from qlearn.teaching import fast_mode, show
 
 EPISODES, HANDS = (10_000, 5_000) if fast_mode() else (100_000, 50_000)
 STICK, HIT = 0, 1
-env = gym.make("Blackjack-v1")                  # sab=True: Sutton & Barto's rules
+env = gym.make("Blackjack-v1")  # sab=True: Sutton & Barto's rules
 print(env.observation_space)
 
 # %% [markdown]
@@ -40,8 +40,8 @@ print(env.observation_space)
 # book's Figure 5.2 ("basic strategy" for these rules). `optimal_policy` is that policy.
 
 # %%
-q_star = value_iteration(env, gamma=1.0)                    # (32, 11, 2, 2)
-best = q_star.argmax(axis=-1)                               # (32, 11, 2)
+q_star = value_iteration(env, gamma=1.0)  # (32, 11, 2, 2)
+best = q_star.argmax(axis=-1)  # (32, 11, 2)
 # Figure 5.2, no usable ace: hit up to 16 against a 7 or higher (or an ace), stick on 13+
 # against 2-6 (on 12 against 4-6 only); always stick from 17.
 assert (best[17:22, 1:, 0] == STICK).all() and (best[12:17, 7:, 0] == HIT).all()
@@ -53,8 +53,14 @@ assert (best[13:17, 2:7, 0] == STICK).all() and (best[12, 4:7, 0] == STICK).all(
 # to 0.1 over the first half, gamma = 0.95. In qlearn that is one call:
 
 # %%
-tutorial = train(env, episodes=EPISODES, alpha=0.01, epsilon=f"linear(1.0, 0.1, {EPISODES // 2})",
-                 gamma=0.95, seed=0)
+tutorial = train(
+    env,
+    episodes=EPISODES,
+    alpha=0.01,
+    epsilon=f"linear(1.0, 0.1, {EPISODES // 2})",
+    gamma=0.95,
+    seed=0,
+)
 
 # %% [markdown]
 # ## Done right
@@ -66,18 +72,33 @@ tutorial = train(env, episodes=EPISODES, alpha=0.01, epsilon=f"linear(1.0, 0.1, 
 # +-1 payoff.
 
 # %%
-coin = np.random.default_rng(0)                             # the random policy's coin
-recipe = train(env, default_config("Blackjack-v1"), episodes=EPISODES, seed=0,
-               alpha=f"linear(0.05, 0.002, {EPISODES})")
-scores = {name: evaluate(policy, env, HANDS, seed=10_000).mean() for name, policy in (
-    ("tutorial", greedy_policy(tutorial.q)), ("recipe", greedy_policy(recipe.q)),
-    ("optimal", optimal_policy(env)), ("random", lambda obs: int(coin.integers(2))))}
-region = (slice(12, 22), slice(1, 11))                      # the cells Figure 5.2 shows
-wrong = {name: int((r.q.argmax(-1)[region] != best[region]).sum())
-         for name, r in (("tutorial", tutorial), ("recipe", recipe))}
+coin = np.random.default_rng(0)  # the random policy's coin
+recipe = train(
+    env,
+    default_config("Blackjack-v1"),
+    episodes=EPISODES,
+    seed=0,
+    alpha=f"linear(0.05, 0.002, {EPISODES})",
+)
+scores = {
+    name: evaluate(policy, env, HANDS, seed=10_000).mean()
+    for name, policy in (
+        ("tutorial", greedy_policy(tutorial.q)),
+        ("recipe", greedy_policy(recipe.q)),
+        ("optimal", optimal_policy(env)),
+        ("random", lambda obs: int(coin.integers(2))),
+    )
+}
+region = (slice(12, 22), slice(1, 11))  # the cells Figure 5.2 shows
+wrong = {
+    name: int((r.q.argmax(-1)[region] != best[region]).sum())
+    for name, r in (("tutorial", tutorial), ("recipe", recipe))
+}
 for name, score in scores.items():
-    print(f"{name:8s} mean return over {HANDS} hands: {score:+.4f}"
-          + (f"   cells unlike the optimum: {wrong[name]} of 200" if name in wrong else ""))
+    print(
+        f"{name:8s} mean return over {HANDS} hands: {score:+.4f}"
+        + (f"   cells unlike the optimum: {wrong[name]} of 200" if name in wrong else "")
+    )
 assert abs(scores["optimal"] - (-0.043)) < 0.02, scores
 if not fast_mode():
     assert scores["recipe"] >= -0.06 and scores["recipe"] > scores["optimal"] - 0.015, scores
@@ -95,20 +116,30 @@ if not fast_mode():
 # %%
 fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
 for row, ace in enumerate((1, 0)):
-    for col, (name, policy) in enumerate((("optimal (value iteration)", best),
-                                          ("Q-learning, the tutorial's setup",
-                                           tutorial.q.argmax(-1)),
-                                          ("Q-learning, the recipe", recipe.q.argmax(-1)))):
+    for col, (name, policy) in enumerate(
+        (
+            ("optimal (value iteration)", best),
+            ("Q-learning, the tutorial's setup", tutorial.q.argmax(-1)),
+            ("Q-learning, the recipe", recipe.q.argmax(-1)),
+        )
+    ):
         ax = axes[row, col]
-        grid = policy[12:22, 1:, ace]                       # (10 sums, 10 dealer cards)
-        ax.imshow(grid, origin="lower", cmap="coolwarm", vmin=0, vmax=1,
-                  extent=(0.5, 10.5, 11.5, 21.5))
+        grid = policy[12:22, 1:, ace]  # (10 sums, 10 dealer cards)
+        ax.imshow(
+            grid, origin="lower", cmap="coolwarm", vmin=0, vmax=1, extent=(0.5, 10.5, 11.5, 21.5)
+        )
         diff = grid != best[12:22, 1:, ace]
         for y, x in zip(*np.nonzero(diff), strict=True):
             ax.text(x + 1, y + 12, "x", ha="center", va="center", fontsize=11)
-        ax.set(xticks=range(1, 11), xticklabels=["A"] + [str(i) for i in range(2, 11)],
-               yticks=range(12, 22), xlabel="dealer showing", ylabel="player sum",
-               title=f"{name}\n{'usable ace' if ace else 'no usable ace'}", aspect="auto")
+        ax.set(
+            xticks=range(1, 11),
+            xticklabels=["A"] + [str(i) for i in range(2, 11)],
+            yticks=range(12, 22),
+            xlabel="dealer showing",
+            ylabel="player sum",
+            title=f"{name}\n{'usable ace' if ace else 'no usable ace'}",
+            aspect="auto",
+        )
 fig.suptitle("Stick (blue) or hit (red), as in Sutton & Barto Fig. 5.2; x: unlike the optimum")
 fig.tight_layout()
 show(fig, "16_blackjack.png")

@@ -72,8 +72,10 @@ for env_id in ("CartPole-v1", "Acrobot-v1", "MountainCar-v0"):
             if env_id == "MountainCar-v0":
                 best_x = max(best_x, obs[0])
         returns.append(ret)
-    print(f"{env_id:15s} random policy: mean return {np.mean(returns):7.1f} over {EPISODES} "
-          f"episodes; limit {env.spec.max_episode_steps} steps")
+    print(
+        f"{env_id:15s} random policy: mean return {np.mean(returns):7.1f} over {EPISODES} "
+        f"episodes; limit {env.spec.max_episode_steps} steps"
+    )
 print(f"MountainCar: the random car's furthest position {best_x:.3f}; the flag is at 0.5")
 assert best_x < 0.5, "a random car reached the flag"
 
@@ -86,9 +88,11 @@ assert best_x < 0.5, "a random car reached the flag"
 
 # %%
 for gamma in (0.98, 0.99, 0.999):
-    worth = -sum(gamma ** k for k in range(100_000))
-    print(f"gamma {gamma}: -1 per step forever is worth {worth:8.1f}; horizon "
-          f"{1 / (1 - gamma):6.0f} steps")
+    worth = -sum(gamma**k for k in range(100_000))
+    print(
+        f"gamma {gamma}: -1 per step forever is worth {worth:8.1f}; horizon "
+        f"{1 / (1 - gamma):6.0f} steps"
+    )
     assert np.isclose(worth, -1 / (1 - gamma), rtol=1e-6)
 
 # %% [markdown]
@@ -109,10 +113,26 @@ for gamma in (0.98, 0.99, 0.999):
 
 # %%
 SEEDS = [0, 1, 2]
-fixed = ({"env": "Acrobot-v1", "steps": 1200, "learning_starts": 100, "hidden": [16],
-          "train_every": 64, "gradient_steps": 8, "eval_episodes": 2} if fast_mode() else
-         {"env": "Acrobot-v1", "steps": 15_000, "learning_starts": 500, "train_every": 64,
-          "gradient_steps": 16, "eval_episodes": 20})
+fixed = (
+    {
+        "env": "Acrobot-v1",
+        "steps": 1200,
+        "learning_starts": 100,
+        "hidden": [16],
+        "train_every": 64,
+        "gradient_steps": 8,
+        "eval_episodes": 2,
+    }
+    if fast_mode()
+    else {
+        "env": "Acrobot-v1",
+        "steps": 15_000,
+        "learning_starts": 500,
+        "train_every": 64,
+        "gradient_steps": 16,
+        "eval_episodes": 20,
+    }
+)
 grid = sweep.parse_grid(DQNConfig, ["n_step=1,3"])
 out = Path(tempfile.mkdtemp(prefix="sweep-"))
 cells = sweep.plan("dqn", fixed, grid, SEEDS, out)
@@ -143,13 +163,16 @@ show(fig, "17_sweep.png")
 # %%
 scores = {row["setting"]: [] for row in table}
 for cell in cells:
-    scores[cell.setting].append(sweep.runs.read_json(cell.out / "metrics.json")
-                                ["eval_mean_return"])
+    scores[cell.setting].append(
+        sweep.runs.read_json(cell.out / "metrics.json")["eval_mean_return"]
+    )
 (name_a, a), (name_b, b) = scores.items()
 observed = abs(np.mean(a) - np.mean(b))
 pooled = np.array(a + b)
-diffs = [abs(pooled[list(idx)].mean() - np.delete(pooled, list(idx)).mean())
-         for idx in itertools.combinations(range(6), 3)]
+diffs = [
+    abs(pooled[list(idx)].mean() - np.delete(pooled, list(idx)).mean())
+    for idx in itertools.combinations(range(6), 3)
+]
 p_value = np.mean(np.array(diffs) >= observed - 1e-12)
 overlap = min(max(a), max(b)) >= max(min(a), min(b))
 print(f"{name_a}: {np.round(a, 1)}   {name_b}: {np.round(b, 1)}")

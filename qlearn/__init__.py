@@ -29,9 +29,16 @@ README says one line about each, and tests/test_layout.py holds the two lists to
 
 import gymnasium
 
-from qlearn import schedules
-from qlearn.bellman import (double_td_target, epsilon_greedy_probs, expected_sarsa_target,
-                            q_update, sarsa_target, td_target, td_update)
+from qlearn import dqn, schedules
+from qlearn.bellman import (
+    double_td_target,
+    epsilon_greedy_probs,
+    expected_sarsa_target,
+    q_update,
+    sarsa_target,
+    td_target,
+    td_update,
+)
 from qlearn.dynamic_programming import policy_evaluation, value_iteration
 from qlearn.envs import DiscretizeObservation, RobotArmEnv
 from qlearn.losses import huber_loss, mse_loss
@@ -39,16 +46,38 @@ from qlearn.nn import MLP, Dense, DuelingHead, ReLU, Sequential
 from qlearn.optim import SGD, Adam, clip_grad_norm
 from qlearn.rollout import evaluate, rollout
 from qlearn.tabular import greedy_policy, train
-from qlearn import dqn
 
 __version__ = "0.1.0"
 
 if "qlearn/RobotArm-v0" not in gymnasium.registry:
     gymnasium.register(id="qlearn/RobotArm-v0", entry_point="qlearn.envs.robot_arm:RobotArmEnv")
 
-__all__ = ["td_target", "double_td_target", "sarsa_target", "expected_sarsa_target",
-           "epsilon_greedy_probs", "td_update", "q_update", "RobotArmEnv",
-           "DiscretizeObservation", "schedules", "value_iteration", "policy_evaluation",
-           "train", "evaluate", "rollout", "greedy_policy",
-           "Dense", "ReLU", "DuelingHead", "Sequential", "MLP", "mse_loss", "huber_loss",
-           "SGD", "Adam", "clip_grad_norm", "dqn"]
+__all__ = [
+    "td_target",
+    "double_td_target",
+    "sarsa_target",
+    "expected_sarsa_target",
+    "epsilon_greedy_probs",
+    "td_update",
+    "q_update",
+    "RobotArmEnv",
+    "DiscretizeObservation",
+    "schedules",
+    "value_iteration",
+    "policy_evaluation",
+    "train",
+    "evaluate",
+    "rollout",
+    "greedy_policy",
+    "Dense",
+    "ReLU",
+    "DuelingHead",
+    "Sequential",
+    "MLP",
+    "mse_loss",
+    "huber_loss",
+    "SGD",
+    "Adam",
+    "clip_grad_norm",
+    "dqn",
+]

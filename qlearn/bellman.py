@@ -47,7 +47,7 @@ def td_target(reward, next_q, terminated, gamma):
     """
     next_q = np.asarray(next_q)
     _check_gamma(gamma)
-    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)    # keeps float32 as float32
+    not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)  # keeps float32 as float32
     y = reward + gamma * not_done * np.max(next_q, axis=-1)
     return _checked(y, next_q, reward, terminated, gamma)
 
@@ -82,8 +82,8 @@ def epsilon_greedy_probs(q_s, epsilon):
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon={epsilon!r} must be in [0, 1]")
     q_s = np.asarray(q_s)
-    greedy = q_s == q_s.max(axis=-1, keepdims=True)                 # (..., n_actions)
-    n_best = greedy.sum(axis=-1, keepdims=True)                     # (..., 1)
+    greedy = q_s == q_s.max(axis=-1, keepdims=True)  # (..., n_actions)
+    n_best = greedy.sum(axis=-1, keepdims=True)  # (..., 1)
     return epsilon / q_s.shape[-1] + (1.0 - epsilon) * greedy / n_best
 
 
@@ -98,7 +98,7 @@ def expected_sarsa_target(reward, next_q, terminated, gamma, epsilon):
     """
     next_q = np.asarray(next_q)
     _check_gamma(gamma)
-    pi = epsilon_greedy_probs(next_q, epsilon)                               # (B, n_actions)
+    pi = epsilon_greedy_probs(next_q, epsilon)  # (B, n_actions)
     not_done = 1 - np.asarray(terminated, dtype=next_q.dtype)
     y = reward + gamma * not_done * np.sum(pi * next_q, axis=-1)
     return _checked(y, next_q, reward, terminated, gamma)
@@ -125,10 +125,12 @@ def double_td_target(reward, next_q_online, next_q_target, terminated, gamma):
     """
     next_q_online, next_q_target = np.asarray(next_q_online), np.asarray(next_q_target)
     if next_q_online.shape != next_q_target.shape:
-        raise ValueError(f"next_q_online has shape {next_q_online.shape} and next_q_target "
-                         f"{next_q_target.shape}; they must be equal")
+        raise ValueError(
+            f"next_q_online has shape {next_q_online.shape} and next_q_target "
+            f"{next_q_target.shape}; they must be equal"
+        )
     _check_gamma(gamma)
-    a_star = np.argmax(next_q_online, axis=-1)                              # (B,)
+    a_star = np.argmax(next_q_online, axis=-1)  # (B,)
     value = np.take_along_axis(next_q_target, np.expand_dims(a_star, -1), axis=-1)[..., 0]  # (B,)
     not_done = 1 - np.asarray(terminated, dtype=next_q_target.dtype)
     y = reward + gamma * not_done * value
@@ -151,8 +153,10 @@ def td_update(q, state, action, target, alpha):
     if not 0.0 < alpha <= 1.0:
         raise ValueError(f"alpha={alpha!r} must be in (0, 1]")
     if q.dtype.kind != "f":
-        raise TypeError(f"q has dtype {q.dtype}; it must be a float table (an integer "
-                        "table would round every update away)")
+        raise TypeError(
+            f"q has dtype {q.dtype}; it must be a float table (an integer "
+            "table would round every update away)"
+        )
     i = _index(q, state, "state") + (_check_action(q, action),)
     td_error = target - q[i]
     q[i] += alpha * td_error
@@ -180,11 +184,11 @@ def q_update(q, state, action, reward, next_state, terminated, alpha, gamma):
 
 
 def _check_gamma(gamma):
-    if isinstance(gamma, (float, int)):                     # the common case: 2 comparisons
-        ok = 0.0 <= gamma <= 1.0                            # False for nan
-    else:                                                   # per-sample gamma^m (n-step)
+    if isinstance(gamma, (float, int)):  # the common case: 2 comparisons
+        ok = 0.0 <= gamma <= 1.0  # False for nan
+    else:  # per-sample gamma^m (n-step)
         g = np.asarray(gamma)
-        ok = g.size == 0 or bool(0.0 <= g.min() and g.max() <= 1.0)   # False for nan
+        ok = g.size == 0 or bool(0.0 <= g.min() and g.max() <= 1.0)  # False for nan
     if not ok:
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
 
@@ -192,10 +196,12 @@ def _check_gamma(gamma):
 def _checked(y, next_q, reward, terminated, gamma):
     """``y`` as a float or an array, refused unless it has one entry per row of ``next_q``
     (a ``(B, 1)`` reward against ``(B, n_actions)`` would broadcast to ``(B, B)``)."""
-    if y.shape != next_q.shape[:-1]:                        # y is a NumPy scalar or array
-        raise ValueError(f"reward {np.shape(reward)}, terminated {np.shape(terminated)} and "
-                         f"gamma {np.shape(gamma)} must each be a scalar or shaped "
-                         f"{next_q.shape[:-1]} (one per row of next_q {next_q.shape})")
+    if y.shape != next_q.shape[:-1]:  # y is a NumPy scalar or array
+        raise ValueError(
+            f"reward {np.shape(reward)}, terminated {np.shape(terminated)} and "
+            f"gamma {np.shape(gamma)} must each be a scalar or shaped "
+            f"{next_q.shape[:-1]} (one per row of next_q {next_q.shape})"
+        )
     return y.item() if y.ndim == 0 else y
 
 
@@ -209,7 +215,7 @@ def _take(next_q, action, name):
     action = np.asarray(action)
     if action.dtype.kind not in "iu" or action.min() < 0 or action.max() >= n_actions:
         raise ValueError(f"{name} must hold integers in [0, {n_actions}); got {action}")
-    return np.take_along_axis(next_q, action[..., None], axis=-1)[..., 0]      # (B,)
+    return np.take_along_axis(next_q, action[..., None], axis=-1)[..., 0]  # (B,)
 
 
 def _check_action(q, action):
@@ -226,12 +232,15 @@ def _index(q, state, name):
     s = tuple(s) if isinstance(s, (tuple, list)) else (s,)
     axes = q.shape[:-1]
     if len(s) != len(axes):
-        raise ValueError(f"{name}={state!r} has {len(s)} indices; the table {q.shape} "
-                         f"needs {len(axes)}")
+        raise ValueError(
+            f"{name}={state!r} has {len(s)} indices; the table {q.shape} needs {len(axes)}"
+        )
     for i, n in zip(s, axes):
         if not isinstance(i, (int, np.integer)):
             raise TypeError(f"{name}={state!r} must hold integers; got {i!r}")
         if not 0 <= i < n:
-            raise ValueError(f"{name}={state!r} is outside the table: each index must be "
-                             f"in [0, n) for n in {axes}")
+            raise ValueError(
+                f"{name}={state!r} is outside the table: each index must be "
+                f"in [0, n) for n in {axes}"
+            )
     return s

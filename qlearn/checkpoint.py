@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 2          # 2: components saved under their names (agent.online.0.W, q, ...)
+FORMAT_VERSION = 2  # 2: components saved under their names (agent.online.0.W, q, ...)
 _HEADER = "__header__"
 
 
@@ -40,7 +40,7 @@ def atomic_write(path, write):
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
-        os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; give the usual mode
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)
@@ -55,8 +55,13 @@ def _umask():
 
 def save(path, arrays, *, algo, env, config, **extra):
     """Write ``arrays`` (name -> array) and the header to ``path`` atomically."""
-    header = {"format_version": FORMAT_VERSION, "algo": algo, "env": env, "config": config,
-              **extra}
+    header = {
+        "format_version": FORMAT_VERSION,
+        "algo": algo,
+        "env": env,
+        "config": config,
+        **extra,
+    }
     payload = {name: np.asarray(a) for name, a in arrays.items()}
     bad = [n for n, a in payload.items() if a.dtype == object]
     if bad:
@@ -73,17 +78,20 @@ def load(path, *, algo=None, env=None):
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
     with open(path, "rb") as f:
-        if f.read(4) != b"PK\x03\x04":                     # every .npz is a zip archive
+        if f.read(4) != b"PK\x03\x04":  # every .npz is a zip archive
             raise CheckpointError(f"{path} is not an .npz archive: truncated or corrupted")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
-    except ValueError as e:                       # numpy refuses object arrays
-        raise CheckpointError(f"{path} contains pickled Python objects; qlearn never "
-                              f"unpickles (allow_pickle=False): {e}") from None
+    except ValueError as e:  # numpy refuses object arrays
+        raise CheckpointError(
+            f"{path} contains pickled Python objects; qlearn never "
+            f"unpickles (allow_pickle=False): {e}"
+        ) from None
     except (zipfile.BadZipFile, EOFError, OSError, KeyError, SyntaxError, TypeError) as e:
-        raise CheckpointError(f"{path} is truncated or corrupted "
-                              f"({type(e).__name__}: {e})") from None
+        raise CheckpointError(
+            f"{path} is truncated or corrupted ({type(e).__name__}: {e})"
+        ) from None
     if _HEADER not in arrays:
         raise CheckpointError(f"{path} has no qlearn header; it was not written by qlearn")
     try:
@@ -94,14 +102,17 @@ def load(path, *, algo=None, env=None):
         raise CheckpointError(f"{path} has a header that is not a JSON object")
     version = header.get("format_version")
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        raise CheckpointError(f"{path} has format version {version!r}; valid: "
-                              f"{FORMAT_VERSION}")
+        raise CheckpointError(f"{path} has format version {version!r}; valid: {FORMAT_VERSION}")
     if version > FORMAT_VERSION:
-        raise CheckpointError(f"{path} has format version {version}; this qlearn reads "
-                              f"version {FORMAT_VERSION}: upgrade qlearn")
+        raise CheckpointError(
+            f"{path} has format version {version}; this qlearn reads "
+            f"version {FORMAT_VERSION}: upgrade qlearn"
+        )
     if version < FORMAT_VERSION:
-        raise CheckpointError(f"{path} has format version {version}, from an older qlearn; "
-                              f"this one reads version {FORMAT_VERSION}: train it again")
+        raise CheckpointError(
+            f"{path} has format version {version}, from an older qlearn; "
+            f"this one reads version {FORMAT_VERSION}: train it again"
+        )
     for name, a in arrays.items():
         if a.dtype.kind not in "biuf":
             raise CheckpointError(f"{path}: array {name!r} holds {a.dtype}, not numbers")
@@ -110,6 +121,7 @@ def load(path, *, algo=None, env=None):
             raise CheckpointError(f"{path}: array {name!r} holds NaN or infinite values{why}")
     for key, wanted in (("algo", algo), ("env", env)):
         if wanted is not None and header.get(key) != wanted:
-            raise CheckpointError(f"{path} was saved by {key}={header.get(key)!r}, "
-                                  f"not {key}={wanted!r}")
+            raise CheckpointError(
+                f"{path} was saved by {key}={header.get(key)!r}, not {key}={wanted!r}"
+            )
     return arrays, header

@@ -27,14 +27,22 @@ import numpy as np
 from qlearn.schedules import parse
 
 
-def doc(default, help, *, low=None, high=None, low_open=False, schedule=False, items=None,
-        choices=None):
+def doc(
+    default, help, *, low=None, high=None, low_open=False, schedule=False, items=None, choices=None
+):
     """A dataclass field with its default, one line of documentation and what is valid:
     ``low``/``high`` bound a number (``low_open``: ``low`` itself excluded); ``schedule``
     marks a number-or-schedule field (its values are checked against the bounds);
     ``items`` is the element type of a list; ``choices`` the valid strings."""
-    meta = {"help": help, "low": low, "high": high, "low_open": low_open,
-            "schedule": schedule, "items": items, "choices": choices}
+    meta = {
+        "help": help,
+        "low": low,
+        "high": high,
+        "low_open": low_open,
+        "schedule": schedule,
+        "items": items,
+        "choices": choices,
+    }
     if isinstance(default, (list, dict)):
         return dataclasses.field(default_factory=lambda: type(default)(default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -48,13 +56,15 @@ def from_dict(cls, values, base=None):
     """``cls`` with ``values`` applied over ``base`` (or the defaults); unknown keys are an
     error that lists the valid ones. Every value is checked (see :func:`check_fields`)."""
     if not isinstance(values, dict):
-        raise ValueError(f"settings for {cls.__name__} must be a JSON object, not "
-                         f"{type(values).__name__}")
+        raise ValueError(
+            f"settings for {cls.__name__} must be a JSON object, not {type(values).__name__}"
+        )
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)
     if unknown:
-        raise ValueError(f"unknown setting(s) {unknown} for {cls.__name__}; valid: "
-                         f"{', '.join(sorted(names))}")
+        raise ValueError(
+            f"unknown setting(s) {unknown} for {cls.__name__}; valid: {', '.join(sorted(names))}"
+        )
     return dataclasses.replace(base if base is not None else cls(), **values)
 
 
@@ -62,8 +72,10 @@ def configure(cls, config, settings):
     """The config a ``train(env, config, **settings)`` call means: ``config`` (or the
     defaults) with the keyword ``settings`` applied over it."""
     if config is not None and not isinstance(config, cls):
-        raise TypeError(f"config must be a {cls.__name__}, not {type(config).__name__} "
-                        f"{config!r}; pass settings by name, e.g. episodes=500")
+        raise TypeError(
+            f"config must be a {cls.__name__}, not {type(config).__name__} "
+            f"{config!r}; pass settings by name, e.g. episodes=500"
+        )
     return from_dict(cls, settings, base=config) if settings or config is None else config
 
 
@@ -73,34 +85,52 @@ def check_fields(config, horizon=10_000):
     for f in dataclasses.fields(config):
         value, meta = getattr(config, f.name), f.metadata
         if meta.get("schedule"):
-            check_schedule(f.name, value, meta["low"], meta["high"],
-                           low_open=meta["low_open"], horizon=horizon)
+            check_schedule(
+                f.name,
+                value,
+                meta["low"],
+                meta["high"],
+                low_open=meta["low_open"],
+                horizon=horizon,
+            )
             continue
         check_type(f.name, value, f.type, meta.get("items"))
         if meta.get("choices") is not None and value not in meta["choices"]:
-            raise ValueError(f"{f.name}={value!r}; valid: "
-                             f"{', '.join(repr(c) for c in meta['choices'])}")
+            raise ValueError(
+                f"{f.name}={value!r}; valid: {', '.join(repr(c) for c in meta['choices'])}"
+            )
         if meta.get("low") is not None or meta.get("high") is not None:
             check_number(f.name, value, meta["low"], meta["high"], low_open=meta["low_open"])
 
 
-_TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a number", str: "a string",
-               list: "a list", dict: "a JSON object"}
+_TYPE_NAMES = {
+    bool: "true or false",
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    list: "a list",
+    dict: "a JSON object",
+}
 
 
 def check_type(name, value, kind, items=None):
     """``value`` must be of ``kind`` (bool, int, float, str, list, dict): booleans are not
     integers, integers are numbers, and numbers are finite."""
     if kind is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) \
+        ok = (
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
             and math.isfinite(value)
+        )
     elif kind is int:
         ok = isinstance(value, int) and not isinstance(value, bool)
     else:
         ok = isinstance(value, kind)
     if not ok:
-        raise ValueError(f"{name}={value!r} must be {_TYPE_NAMES.get(kind, kind.__name__)}"
-                         + (" (finite)" if kind is float else ""))
+        raise ValueError(
+            f"{name}={value!r} must be {_TYPE_NAMES.get(kind, kind.__name__)}"
+            + (" (finite)" if kind is float else "")
+        )
     if kind is list and items is not None:
         for i, item in enumerate(value):
             check_type(f"{name}[{i}]", item, items)
@@ -142,8 +172,9 @@ def check_schedule(name, spec, low, high, *, low_open=False, horizon=10_000):
     """``spec`` must parse as a schedule whose value stays within the bounds at a few probe
     times up to ``horizon``; returns the schedule."""
     if isinstance(spec, bool) or not (isinstance(spec, (str, int, float)) or callable(spec)):
-        raise ValueError(f"{name}={spec!r} must be a number or a schedule such as "
-                         "'linear(1.0, 0.05, 1000)'")
+        raise ValueError(
+            f"{name}={spec!r} must be a number or a schedule such as 'linear(1.0, 0.05, 1000)'"
+        )
     try:
         schedule = parse(spec)
     except ValueError as e:
@@ -154,6 +185,8 @@ def check_schedule(name, spec, low, high, *, low_open=False, horizon=10_000):
             check_number(name, value, low, high, low_open=low_open)
         except ValueError:
             bracket = "(" if low_open else "["
-            raise ValueError(f"{name}={schedule} gives {value!r} at t={t}; it must be in "
-                             f"{bracket}{low}, {high}]") from None
+            raise ValueError(
+                f"{name}={schedule} gives {value!r} at t={t}; it must be in "
+                f"{bracket}{low}, {high}]"
+            ) from None
     return schedule

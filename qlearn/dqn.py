@@ -56,55 +56,84 @@ class DQNConfig:
     env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")
     steps: int = doc(50_000, "total env steps", low=1)
     seed: int = doc(0, "seed of the network init, exploration, replay and env resets", low=0)
-    lr: str = doc("2.3e-3", "Adam learning rate: a number or a schedule of the env step",
-                  low=0, high=float("inf"), low_open=True, schedule=True)
+    lr: str = doc(
+        "2.3e-3",
+        "Adam learning rate: a number or a schedule of the env step",
+        low=0,
+        high=float("inf"),
+        low_open=True,
+        schedule=True,
+    )
     batch_size: int = doc(64, "transitions per gradient step", low=1)
     buffer_size: int = doc(100_000, "replay capacity (transitions)", low=1)
     gamma: float = doc(0.99, "discount factor in [0, 1]", low=0, high=1)
-    learning_starts: int = doc(1_000, "env steps of pure collection before the first update",
-                               low=0)
+    learning_starts: int = doc(
+        1_000, "env steps of pure collection before the first update", low=0
+    )
     train_every: int = doc(256, "env steps between bursts of updates", low=1)
     gradient_steps: int = doc(128, "gradient steps per burst", low=1)
-    n_step: int = doc(20, "n-step returns: rewards summed over n steps before bootstrapping",
-                      low=1)
+    n_step: int = doc(
+        20, "n-step returns: rewards summed over n steps before bootstrapping", low=1
+    )
     target_update_every: int = doc(256, "env steps between target-network syncs", low=1)
-    tau: float = doc(1.0, "target sync: 1.0 copies; < 1 is Polyak averaging, "
-                     "target <- (1 - tau) target + tau online", low=0, high=1, low_open=True)
-    epsilon: str = doc("linear(1.0, 0.04, 8000)", "exploration schedule of the env step",
-                       low=0, high=1, schedule=True)
+    tau: float = doc(
+        1.0,
+        "target sync: 1.0 copies; < 1 is Polyak averaging, "
+        "target <- (1 - tau) target + tau online",
+        low=0,
+        high=1,
+        low_open=True,
+    )
+    epsilon: str = doc(
+        "linear(1.0, 0.04, 8000)",
+        "exploration schedule of the env step",
+        low=0,
+        high=1,
+        schedule=True,
+    )
     loss: str = doc("mse", "'mse' or 'huber'", choices=("mse", "huber"))
     grad_clip: float = doc(10.0, "max global gradient norm (0 disables clipping)", low=0)
     hidden: list = doc([64, 64], "hidden layer sizes", items=int)
-    init: str = doc("pytorch", "weight init: 'pytorch', 'he' or 'glorot' (see qlearn.nn.Dense)",
-                    choices=("pytorch", "he", "glorot"))
+    init: str = doc(
+        "pytorch",
+        "weight init: 'pytorch', 'he' or 'glorot' (see qlearn.nn.Dense)",
+        choices=("pytorch", "he", "glorot"),
+    )
     double: bool = doc(False, "Double DQN targets (van Hasselt et al. 2016)")
     dueling: bool = doc(False, "dueling head (Wang et al. 2016)")
     prioritized: bool = doc(False, "prioritized replay (Schaul et al. 2016)")
     per_alpha: float = doc(0.6, "prioritized replay: priority exponent alpha", low=0, high=1)
-    per_beta0: float = doc(0.4, "prioritized replay: initial importance exponent, annealed "
-                           "to 1", low=0, high=1)
-    per_eps: float = doc(1e-6, "prioritized replay: eps in p = |delta| + eps", low=0,
-                         low_open=True)
-    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only "
-                                  "(not truncation)")
+    per_beta0: float = doc(
+        0.4, "prioritized replay: initial importance exponent, annealed to 1", low=0, high=1
+    )
+    per_eps: float = doc(
+        1e-6, "prioritized replay: eps in p = |delta| + eps", low=0, low_open=True
+    )
+    terminal_penalty: float = doc(
+        0.0, "added to the reward of terminated steps only (not truncation)"
+    )
     eval_episodes: int = doc(100, "greedy evaluation episodes at the end", low=1)
 
     def __post_init__(self):
         check_fields(self, horizon=self.steps if isinstance(self.steps, int) else 1)
         if not self.hidden or min(self.hidden) < 1:
-            raise ValueError(f"hidden={self.hidden!r} must be a non-empty list of positive "
-                             "integers")
+            raise ValueError(
+                f"hidden={self.hidden!r} must be a non-empty list of positive integers"
+            )
 
 
 def check_spaces(env):
     """DQN needs a flat ``Box`` observation and a ``Discrete`` action space."""
     obs, act = env.observation_space, env.action_space
     if not isinstance(act, spaces.Discrete):
-        raise ValueError(f"DQN needs a Discrete action space; {env.spec.id if env.spec else env} "
-                         f"has {act}")
+        raise ValueError(
+            f"DQN needs a Discrete action space; {env.spec.id if env.spec else env} has {act}"
+        )
     if not isinstance(obs, spaces.Box) or len(obs.shape) != 1:
-        raise ValueError(f"DQN needs a 1-D Box observation; got {obs} (wrap a grid env in "
-                         "qlearn.envs.OneHotObservation)")
+        raise ValueError(
+            f"DQN needs a 1-D Box observation; got {obs} (wrap a grid env in "
+            "qlearn.envs.OneHotObservation)"
+        )
     return obs.shape[0], int(act.n)
 
 
@@ -131,28 +160,29 @@ class DQNAgent:
         """Epsilon-greedy on the online network; ``epsilon=0`` is greedy."""
         if epsilon > 0.0 and self.rng.random() < epsilon:
             return int(self.rng.integers(self.n_actions))
-        return int(self.online.predict(obs).argmax())   # .argmax(): np.argmax costs more
+        return int(self.online.predict(obs).argmax())  # .argmax(): np.argmax costs more
 
     def targets(self, batch):
         """The TD targets ``y`` (B,) the update regresses Q(s, a) on, from the target net."""
         gamma = self.config.gamma if batch.discount is None else batch.discount  # n-step: gamma^m
-        next_q_target = self.target.predict(batch.next_obs)                   # (B, A)
+        next_q_target = self.target.predict(batch.next_obs)  # (B, A)
         if self.config.double:
-            next_q_online = self.online.predict(batch.next_obs)               # (B, A)
-            return double_td_target(batch.reward, next_q_online, next_q_target,
-                                    batch.terminated, gamma)
+            next_q_online = self.online.predict(batch.next_obs)  # (B, A)
+            return double_td_target(
+                batch.reward, next_q_online, next_q_target, batch.terminated, gamma
+            )
         return td_target(batch.reward, next_q_target, batch.terminated, gamma)
 
     def update(self, batch, lr=None):
         """One gradient step on the batch (at learning rate ``lr``, if given); returns
         ``(loss, td_errors)``, the TD errors ``y - Q(s, a)`` (B,) for prioritized replay."""
-        y = self.targets(batch)                                               # (B,)
-        q = self.online.forward(batch.obs)                                    # (B, A)
+        y = self.targets(batch)  # (B,)
+        q = self.online.forward(batch.obs)  # (B, A)
         rows = np.arange(len(y))
-        q_sa = q[rows, batch.action]                                          # (B,)
+        q_sa = q[rows, batch.action]  # (B,)
         loss, dq_sa = self.loss_fn(q_sa, y, weights=batch.weights)
         dq = np.zeros_like(q)
-        dq[rows, batch.action] = dq_sa               # only the taken actions get a gradient
+        dq[rows, batch.action] = dq_sa  # only the taken actions get a gradient
         self.online.backward(dq)
         if self.config.grad_clip > 0:
             clip_grad_norm([self.online.flat_grads], self.config.grad_clip)
@@ -172,8 +202,11 @@ class DQNAgent:
 
     def state(self):
         """Everything that defines the trained agent, as named arrays for a checkpoint."""
-        return (state_dict(self.online, "online.") | state_dict(self.target, "target.")
-                | {f"adam.{k}": v for k, v in self.optimizer.state().items()})
+        return (
+            state_dict(self.online, "online.")
+            | state_dict(self.target, "target.")
+            | {f"adam.{k}": v for k, v in self.optimizer.state().items()}
+        )
 
     def load_state(self, arrays):
         """The inverse of :meth:`state` (names and shapes are checked first; a mismatch
@@ -188,23 +221,35 @@ class DQNResult:
     """What :func:`train` returns."""
 
     agent: DQNAgent
-    buffer: ReplayBuffer                            # the replay memory at the end
-    returns: list = field(default_factory=list)     # undiscounted return of each finished episode
-    lengths: list = field(default_factory=list)     # steps of each finished episode
-    losses: list = field(default_factory=list)      # loss of each gradient step
+    buffer: ReplayBuffer  # the replay memory at the end
+    returns: list = field(default_factory=list)  # undiscounted return of each finished episode
+    lengths: list = field(default_factory=list)  # steps of each finished episode
+    losses: list = field(default_factory=list)  # loss of each gradient step
     env_steps: int = 0
     wall_seconds: float = 0.0
-    snapshot: tuple | None = None                   # (arrays, meta) if stopped early
+    snapshot: tuple | None = None  # (arrays, meta) if stopped early
 
 
-def train(env, config=None, seed=None, *, progress=None, callback=None, stop=None,
-          resume=None, save=None, save_every=60.0, **settings):
+def train(
+    env,
+    config=None,
+    seed=None,
+    *,
+    progress=None,
+    callback=None,
+    stop=None,
+    resume=None,
+    save=None,
+    save_every=60.0,
+    **settings,
+):
     """Train a DQN agent on ``env`` for ``config.steps`` env steps.
 
     ``config`` is a :class:`DQNConfig` (keyword ``settings`` override its fields). ``seed``
     (default ``config.seed``) seeds the one generator behind the weights, exploration and
     replay sampling, and the first ``env.reset``. ``progress``, ``callback(env_steps,
-    agent)``, ``stop``, ``resume``, ``save`` and ``save_every`` are the hooks of :class:`qlearn.run.Run`. Raises
+    agent)``, ``stop``, ``resume``, ``save`` and ``save_every`` are the hooks of
+    :class:`qlearn.run.Run`. Raises
     :class:`qlearn.run.TrainingDiverged` on a non-finite loss.
     """
     config = configure(DQNConfig, config, settings)
@@ -213,12 +258,13 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
     rng = np.random.default_rng(seed)
     agent = DQNAgent(obs_dim, n_actions, config, rng)
     buffer = make_buffer(config, obs_dim, rng)
-    window = NStep(config.n_step, config.gamma)       # n_step=1: plain one-step transitions
+    window = NStep(config.n_step, config.gamma)  # n_step=1: plain one-step transitions
     epsilon, lr = parse(config.epsilon), parse(config.lr)
     run = Run(progress, callback, stop, resume, save, save_every)
     start, obs = run.start(env, seed, rng=rng, agent=agent, buffer=buffer, window=window)
     hint = f"; the learning rate ({config.lr}) is probably too high" + (
-        "" if config.grad_clip else ", and gradient clipping is off (grad_clip=0)")
+        "" if config.grad_clip else ", and gradient clipping is off (grad_clip=0)"
+    )
     t0 = time.perf_counter()
     for step in range(start, config.steps):
         eps = epsilon(step)
@@ -228,18 +274,22 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
         learn_reward = reward + config.terminal_penalty if terminated else reward
         # Store the real next_obs even at a truncation, and only `terminated` as "done":
         # a time limit must not teach the agent that the state after it is worthless.
-        for transition in window.push(obs, action, learn_reward, next_obs, terminated,
-                                      done=terminated or truncated):
+        for transition in window.push(
+            obs, action, learn_reward, next_obs, terminated, done=terminated or truncated
+        ):
             buffer.add(*transition)
-        obs = next_obs                                              # easy to overlook
+        obs = next_obs  # easy to overlook
         if terminated or truncated:
             obs = run.end_episode(env, eps)
         # len(buffer): with n-step returns the first transition arrives n steps late
         if step >= config.learning_starts and step % config.train_every == 0 and len(buffer):
             beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps  # PER: -> 1
             for _ in range(config.gradient_steps):
-                batch = (buffer.sample(config.batch_size, beta) if config.prioritized
-                         else buffer.sample(config.batch_size))
+                batch = (
+                    buffer.sample(config.batch_size, beta)
+                    if config.prioritized
+                    else buffer.sample(config.batch_size)
+                )
                 loss, td_errors = agent.update(batch, lr(step))
                 run.record_loss(loss, hint)
                 if config.prioritized:
@@ -248,16 +298,29 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
             agent.sync_target()
         if run.should_stop():
             break
-    return DQNResult(agent, buffer, run.returns, run.lengths, run.losses, run.env_steps,
-                     time.perf_counter() - t0, run.snapshot)
+    return DQNResult(
+        agent,
+        buffer,
+        run.returns,
+        run.lengths,
+        run.losses,
+        run.env_steps,
+        time.perf_counter() - t0,
+        run.snapshot,
+    )
 
 
 def make_buffer(config, obs_dim, rng):
     """Uniform or prioritized replay; every transition keeps its own gamma^m (n-step)."""
     if config.prioritized:
-        return PrioritizedReplayBuffer(config.buffer_size, (obs_dim,), rng=rng,
-                                       alpha=config.per_alpha, eps=config.per_eps,
-                                       store_discount=True)
+        return PrioritizedReplayBuffer(
+            config.buffer_size,
+            (obs_dim,),
+            rng=rng,
+            alpha=config.per_alpha,
+            eps=config.per_eps,
+            store_discount=True,
+        )
     return ReplayBuffer(config.buffer_size, (obs_dim,), rng=rng, store_discount=True)
 
 
@@ -280,9 +343,17 @@ RECIPES = {
     # -79.0, worst -84.9 (RL-Zoo: -76.6). Tried on 1-3 seeds and dropped: 3-step targets
     # (-83 on seed 0), an lr decaying to a tenth (-85 median of 3).
     "Acrobot-v1": dict(
-        steps=100_000, lr="6.3e-4", batch_size=128, buffer_size=50_000,
-        train_every=4, gradient_steps=4, target_update_every=250,
-        epsilon="linear(1.0, 0.1, 12000)", loss="huber", n_step=1),
+        steps=100_000,
+        lr="6.3e-4",
+        batch_size=128,
+        buffer_size=50_000,
+        train_every=4,
+        gradient_steps=4,
+        target_update_every=250,
+        epsilon="linear(1.0, 0.1, 12000)",
+        loss="huber",
+        n_step=1,
+    ),
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
     # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
     # of 120k steps, Huber, 256-256) with 3-step returns and the lr decaying to a tenth.
@@ -290,19 +361,37 @@ RECIPES = {
     # ranged from -106 to -200 (one-step: -149 on seed 0; constant lr: -134 and -200 on
     # seeds 1 and 2).
     "MountainCar-v0": dict(
-        steps=120_000, lr="linear(4e-3, 4e-4, 120000)", batch_size=128,
-        buffer_size=10_000, gamma=0.98,
-        learning_starts=1000, train_every=16, gradient_steps=8, target_update_every=600,
-        epsilon="linear(1.0, 0.07, 24000)", loss="huber", n_step=3, hidden=[256, 256]),
+        steps=120_000,
+        lr="linear(4e-3, 4e-4, 120000)",
+        batch_size=128,
+        buffer_size=10_000,
+        gamma=0.98,
+        learning_starts=1000,
+        train_every=16,
+        gradient_steps=8,
+        target_update_every=600,
+        epsilon="linear(1.0, 0.07, 24000)",
+        loss="huber",
+        n_step=3,
+        hidden=[256, 256],
+    ),
     # RL-Zoo's LunarLander-v2 settings, run on v3 (lr 6.3e-4, batch 128, buffer 50k, one
     # gradient step per env step in bursts of 4, target sync every 250, epsilon 1 -> 0.1
     # over 12% of 100k steps, Huber) on a 64-64 network instead of 256-256, one-step
     # targets (3-step: 51 on seed 0 against 119), the lr decaying to a tenth. At 100k steps
     # median 131, worst 53: short of RL-Zoo's 154. `--steps 300000`: 224 on seed 0.
     "LunarLander-v3": dict(
-        steps=100_000, lr="linear(6.3e-4, 6.3e-5, 100000)", batch_size=128,
-        buffer_size=50_000, train_every=4, gradient_steps=4, target_update_every=250,
-        epsilon="linear(1.0, 0.1, 12000)", loss="huber", n_step=1),
+        steps=100_000,
+        lr="linear(6.3e-4, 6.3e-5, 100000)",
+        batch_size=128,
+        buffer_size=50_000,
+        train_every=4,
+        gradient_steps=4,
+        target_update_every=250,
+        epsilon="linear(1.0, 0.1, 12000)",
+        loss="huber",
+        n_step=1,
+    ),
 }
 
 

@@ -34,8 +34,8 @@ from gymnasium import spaces
 
 from qlearn.bellman import td_target
 
-CARDS = np.arange(1, 11)                                 # Blackjack: ace = 1, ten-valued = 10
-P_CARD = np.where(CARDS == 10, 4 / 13, 1 / 13)           # (10,) an infinite deck
+CARDS = np.arange(1, 11)  # Blackjack: ace = 1, ten-valued = 10
+P_CARD = np.where(CARDS == 10, 4 / 13, 1 / 13)  # (10,) an infinite deck
 
 
 def tabular_model(env):
@@ -44,20 +44,26 @@ def tabular_model(env):
     Q-table's shape ``(*n_per_state_axis, n_actions)``."""
     u = env.unwrapped
     if hasattr(u, "model"):
-        next_obs, reward, terminated = u.model()                 # (*S, A, d), (*S, A), (*S, A)
+        next_obs, reward, terminated = u.model()  # (*S, A, d), (*S, A), (*S, A)
         shape = reward.shape
         flat_next = np.ravel_multi_index(tuple(np.moveaxis(next_obs, -1, 0)), shape[:-1])
         n_s = math.prod(shape[:-1])
-        return (shape, np.ones((n_s, shape[-1], 1)), flat_next.reshape(n_s, -1, 1),
-                reward.reshape(n_s, -1, 1).astype(np.float64),
-                terminated.reshape(n_s, -1, 1).astype(bool))
+        return (
+            shape,
+            np.ones((n_s, shape[-1], 1)),
+            flat_next.reshape(n_s, -1, 1),
+            reward.reshape(n_s, -1, 1).astype(np.float64),
+            terminated.reshape(n_s, -1, 1).astype(bool),
+        )
     if hasattr(u, "P"):
         return _from_toy_text(u.P, int(u.observation_space.n), int(u.action_space.n))
     if type(u).__name__ == "BlackjackEnv":
         return blackjack_model(u)
     name = env.spec.id if env.spec is not None else type(u).__name__
-    raise ValueError(f"{name} exposes no model: dynamic programming needs env.unwrapped."
-                     "model() (as RobotArm) or Gymnasium's toy-text P[s][a]")
+    raise ValueError(
+        f"{name} exposes no model: dynamic programming needs env.unwrapped."
+        "model() (as RobotArm) or Gymnasium's toy-text P[s][a]"
+    )
 
 
 def _from_toy_text(P, n_states, n_actions):
@@ -85,25 +91,24 @@ def blackjack_model(env):
     win pays 1.5: worth more than Q* says there, with the same best action (stick)."""
     shape, n_s = (32, 11, 2, 2), 32 * 11 * 2
     prob, reward = np.zeros((n_s, 2, 10)), np.zeros((n_s, 2, 10))
-    next_state = np.tile(np.arange(n_s)[:, None, None], (1, 2, 10))         # unused if terminal
+    next_state = np.tile(np.arange(n_s)[:, None, None], (1, 2, 10))  # unused if terminal
     terminated = np.ones((n_s, 2, 10), bool)
-    prob[:, :, 0] = 1.0                                                     # the default: an end
+    prob[:, :, 0] = 1.0  # the default: an end
     finals = [None] + [_dealer_final(d, d == 1) for d in range(1, 11)]
     for s in range(n_s):
         total, dealer, usable = np.unravel_index(s, shape[:-1])
         if dealer == 0 or total > 21 or (usable and total < 12):
             continue
-        final = finals[dealer]                                              # P(17..21, bust)
-        beats = final[:max(total - 17, 0)].sum() + final[5]           # below the player, bust
+        final = finals[dealer]  # P(17..21, bust)
+        beats = final[: max(total - 17, 0)].sum() + final[5]  # below the player, bust
         ties = final[total - 17] if total >= 17 else 0.0
-        prob[s, 0, :3] = [beats, ties, 1.0 - beats - ties]                  # stick
+        prob[s, 0, :3] = [beats, ties, 1.0 - beats - ties]  # stick
         reward[s, 0, :3] = [1.0, 0.0, -1.0]
-        raw = total - 10 * usable + CARDS                                   # (10,) hit: ace as 1
+        raw = total - 10 * usable + CARDS  # (10,) hit: ace as 1
         soft = (usable | (CARDS == 1)) & (raw + 10 <= 21)
         new_total = np.where(soft, raw + 10, raw)
         prob[s, 1] = P_CARD
-        next_state[s, 1] = np.ravel_multi_index((new_total, dealer, soft.astype(int)),
-                                                shape[:-1])
+        next_state[s, 1] = np.ravel_multi_index((new_total, dealer, soft.astype(int)), shape[:-1])
         terminated[s, 1] = bust = new_total > 21
         reward[s, 1] = -1.0 * bust
     return shape, prob, next_state, reward, terminated
@@ -133,14 +138,16 @@ def value_iteration(env, gamma, tol=1e-10, max_iterations=100_000):
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
     shape, prob, next_state, reward, terminated = tabular_model(env)
-    q = np.zeros(prob.shape[:2])                                            # (S, A)
+    q = np.zeros(prob.shape[:2])  # (S, A)
     for _ in range(max_iterations):
         q_new = np.sum(prob * td_target(reward, q[next_state], terminated, gamma), axis=-1)
         if np.max(np.abs(q_new - q)) < tol:
             return q_new.reshape(shape)
         q = q_new
-    raise RuntimeError(f"value iteration did not converge to tol={tol} in "
-                       f"{max_iterations} sweeps (gamma={gamma}); try gamma < 1")
+    raise RuntimeError(
+        f"value iteration did not converge to tol={tol} in "
+        f"{max_iterations} sweeps (gamma={gamma}); try gamma < 1"
+    )
 
 
 def policy_evaluation(env, policy, gamma, horizon=None):
@@ -163,12 +170,15 @@ def policy_evaluation(env, policy, gamma, horizon=None):
         raise ValueError(f"gamma={gamma!r} must be in [0, 1]")
     shape, prob, next_state, reward, terminated = tabular_model(env)
     n_s = prob.shape[0]
-    rows, actions = np.arange(n_s), _actions(env, policy, shape, n_s)            # (S,), (S,)
+    rows, actions = np.arange(n_s), _actions(env, policy, shape, n_s)  # (S,), (S,)
     p, nxt, r = prob[rows, actions], next_state[rows, actions], reward[rows, actions]  # (S, K)
     p_pi = np.zeros((n_s, n_s))
-    np.add.at(p_pi, (np.repeat(rows, nxt.shape[1]), nxt.ravel()),
-              (p * ~terminated[rows, actions]).ravel())                       # (S, S)
-    r_pi = np.sum(p * r, axis=-1)                                             # (S,)
+    np.add.at(
+        p_pi,
+        (np.repeat(rows, nxt.shape[1]), nxt.ravel()),
+        (p * ~terminated[rows, actions]).ravel(),
+    )  # (S, S)
+    r_pi = np.sum(p * r, axis=-1)  # (S,)
     if horizon is None:
         v = v_prev = _solve(p_pi, r_pi, gamma, earns=np.any((p > 0) & (r != 0), axis=-1))
     else:
@@ -184,16 +194,18 @@ def _solve(p_pi, r_pi, gamma, earns):
     n_s = len(r_pi)
     if gamma < 1.0:
         return np.linalg.solve(np.eye(n_s) - gamma * p_pi, r_pi)
-    ends = p_pi.sum(axis=1) < 1.0 - 1e-12                 # some mass terminates from here
-    while True:                                           # ... or reaches such a state
+    ends = p_pi.sum(axis=1) < 1.0 - 1e-12  # some mass terminates from here
+    while True:  # ... or reaches such a state
         more = ends | ((p_pi > 0) @ ends)
         if np.array_equal(more, ends):
             break
         ends = more
     if np.any(earns & ~ends):
         s = int(np.flatnonzero(earns & ~ends)[0])
-        raise ValueError(f"with gamma=1 the policy never ends from state {s} and collects "
-                         "nonzero rewards there: V^pi diverges; use gamma < 1 or horizon=")
+        raise ValueError(
+            f"with gamma=1 the policy never ends from state {s} and collects "
+            "nonzero rewards there: V^pi diverges; use gamma < 1 or horizon="
+        )
     v = np.zeros(n_s)
     v[ends] = np.linalg.solve(np.eye(ends.sum()) - p_pi[np.ix_(ends, ends)], r_pi[ends])
     return v
@@ -203,15 +215,22 @@ def _actions(env, policy, shape, n_s):
     """The policy as one action per flat state."""
     if callable(policy):
         obs_space = env.observation_space
-        as_obs = (lambda i: int(i[0])) if isinstance(obs_space, spaces.Discrete) else \
-            (lambda i: tuple(map(int, i))) if isinstance(obs_space, spaces.Tuple) else np.array
+        as_obs = (
+            (lambda i: int(i[0]))
+            if isinstance(obs_space, spaces.Discrete)
+            else (lambda i: tuple(map(int, i)))
+            if isinstance(obs_space, spaces.Tuple)
+            else np.array
+        )
         actions = [policy(as_obs(np.unravel_index(s, shape[:-1]))) for s in range(n_s)]
         actions = np.array([int(a) for a in actions])
     else:
         actions = np.asarray(policy)
         if actions.shape != shape[:-1] or actions.dtype.kind not in "iu":
-            raise ValueError(f"policy has shape {actions.shape} and dtype {actions.dtype}; "
-                             f"it must hold integer actions shaped {shape[:-1]}")
+            raise ValueError(
+                f"policy has shape {actions.shape} and dtype {actions.dtype}; "
+                f"it must hold integer actions shaped {shape[:-1]}"
+            )
         actions = actions.ravel()
     if actions.min() < 0 or actions.max() >= shape[-1]:
         raise ValueError(f"policy holds actions outside [0, {shape[-1]})")

@@ -9,9 +9,9 @@ evaluation on seeds training never used; the run folder (:mod:`qlearn.runs`).
 """
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from gymnasium.wrappers import TimeLimit
@@ -21,58 +21,76 @@ from qlearn.config import from_dict, to_dict
 from qlearn.envs import make
 from qlearn.plots import VARIANT_FLAGS, plot_learning_curve, reference_lines
 from qlearn.rollout import evaluate
-from qlearn.run import (Progress, StopOnSignal, TrainingDiverged, arrays_of, load_arrays,
-                        signals_held)
+from qlearn.run import (
+    Progress,
+    StopOnSignal,
+    TrainingDiverged,
+    arrays_of,
+    load_arrays,
+    signals_held,
+)
 
-EVAL_SEED_OFFSET = 10_000         # evaluation seeds are never the training seeds
+EVAL_SEED_OFFSET = 10_000  # evaluation seeds are never the training seeds
 
 
 @dataclass(frozen=True)
 class Algorithm:
     """What the experiment layer needs to know about one algorithm."""
 
-    config: type                      # its config dataclass
-    default_config: Callable          # env id -> the recipe for that env
-    make_env: Callable                # (config, render_mode) -> env, its spaces checked
-    train: Callable                   # (env, config, **hooks) -> result
-    learner: Callable                 # result -> {name: part} that every checkpoint keeps
-    empty: Callable                   # (config, env) -> a result to load a checkpoint into
-    policy: Callable                  # result -> greedy policy, obs -> action
-    q_values: Callable                # result -> (obs -> Q(s, .))
-    log_every: int                    # episodes between progress lines
+    config: type  # its config dataclass
+    default_config: Callable  # env id -> the recipe for that env
+    make_env: Callable  # (config, render_mode) -> env, its spaces checked
+    train: Callable  # (env, config, **hooks) -> result
+    learner: Callable  # result -> {name: part} that every checkpoint keeps
+    empty: Callable  # (config, env) -> a result to load a checkpoint into
+    policy: Callable  # result -> greedy policy, obs -> action
+    q_values: Callable  # result -> (obs -> Q(s, .))
+    log_every: int  # episodes between progress lines
     optimal: Callable = lambda env: None  # env -> its optimal policy, None without a model
 
 
 def _tabular_env(config, render_mode=None):
     try:
-        env = make(config.env, config.env_kwargs, render_mode=render_mode, bins=config.bins,
-                   low=config.low, high=config.high)
-    except (KeyError, IndexError) as e:          # e.g. FrozenLake's map_name="5x5"
-        raise ValueError(f"env {config.env!r} cannot be built with env_kwargs="
-                         f"{config.env_kwargs}: {type(e).__name__} {e}") from None
+        env = make(
+            config.env,
+            config.env_kwargs,
+            render_mode=render_mode,
+            bins=config.bins,
+            low=config.low,
+            high=config.high,
+        )
+    except (KeyError, IndexError) as e:  # e.g. FrozenLake's map_name="5x5"
+        raise ValueError(
+            f"env {config.env!r} cannot be built with env_kwargs="
+            f"{config.env_kwargs}: {type(e).__name__} {e}"
+        ) from None
     if env.spec is not None and env.spec.max_episode_steps is None:
-        env = TimeLimit(env, NO_LIMIT_STEPS)     # CliffWalking-v1 registers no time limit
+        env = TimeLimit(env, NO_LIMIT_STEPS)  # CliffWalking-v1 registers no time limit
     tabular.q_table_shape(env)
     return env
 
 
-NO_LIMIT_STEPS = 10_000           # a greedy policy that walks into a wall must still end
-MAX_BYTES = 4 * 2**30             # refuse a replay buffer or network larger than this
+NO_LIMIT_STEPS = 10_000  # a greedy policy that walks into a wall must still end
+MAX_BYTES = 4 * 2**30  # refuse a replay buffer or network larger than this
 
 
 def _dqn_env(config, render_mode=None):
     if config.learning_starts >= config.steps:
-        raise ValueError(f"learning_starts={config.learning_starts} >= steps={config.steps}: "
-                         "nothing would be learned; lower --learning-starts or raise --steps")
+        raise ValueError(
+            f"learning_starts={config.learning_starts} >= steps={config.steps}: "
+            "nothing would be learned; lower --learning-starts or raise --steps"
+        )
     env = make(config.env, config.env_kwargs, render_mode=render_mode)
     obs_dim, n_actions = dqn.check_spaces(env)
     sizes = [obs_dim, *config.hidden, n_actions]
     for what, flag, n_bytes in (
-            ("replay buffer", "--buffer-size", config.buffer_size * (8 * obs_dim + 24)),
-            ("network", "--hidden", 20 * sum(a * b + b for a, b in zip(sizes, sizes[1:])))):
-        if n_bytes > MAX_BYTES:           # float32 weights x (online, target, grads, Adam m, v)
-            raise ValueError(f"the {what} would need {n_bytes / 1e9:.1f} GB of memory; "
-                             f"make it smaller ({flag})")
+        ("replay buffer", "--buffer-size", config.buffer_size * (8 * obs_dim + 24)),
+        ("network", "--hidden", 20 * sum(a * b + b for a, b in zip(sizes, sizes[1:]))),
+    ):
+        if n_bytes > MAX_BYTES:  # float32 weights x (online, target, grads, Adam m, v)
+            raise ValueError(
+                f"the {what} would need {n_bytes / 1e9:.1f} GB of memory; make it smaller ({flag})"
+            )
     return env
 
 
@@ -88,16 +106,28 @@ def _dqn_empty(config, env):
 
 ALGORITHMS = {
     "tabular": Algorithm(
-        tabular.TabularConfig, tabular.default_config, _tabular_env, tabular.train,
-        learner=lambda r: {"q": r.q, "visits": r.visits}, empty=_tabular_empty,
+        tabular.TabularConfig,
+        tabular.default_config,
+        _tabular_env,
+        tabular.train,
+        learner=lambda r: {"q": r.q, "visits": r.visits},
+        empty=_tabular_empty,
         policy=lambda r: tabular.greedy_policy(r.q),
-        q_values=lambda r: (lambda obs: r.q[tabular.state_index(obs)]), log_every=100,
-        optimal=tabular.optimal_policy),
+        q_values=lambda r: lambda obs: r.q[tabular.state_index(obs)],
+        log_every=100,
+        optimal=tabular.optimal_policy,
+    ),
     "dqn": Algorithm(
-        dqn.DQNConfig, dqn.default_config, _dqn_env, dqn.train,
-        learner=lambda r: {"agent": r.agent}, empty=_dqn_empty,
-        policy=lambda r: (lambda obs: r.agent.act(obs, 0.0)),
-        q_values=lambda r: (lambda obs: r.agent.q_values(obs[None])[0]), log_every=20),
+        dqn.DQNConfig,
+        dqn.default_config,
+        _dqn_env,
+        dqn.train,
+        learner=lambda r: {"agent": r.agent},
+        empty=_dqn_empty,
+        policy=lambda r: lambda obs: r.agent.act(obs, 0.0),
+        q_values=lambda r: lambda obs: r.agent.q_values(obs[None])[0],
+        log_every=20,
+    ),
 }
 
 
@@ -117,8 +147,9 @@ def resolve_config(algo, file_values=None, flags=None):
     return from_dict(cls, values, base=algorithm(algo).default_config(env_id))
 
 
-def run_training(algo, config, env, out, log_every=None, resume=None, wall_before=0.0,
-                 save_every=60.0):
+def run_training(
+    algo, config, env, out, log_every=None, resume=None, wall_before=0.0, save_every=60.0
+):
     """Train, evaluate and write the run folder ``out``. A stop (Ctrl-C, SIGTERM) saves a
     resumable checkpoint instead and returns 130; so does every ``save_every`` seconds of
     training, so that a crash or kill -9 loses at most that much. Signals during the final
@@ -132,71 +163,110 @@ def run_training(algo, config, env, out, log_every=None, resume=None, wall_befor
 
     def save(snapshot):
         arrays, meta = snapshot
-        checkpoint.save(out / "checkpoint.npz", arrays, resume=meta,
-                        wall_seconds=wall_before + time.perf_counter() - t0, **header)
+        checkpoint.save(
+            out / "checkpoint.npz",
+            arrays,
+            resume=meta,
+            wall_seconds=wall_before + time.perf_counter() - t0,
+            **header,
+        )
 
     with StopOnSignal() as stop:
         try:
-            result = spec.train(env, config, progress=progress, stop=stop, resume=resume,
-                                save=save, save_every=save_every)
+            result = spec.train(
+                env,
+                config,
+                progress=progress,
+                stop=stop,
+                resume=resume,
+                save=save,
+                save_every=save_every,
+            )
         except TrainingDiverged as e:
             wall = wall_before + time.perf_counter() - t0
             run = e.result
-            checkpoint.save(out / "checkpoint.npz", arrays_of(run.components),
-                            diverged=str(e), **header)
+            checkpoint.save(
+                out / "checkpoint.npz", arrays_of(run.components), diverged=str(e), **header
+            )
             _write_history(out, algo, config, run, {"diverged": str(e)}, wall, env)
-            raise ValueError(f"training stopped: {e}. What was learned so far is in "
-                             f"{out}/") from None
+            raise ValueError(
+                f"training stopped: {e}. What was learned so far is in {out}/"
+            ) from None
         wall = wall_before + time.perf_counter() - t0
         if result.snapshot is not None:
             arrays, meta = result.snapshot
-            checkpoint.save(out / "checkpoint.npz", arrays, resume=meta, wall_seconds=wall,
-                            **header)
+            checkpoint.save(
+                out / "checkpoint.npz", arrays, resume=meta, wall_seconds=wall, **header
+            )
             _write_history(out, algo, config, result, {"interrupted": True}, wall, env)
-            print(f"stopped after {result.env_steps} env steps; saved to {out}/. "
-                  f"Continue with: python -m qlearn train --resume {out}")
+            print(
+                f"stopped after {result.env_steps} env steps; saved to {out}/. "
+                f"Continue with: python -m qlearn train --resume {out}"
+            )
             return 130
-        returns = evaluate(spec.policy(result), env, config.eval_episodes,
-                           seed=config.seed + EVAL_SEED_OFFSET)
-        metrics = {"eval_mean_return": float(returns.mean()),
-                   "eval_std_return": float(returns.std()),
-                   "eval_episodes": config.eval_episodes}
-        optimal = spec.optimal(env)                 # the model's optimum, on the same seeds
+        returns = evaluate(
+            spec.policy(result), env, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET
+        )
+        metrics = {
+            "eval_mean_return": float(returns.mean()),
+            "eval_std_return": float(returns.std()),
+            "eval_episodes": config.eval_episodes,
+        }
+        optimal = spec.optimal(env)  # the model's optimum, on the same seeds
         if optimal is not None:
-            metrics["eval_optimal_mean_return"] = float(evaluate(
-                optimal, env, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET).mean())
+            metrics["eval_optimal_mean_return"] = float(
+                evaluate(
+                    optimal, env, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET
+                ).mean()
+            )
         checkpoint.save(out / "checkpoint.npz", arrays_of(spec.learner(result)), **header)
         _write_history(out, algo, config, result, metrics, wall, env)
     optimum = metrics.get("eval_optimal_mean_return")
-    digits = 3 if abs(metrics["eval_mean_return"]) < 1 else 2     # Blackjack's -0.048
-    print(f"greedy evaluation over {config.eval_episodes} episodes: "
-          f"{metrics['eval_mean_return']:.{digits}f} +- {metrics['eval_std_return']:.{digits}f}"
-          + ("" if optimum is None else f"; optimal {optimum:.{digits}f} (value iteration's "
-             "policy on the same seeds)"))
-    print(f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
-          "checkpoint.npz)")
+    digits = 3 if abs(metrics["eval_mean_return"]) < 1 else 2  # Blackjack's -0.048
+    print(
+        f"greedy evaluation over {config.eval_episodes} episodes: "
+        f"{metrics['eval_mean_return']:.{digits}f} +- {metrics['eval_std_return']:.{digits}f}"
+        + (
+            ""
+            if optimum is None
+            else f"; optimal {optimum:.{digits}f} (value iteration's policy on the same seeds)"
+        )
+    )
+    print(
+        f"wrote {out}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
+        "checkpoint.npz)"
+    )
     return 0
 
 
 def _write_history(out, algo, config, result, metrics, wall, env):
-    metrics = metrics | {"episodes": len(result.returns), "env_steps": result.env_steps,
-                         "wall_seconds": round(wall, 3)}
+    metrics = metrics | {
+        "episodes": len(result.returns),
+        "env_steps": result.env_steps,
+        "wall_seconds": round(wall, 3),
+    }
     runs.write_returns_csv(out / "returns.csv", result.returns, result.lengths)
     runs.write_json(out / "metrics.json", metrics)
     fig = plot_learning_curve(
-        result.returns, env=config.env, algo=algo, seed=config.seed,
+        result.returns,
+        env=config.env,
+        algo=algo,
+        seed=config.seed,
         variants=[f for f in VARIANT_FLAGS if getattr(config, f, False)],
-        reference=reference_lines(config.env, env, config.gamma))
-    checkpoint.atomic_write(out / "learning_curve.png",
-                            lambda f: fig.savefig(f, format="png", dpi=100))
+        reference=reference_lines(config.env, env, config.gamma),
+    )
+    checkpoint.atomic_write(
+        out / "learning_curve.png", lambda f: fig.savefig(f, format="png", dpi=100)
+    )
 
 
 def start(algo, config, out=None, overwrite=False, log_every=None, save_every=60.0):
     """A new run: check the env, make the folder, write ``config.json``, train."""
-    env = algorithm(algo).make_env(config)                # fail on a bad env before any file
+    env = algorithm(algo).make_env(config)  # fail on a bad env before any file
     with signals_held():
-        out = runs.new_run_dir(out, algo=algo, env=config.env, seed=config.seed,
-                               overwrite=overwrite)
+        out = runs.new_run_dir(
+            out, algo=algo, env=config.env, seed=config.seed, overwrite=overwrite
+        )
         print(f"training {algo} on {config.env} (seed {config.seed}) -> {out}")
         runs.write_json(out / "config.json", {"algo": algo, **to_dict(config)})
         return run_training(algo, config, env, out, log_every, save_every=save_every)
@@ -216,28 +286,38 @@ def resume(out, log_every=None, save_every=60.0):
         saved = {}
     differ = sorted(k for k, v in to_dict(config).items() if saved.get(k) != v)
     if saved.get("algo") != algo or differ:
-        raise ValueError(f"--resume {out}: config.json disagrees with the checkpoint on "
-                         f"{differ or ['algo']}; restore it or start a new run")
+        raise ValueError(
+            f"--resume {out}: config.json disagrees with the checkpoint on "
+            f"{differ or ['algo']}; restore it or start a new run"
+        )
     if "resume" not in header:
-        raise ValueError(f"--resume {out}: that run finished (or has no resume state); "
-                         "nothing to continue")
+        raise ValueError(
+            f"--resume {out}: that run finished (or has no resume state); nothing to continue"
+        )
     print(f"resuming {algo} on {config.env} (seed {config.seed}) in {out}")
-    return run_training(algo, config, algorithm(algo).make_env(config), out, log_every,
-                        resume=(arrays, header["resume"]),
-                        wall_before=header.get("wall_seconds", 0.0), save_every=save_every)
+    return run_training(
+        algo,
+        config,
+        algorithm(algo).make_env(config),
+        out,
+        log_every,
+        resume=(arrays, header["resume"]),
+        wall_before=header.get("wall_seconds", 0.0),
+        save_every=save_every,
+    )
 
 
 def _config_of(path, header):
     """``(algo, config)`` from a checkpoint header, every field checked."""
     algo = header.get("algo")
     if algo not in ALGORITHMS:
-        raise checkpoint.CheckpointError(f"{path} holds algo={algo!r}; qlearn can load "
-                                         f"{', '.join(ALGORITHMS)}")
+        raise checkpoint.CheckpointError(
+            f"{path} holds algo={algo!r}; qlearn can load {', '.join(ALGORITHMS)}"
+        )
     try:
         return algo, from_dict(ALGORITHMS[algo].config, header.get("config"))
     except (ValueError, TypeError) as e:
-        raise checkpoint.CheckpointError(f"{path} has a bad config in its header: {e}") \
-            from None
+        raise checkpoint.CheckpointError(f"{path} has a bad config in its header: {e}") from None
 
 
 def load_agent(path, render_mode=None):
@@ -253,8 +333,9 @@ def load_agent(path, render_mode=None):
     arrays, header = checkpoint.load(path)
     algo, config = _config_of(path, header)
     if folder_algo not in (None, algo):
-        raise checkpoint.CheckpointError(f"{path} holds a {algo} agent but its folder's "
-                                         f"config.json says algo={folder_algo!r}")
+        raise checkpoint.CheckpointError(
+            f"{path} holds a {algo} agent but its folder's config.json says algo={folder_algo!r}"
+        )
     spec = ALGORITHMS[algo]
     env = spec.make_env(config, render_mode)
     model = spec.empty(config, env)
@@ -270,4 +351,3 @@ def evaluate_run(path, episodes, seed=None):
     policy, env, header, _ = load_agent(path)
     seed = header["config"]["seed"] + EVAL_SEED_OFFSET if seed is None else seed
     return evaluate(policy, env, episodes, seed=seed), header, seed
-

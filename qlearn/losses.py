@@ -3,10 +3,10 @@
 With ``d = pred - target`` over ``N`` elements and optional per-sample weights ``w``
 (prioritized replay's importance weights; 1 by default):
 
-    mse:    loss = (1/N) sum_i w_i d_i^2                    dpred_i = 2 w_i d_i / N
-    huber:  l_i  = 0.5 d_i^2            if |d_i| <= delta   dpred_i = w_i clip(d_i, -delta, delta) / N
+    mse:    loss = (1/N) sum_i w_i d_i^2        dpred_i = 2 w_i d_i / N
+    huber:  l_i  = 0.5 d_i^2            if |d_i| <= delta
                  = delta (|d_i| - delta/2)  otherwise
-            loss = (1/N) sum_i w_i l_i
+            loss = (1/N) sum_i w_i l_i          dpred_i = w_i clip(d_i, -delta, delta) / N
 
 Huber (the "smooth L1" of Mnih et al. 2015's error clipping) is quadratic near 0 and linear
 beyond ``delta``, so one wild TD error cannot blow up the gradient.
@@ -25,7 +25,7 @@ import numpy as np
 
 
 def _difference(pred, target):
-    d = pred - target                                    # (B, ...), a new array we may reuse
+    d = pred - target  # (B, ...), a new array we may reuse
     return d if d.dtype.kind == "f" else d.astype(np.float64)
 
 
@@ -34,8 +34,7 @@ def _weights(pred, weights):
         return None
     w = np.asarray(weights, dtype=pred.dtype)
     if w.shape != pred.shape[:1]:
-        raise ValueError(f"weights have shape {w.shape}; expected one per sample "
-                         f"{pred.shape[:1]}")
+        raise ValueError(f"weights have shape {w.shape}; expected one per sample {pred.shape[:1]}")
     return w.reshape(w.shape + (1,) * (pred.ndim - 1))
 
 
@@ -44,8 +43,8 @@ def mse_loss(pred, target, weights=None):
     d = _difference(pred, target)
     w = _weights(pred, weights)
     wd = d if w is None else w * d
-    loss = float(np.vdot(wd, d)) / d.size                # (1/N) sum_i w_i d_i^2
-    wd *= 2.0 / d.size                                   # in place: wd is our own array
+    loss = float(np.vdot(wd, d)) / d.size  # (1/N) sum_i w_i d_i^2
+    wd *= 2.0 / d.size  # in place: wd is our own array
     return loss, wd
 
 
@@ -57,6 +56,6 @@ def huber_loss(pred, target, delta=1.0, weights=None):
     grad = np.clip(d, -delta, delta)
     w = _weights(pred, weights)
     wgrad = grad if w is None else w * grad
-    loss = float(np.vdot(wgrad, d) - 0.5 * np.vdot(wgrad, grad)) / d.size   # w_i l_i summed
+    loss = float(np.vdot(wgrad, d) - 0.5 * np.vdot(wgrad, grad)) / d.size  # w_i l_i summed
     wgrad /= d.size
     return loss, wgrad

@@ -44,8 +44,10 @@ def _check_rng(rng):
 
 
 def _not_yet(layer):
-    return ValueError(f"{type(layer).__name__}.backward(dy) called before forward(x): there is "
-                      "no cached input to differentiate at (predict() caches nothing)")
+    return ValueError(
+        f"{type(layer).__name__}.backward(dy) called before forward(x): there is "
+        "no cached input to differentiate at (predict() caches nothing)"
+    )
 
 
 class Dense:
@@ -78,8 +80,10 @@ class Dense:
         else:
             raise ValueError(f"init={init!r}; valid: 'he', 'glorot', 'pytorch'")
         b = rng.uniform(-k, k, out_features) if init == "pytorch" else np.zeros(out_features)
-        self.bind([w.astype(dtype), b.astype(dtype)],                # (in, out), (out,)
-                  [np.zeros((in_features, out_features), dtype), np.zeros(out_features, dtype)])
+        self.bind(
+            [w.astype(dtype), b.astype(dtype)],  # (in, out), (out,)
+            [np.zeros((in_features, out_features), dtype), np.zeros(out_features, dtype)],
+        )
         self.x, self._1 = None, np.ones(0, dtype)
 
     def bind(self, params, grads):
@@ -89,20 +93,20 @@ class Dense:
         self.params, self.grads = list(params), list(grads)
 
     def forward(self, x):
-        self.x = x                                               # (B, in), kept for dW
+        self.x = x  # (B, in), kept for dW
         return self.predict(x)
 
     def predict(self, x):
-        y = x @ self.W                                           # (B, out)
-        y += self.b                                              # in place: no second (B, out)
+        y = x @ self.W  # (B, out)
+        y += self.b  # in place: no second (B, out)
         return y
 
     def backward(self, dy):
         if self.x is None:
             raise _not_yet(self)
-        np.matmul(self.x.T, dy, out=self.dW)                     # (in, out)
-        np.matmul(self._ones(dy), dy, out=self.db)               # (out,) = dy.sum(0)
-        return dy @ self.W.T                                     # (B, in)
+        np.matmul(self.x.T, dy, out=self.dW)  # (in, out)
+        np.matmul(self._ones(dy), dy, out=self.db)  # (out,) = dy.sum(0)
+        return dy @ self.W.T  # (B, in)
 
     def _ones(self, dy):
         """A (B,) vector of ones, kept between calls: ``ones @ dy`` is ``dy.sum(0)`` as one
@@ -122,14 +126,14 @@ class ReLU:
         self.y = None
 
     def bind(self, params, grads):
-        pass                                                     # nothing to learn
+        pass  # nothing to learn
 
     def forward(self, x):
-        self.y = self.predict(x)                                 # (B, H)
+        self.y = self.predict(x)  # (B, H)
         return self.y
 
     def predict(self, x):
-        return np.maximum(x, 0)                                  # (B, H)
+        return np.maximum(x, 0)  # (B, H)
 
     def backward(self, dy):
         if self.y is None:
@@ -156,8 +160,9 @@ class DuelingHead:
     def __init__(self, in_features, n_actions, *, rng, init="he", dtype=np.float32):
         self.value = Dense(in_features, 1, rng=rng, init=init, dtype=dtype)
         self.advantage = Dense(in_features, n_actions, rng=rng, init=init, dtype=dtype)
-        self.bind(self.value.params + self.advantage.params,
-                  self.value.grads + self.advantage.grads)
+        self.bind(
+            self.value.params + self.advantage.params, self.value.grads + self.advantage.grads
+        )
 
     def bind(self, params, grads):
         self.value.bind(params[:2], grads[:2])
@@ -165,18 +170,18 @@ class DuelingHead:
         self.params, self.grads = list(params), list(grads)
 
     def forward(self, h):
-        self.v = self.value.forward(h)                           # (B, 1)
-        self.a = self.advantage.forward(h)                       # (B, A)
-        return self.v + self.a - self.a.mean(axis=-1, keepdims=True)   # (B, A)
+        self.v = self.value.forward(h)  # (B, 1)
+        self.a = self.advantage.forward(h)  # (B, A)
+        return self.v + self.a - self.a.mean(axis=-1, keepdims=True)  # (B, A)
 
     def predict(self, h):
         v, a = self.value.predict(h), self.advantage.predict(h)  # (B, 1), (B, A)
-        return v + a - a.mean(axis=-1, keepdims=True)            # eq. 9, as in forward
+        return v + a - a.mean(axis=-1, keepdims=True)  # eq. 9, as in forward
 
     def backward(self, dq):
-        dv = dq.sum(axis=1, keepdims=True)                       # (B, 1)
-        da = dq - dq.mean(axis=1, keepdims=True)                 # (B, A)
-        return self.value.backward(dv) + self.advantage.backward(da)   # (B, H)
+        dv = dq.sum(axis=1, keepdims=True)  # (B, 1)
+        da = dq - dq.mean(axis=1, keepdims=True)  # (B, A)
+        return self.value.backward(dv) + self.advantage.backward(da)  # (B, H)
 
 
 class Sequential:
@@ -195,14 +200,14 @@ class Sequential:
         self.flat_params = np.concatenate([p.ravel() for p in params] or [np.zeros(0)])
         self.flat_grads = np.zeros_like(self.flat_params)
         self.params, self.grads, start = [], [], 0
-        for p in params:                                         # consecutive windows, no copy
-            self.params.append(self.flat_params[start:start + p.size].reshape(p.shape))
-            self.grads.append(self.flat_grads[start:start + p.size].reshape(p.shape))
+        for p in params:  # consecutive windows, no copy
+            self.params.append(self.flat_params[start : start + p.size].reshape(p.shape))
+            self.grads.append(self.flat_grads[start : start + p.size].reshape(p.shape))
             start += p.size
         start = 0
-        for layer in self.layers:                                # each layer gets its views
+        for layer in self.layers:  # each layer gets its views
             n = len(layer.params)
-            layer.bind(self.params[start:start + n], self.grads[start:start + n])
+            layer.bind(self.params[start : start + n], self.grads[start : start + n])
             start += n
 
     def forward(self, x):
@@ -223,8 +228,7 @@ class Sequential:
 
     def param_names(self):
         """``"0.W", "0.b", "2.W", ...``: layer index and parameter, in ``params`` order."""
-        return [f"{i}.{name}" for i, layer in enumerate(self.layers)
-                for name in layer.param_names]
+        return [f"{i}.{name}" for i, layer in enumerate(self.layers) for name in layer.param_names]
 
 
 def MLP(sizes, *, rng=None, init="he", dtype=np.float32, dueling=False):

@@ -38,8 +38,10 @@ def _check_params(params):
         raise ValueError("params is empty: nothing to optimize (pass net.params)")
     for i, p in enumerate(params):
         if not (isinstance(p, np.ndarray) and p.dtype.kind == "f"):
-            raise TypeError(f"params[{i}] is {type(p).__name__} "
-                            f"{getattr(p, 'dtype', '')}; expected a float NumPy array")
+            raise TypeError(
+                f"params[{i}] is {type(p).__name__} "
+                f"{getattr(p, 'dtype', '')}; expected a float NumPy array"
+            )
 
 
 def _check_lr(lr):
@@ -58,8 +60,11 @@ def flat_view(arrays):
         return None
     address, end = base.__array_interface__["data"][0], 0
     for a in arrays:
-        if (a.base is not base or not a.flags.c_contiguous
-                or a.__array_interface__["data"][0] != address + end * base.itemsize):
+        if (
+            a.base is not base
+            or not a.flags.c_contiguous
+            or a.__array_interface__["data"][0] != address + end * base.itemsize
+        ):
             return None
         end += a.size
     return base if end == base.size else None
@@ -84,8 +89,10 @@ class Adam:
             if not 0.0 <= beta < 1.0:
                 raise ValueError(f"{name}={beta!r} must be in [0, 1)")
         if not 0.0 < eps < math.inf:
-            raise ValueError(f"eps={eps!r} must be a finite number > 0 (it keeps "
-                             "m / (sqrt(v) + eps) finite where v = 0)")
+            raise ValueError(
+                f"eps={eps!r} must be a finite number > 0 (it keeps "
+                "m / (sqrt(v) + eps) finite where v = 0)"
+            )
         self.params, self.lr, self.beta1, self.beta2, self.eps = params, lr, beta1, beta2, eps
         # m and v are single flat vectors over all parameters: one array op per line of
         # Algorithm 1 instead of one per parameter array (6x fewer NumPy calls for an MLP).
@@ -103,30 +110,30 @@ class Adam:
 
     def step(self, grads):
         self.t += 1
-        if len(grads) == 1:                                         # [net.flat_grads]
+        if len(grads) == 1:  # [net.flat_grads]
             g = grads[0].reshape(-1)
-        else:                                                       # all gradients, flat
+        else:  # all gradients, flat
             g = np.concatenate([g.ravel() for g in grads], out=self._g)
-        if g.size != self.m.size:                                   # would broadcast silently
+        if g.size != self.m.size:  # would broadcast silently
             raise ValueError(f"grads hold {g.size} numbers; params hold {self.m.size}")
         m, v, b1, b2, tmp = self.m, self.v, self.beta1, self.beta2, self._tmp
         m *= b1
-        m += np.multiply(g, 1.0 - b1, out=tmp)                      # m = b1 m + (1 - b1) g
+        m += np.multiply(g, 1.0 - b1, out=tmp)  # m = b1 m + (1 - b1) g
         v *= b2
         tmp = np.multiply(g, g, out=tmp)
         tmp *= 1.0 - b2
-        v += tmp                                                    # v = b2 v + (1 - b2) g^2
+        v += tmp  # v = b2 v + (1 - b2) g^2
         # The bias corrections folded into one step size (Kingma & Ba, end of section 2):
         # lr * m_hat / (sqrt(v_hat) + eps) == step_size * m / (sqrt(v) + eps_hat).
-        c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t
+        c1, c2 = 1.0 - b1**self.t, 1.0 - b2**self.t
         # Python floats, not NumPy float64 scalars, so float32 arrays stay float32.
         step_size, eps_hat = self.lr * math.sqrt(c2) / c1, self.eps * math.sqrt(c2)
         update = np.sqrt(v, out=tmp)
         update += eps_hat
-        np.divide(m, update, out=update)                            # m / (sqrt(v) + eps_hat)
+        np.divide(m, update, out=update)  # m / (sqrt(v) + eps_hat)
         update *= step_size
         if self._flat is not None:
-            self._flat -= update                                    # every parameter at once
+            self._flat -= update  # every parameter at once
         else:
             for p, sl in zip(self.params, self._slices):
                 p -= update[sl].reshape(p.shape)
@@ -144,8 +151,10 @@ def clip_grad_norm(grads, max_norm):
     """Scale all gradients in place so their global L2 norm is at most ``max_norm``;
     returns the norm before clipping. ``[net.flat_grads]`` makes it one dot product."""
     if not 0.0 < max_norm < math.inf:
-        raise ValueError(f"max_norm={max_norm!r} must be a finite number > 0 "
-                         "(0 or less would flip or zero the gradient)")
+        raise ValueError(
+            f"max_norm={max_norm!r} must be a finite number > 0 "
+            "(0 or less would flip or zero the gradient)"
+        )
     total = math.sqrt(sum(float(np.vdot(g, g)) for g in grads))
     if total > max_norm:
         scale = max_norm / (total + 1e-12)

@@ -17,15 +17,15 @@ from PIL import Image
 
 from qlearn import checkpoint
 
-ACTION_NAMES = {    # env id without its version: the names of its Discrete actions, in order
-    "CartPole": ("left", "right"),                                   # push the cart
+ACTION_NAMES = {  # env id without its version: the names of its Discrete actions, in order
+    "CartPole": ("left", "right"),  # push the cart
     "qlearn/RobotArm": ("up", "right", "down", "left"),
     "Acrobot": ("torque -1", "torque 0", "torque +1"),
     "MountainCar": ("accelerate left", "don't accelerate", "accelerate right"),
     "LunarLander": ("do nothing", "fire left engine", "fire main engine", "fire right engine"),
 }
 
-FRAME_LEGENDS = {   # env id without its version: what the colours of its rgb frames mean
+FRAME_LEGENDS = {  # env id without its version: what the colours of its rgb frames mean
     "qlearn/RobotArm": (("arm", (215, 50, 40)), ("target", (60, 170, 75))),
 }
 
@@ -50,13 +50,15 @@ def frame(env):
     """The env's ``rgb_array`` image (every other pixel if wider than 600), or for CartPole
     without pygame its state to draw."""
     try:
-        image = env.render()                                   # (H, W, 3)
-        step = max(1, image.shape[1] // 300)       # <= ~300 px wide: 500 frames fit in memory
+        image = env.render()  # (H, W, 3)
+        step = max(1, image.shape[1] // 300)  # <= ~300 px wide: 500 frames fit in memory
         return image[::step, ::step]
     except DependencyNotInstalled:
         if env.spec is None or not env.spec.id.startswith("CartPole"):
-            raise ValueError(f"rendering {env.spec.id if env.spec else env} needs "
-                             "pygame: pip install 'gymnasium[classic-control]'") from None
+            raise ValueError(
+                f"rendering {env.spec.id if env.spec else env} needs "
+                "pygame: pip install 'gymnasium[classic-control]'"
+            ) from None
         return np.array(env.unwrapped.state, dtype=np.float64)
 
 
@@ -82,9 +84,9 @@ class _CartPole:
     """CartPole's state ``(x, x_dot, theta, theta_dot)`` as a track, a cart and a pole."""
 
     def __init__(self, ax):
-        ax.plot([-2.4, 2.4], [0, 0], color="gray", lw=2)                         # the track
+        ax.plot([-2.4, 2.4], [0, 0], color="gray", lw=2)  # the track
         self.cart = ax.add_patch(Rectangle((-0.25, -0.1), 0.5, 0.2, color="black"))
-        self.pole, = ax.plot([0, 0], [0.1, 1.1], color="tab:orange", lw=6)
+        (self.pole,) = ax.plot([0, 0], [0.1, 1.1], color="tab:orange", lw=6)
         self.artists = [self.cart, self.pole]
         ax.set(xlim=(-2.6, 2.6), ylim=(-0.4, 1.4), aspect="equal", xticks=[], yticks=[])
 
@@ -116,7 +118,7 @@ def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()
     ax_env, ax_q = fig.subplots(1, 2, width_ratios=[2, 1])
     names = list(action_names or [str(a) for a in range(qs.shape[1])])
     env_view = _CartPole(ax_env) if np.ndim(frames[0]) == 1 else _Image(ax_env, frames[0])
-    lo, hi = float(qs[:len(frames)].min()), float(qs[:len(frames)].max())
+    lo, hi = float(qs[: len(frames)].min()), float(qs[: len(frames)].max())
     pad = 0.1 * (hi - lo) + 1e-6
     bars = ax_q.bar(names, qs[0], color="tab:gray")
     ax_q.set(ylim=(lo - pad, hi + pad), title="Q(s, a)")
@@ -124,9 +126,13 @@ def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()
     if title:
         fig.suptitle(title)
     if legend:
-        ax_env.legend(handles=[Patch(color=np.array(rgb) / 255, label=label)
-                               for label, rgb in legend], loc="upper left",
-                      bbox_to_anchor=(1.0, 1.0), frameon=False, fontsize="small")
+        ax_env.legend(
+            handles=[Patch(color=np.array(rgb) / 255, label=label) for label, rgb in legend],
+            loc="upper left",
+            bbox_to_anchor=(1.0, 1.0),
+            frameon=False,
+            fontsize="small",
+        )
     # Draw what never changes once (layout included), then only the moving artists on it.
     moving = [*env_view.artists, *bars, ax_env.title]
     for artist in moving:
@@ -151,9 +157,15 @@ def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()
         images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
 
     def save(file):
-        buffer = io.BytesIO()                  # encode fully before the file is touched
-        images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:],
-                       duration=round(1000 / fps), loop=0)
+        buffer = io.BytesIO()  # encode fully before the file is touched
+        images[0].save(
+            buffer,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=round(1000 / fps),
+            loop=0,
+        )
         file.write(buffer.getvalue())
 
     checkpoint.atomic_write(path, save)

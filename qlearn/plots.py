@@ -39,7 +39,7 @@ def _axes(ax, **fig_kw):
     return fig, fig.subplots()
 
 
-REFERENCE_RETURNS = {   # env id: [(return, what it means)], from Gymnasium's docs and specs
+REFERENCE_RETURNS = {  # env id: [(return, what it means)], from Gymnasium's docs and specs
     "CartPole-v1": [(500.0, "maximum (500 steps)"), (475.0, "solved (475)")],
     "CartPole-v0": [(200.0, "maximum (200 steps)"), (195.0, "solved (195)")],
     "Acrobot-v1": [(-100.0, "solved (-100)")],
@@ -66,7 +66,7 @@ def reference_lines(env_id, env=None, gamma=None):
     if env is not None and gamma is not None and hasattr(env.unwrapped, "model"):
         y = model_optimum(env, gamma)
         return [(y, f"optimal policy ({y:.2f}, value iteration)")]
-    spec = gym.registry.get(env_id)                          # other envs: their own threshold
+    spec = gym.registry.get(env_id)  # other envs: their own threshold
     if spec is not None and spec.reward_threshold is not None:
         return [(float(spec.reward_threshold), f"solved ({spec.reward_threshold:g})")]
     return []
@@ -92,24 +92,47 @@ def _legend_below(ax):
     """The legend under the axes, so it never covers a curve."""
     labels = ax.get_legend_handles_labels()[1]
     ncol = 1 if max(map(len, labels)) > 40 else 2 if max(map(len, labels)) > 25 else 3
-    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=min(len(labels), ncol),
-                     frameon=False, fontsize="small")
+    return ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.16),
+        ncol=min(len(labels), ncol),
+        frameon=False,
+        fontsize="small",
+    )
 
 
-def plot_learning_curve(returns, ax=None, window=100, label=None, title=None, *, env=None,
-                        algo=None, variants=(), seed=None, reference=None):
+def plot_learning_curve(
+    returns,
+    ax=None,
+    window=100,
+    label=None,
+    title=None,
+    *,
+    env=None,
+    algo=None,
+    variants=(),
+    seed=None,
+    reference=None,
+):
     """Episode returns (faint), their ``window``-episode moving mean, and the reference
     lines that say what good is: ``reference`` is a number or ``[(return, label)]``;
     by default the known lines of ``env`` (:data:`REFERENCE_RETURNS`). Without ``title``,
     the title names ``algo``, its ``variants`` (e.g. ``["double"]``), ``env`` and ``seed``."""
     fig, ax = _axes(ax, figsize=(7, 4.4), layout="constrained")
     episodes = np.arange(1, len(returns) + 1)
-    line, = ax.plot(episodes, returns, alpha=0.25, lw=0.8, label="return of each episode")
-    ax.plot(episodes, moving_mean(returns, window), color=line.get_color(),
-            label=label or f"mean of the last {window} episodes")
+    (line,) = ax.plot(episodes, returns, alpha=0.25, lw=0.8, label="return of each episode")
+    ax.plot(
+        episodes,
+        moving_mean(returns, window),
+        color=line.get_color(),
+        label=label or f"mean of the last {window} episodes",
+    )
     _draw_references(ax, REFERENCE_RETURNS.get(env) if reference is None else reference)
-    ax.set(xlabel="episode", ylabel="return (undiscounted)",
-           title=title or curve_title(env, algo, variants, seed))
+    ax.set(
+        xlabel="episode",
+        ylabel="return (undiscounted)",
+        title=title or curve_title(env, algo, variants, seed),
+    )
     _legend_below(ax)
     ax.grid(alpha=0.3)
     return fig
@@ -120,19 +143,28 @@ def plot_runs(curves, ax=None, window=100, title=None, reference=None):
     (one per seed); with several seeds it draws the mean of their moving means and a band
     from the lowest to the highest seed. ``reference`` as in :func:`plot_learning_curve`."""
     fig, ax = _axes(ax, figsize=(7, 4.8), layout="constrained")
-    banded = False                                   # the band is labelled once
+    banded = False  # the band is labelled once
     for label, runs in curves.items():
         n = min(len(r) for r in runs)
-        means = np.stack([moving_mean(r[:n], window) for r in runs])      # (seeds, n)
+        means = np.stack([moving_mean(r[:n], window) for r in runs])  # (seeds, n)
         x = np.arange(1, n + 1)
-        line, = ax.plot(x, means.mean(0), label=label)
+        (line,) = ax.plot(x, means.mean(0), label=label)
         if len(runs) > 1:
-            ax.fill_between(x, means.min(0), means.max(0), color=line.get_color(), alpha=0.2,
-                            label=None if banded else "range over seeds")
+            ax.fill_between(
+                x,
+                means.min(0),
+                means.max(0),
+                color=line.get_color(),
+                alpha=0.2,
+                label=None if banded else "range over seeds",
+            )
             banded = True
     _draw_references(ax, reference)
-    ax.set(xlabel="episode", ylabel=f"return (mean of the last {window} episodes)",
-           title=title or "Learning curves")
+    ax.set(
+        xlabel="episode",
+        ylabel=f"return (mean of the last {window} episodes)",
+        title=title or "Learning curves",
+    )
     _legend_below(ax)
     ax.grid(alpha=0.3)
     return fig
@@ -142,6 +174,7 @@ def describe_runs(configs, folders):
     """Labels for run folders (their ``config.json`` dicts) and a title for them together.
     Runs whose settings differ only in the seed share a label (:func:`plot_runs` averages
     them); a label names the settings that set its group apart, or else its folders."""
+
     def key(c):
         return tuple(sorted((k, repr(v)) for k, v in c.items() if k != "seed"))
 
@@ -166,8 +199,11 @@ def describe_runs(configs, folders):
         else:
             text = ", ".join(f"{d}={c.get(d)}" for d in differ)
         seeds = sorted(m[0].get("seed") for m in members)
-        labels[k] = text + (f" (seed {seeds[0]})" if len(seeds) == 1 else
-                            f" ({len(seeds)} seeds: {', '.join(map(str, seeds))})")
+        labels[k] = text + (
+            f" (seed {seeds[0]})"
+            if len(seeds) == 1
+            else f" ({len(seeds)} seeds: {', '.join(map(str, seeds))})"
+        )
     envs, algos = {c.get("env") for c in configs}, {c.get("algo", "?") for c in configs}
     title = (f"{algos.pop()} on " if len(algos) == 1 else "") + ", ".join(sorted(map(str, envs)))
     return [labels[key(c)] for c in configs], f"Learning curves: {title}"
@@ -178,6 +214,7 @@ def check_output_path(path, suffix, flag):
     parent that is a file, or a folder where a file cannot be created (read-only, no
     permission)."""
     from pathlib import Path
+
     path = Path(path)
     if path.suffix.lower() != suffix:
         raise ValueError(f"{flag} {path} must end in {suffix}")
@@ -189,7 +226,7 @@ def check_output_path(path, suffix, flag):
     if not parent.is_dir():
         raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
     try:
-        tempfile.TemporaryFile(dir=parent).close()         # the honest test: try it
+        tempfile.TemporaryFile(dir=parent).close()  # the honest test: try it
     except OSError as e:
         raise ValueError(f"{flag} {path}: cannot write in {parent} ({e.strerror})") from None
     return path
@@ -199,37 +236,62 @@ def plot_policy_grid(q, ax=None, arrows="^>v<", title="Greedy policy and V*"):
     """A grid Q-table ``(width, height, 4)``: V = max_a Q as a heatmap, the greedy action as
     an arrow in each cell (y grows upward, as in the RobotArm env)."""
     fig, ax = _axes(ax, figsize=(5, 4.5), layout="constrained")
-    v = q.max(-1).T                                                     # (height, width)
+    v = q.max(-1).T  # (height, width)
     im = ax.imshow(v, origin="lower", cmap="viridis")
     fig.colorbar(im, ax=ax, label="max_a Q(s, a)")
     for x, y in np.ndindex(q.shape[:2]):
-        ax.text(x, y, arrows[int(np.argmax(q[x, y]))], ha="center", va="center",
-                color="white", fontsize=10)
+        ax.text(
+            x,
+            y,
+            arrows[int(np.argmax(q[x, y]))],
+            ha="center",
+            va="center",
+            color="white",
+            fontsize=10,
+        )
     ax.set(xlabel="x", ylabel="y", title=title)
     return fig
 
 
-def plot_policy_heatmap(q, xaxis, yaxis, ax=None, labels=("theta bin", "theta_dot bin"),
-                        action_names=("left", "right")):
+def plot_policy_heatmap(
+    q, xaxis, yaxis, ax=None, labels=("theta bin", "theta_dot bin"), action_names=("left", "right")
+):
     """The greedy action of a discretised Q-table over two observation axes (others at
     their middle bin, e.g. CartPole's (theta, theta_dot)); unvisited cells (all-equal Q)
     are blank."""
     fig, ax = _axes(ax, figsize=(5, 4), layout="constrained")
     index = [s // 2 for s in q.shape[:-1]]
     index[xaxis] = index[yaxis] = slice(None)
-    table = q[tuple(index)]                                  # (n_x, n_y, n_actions)
+    table = q[tuple(index)]  # (n_x, n_y, n_actions)
     if xaxis > yaxis:
         table = table.transpose(1, 0, 2)
     greedy = np.argmax(table, -1).astype(float)
-    greedy[np.ptp(table, axis=-1) == 0] = np.nan             # never updated: no preference
-    colors = ["tab:blue", "tab:red", "tab:green", "tab:orange"][:len(action_names)]
+    greedy[np.ptp(table, axis=-1) == 0] = np.nan  # never updated: no preference
+    colors = ["tab:blue", "tab:red", "tab:green", "tab:orange"][: len(action_names)]
     cmap = ListedColormap(colors).with_extremes(bad="white")
-    ax.imshow(greedy.T, origin="lower", cmap=cmap, vmin=-0.5, vmax=len(action_names) - 0.5,
-              aspect="auto", interpolation="nearest")
+    ax.imshow(
+        greedy.T,
+        origin="lower",
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(action_names) - 0.5,
+        aspect="auto",
+        interpolation="nearest",
+    )
     handles = [Patch(color=c, label=name) for c, name in zip(colors, action_names)]
     handles.append(Patch(facecolor="white", edgecolor="gray", label="never updated"))
-    ax.legend(handles=handles, title="greedy action", loc="upper left",
-              bbox_to_anchor=(1.02, 1.0), frameon=False)
-    ax.set(xlabel=labels[0], ylabel=labels[1], title="Greedy action",
-           xticks=range(greedy.shape[0]), yticks=range(greedy.shape[1]))
+    ax.legend(
+        handles=handles,
+        title="greedy action",
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        frameon=False,
+    )
+    ax.set(
+        xlabel=labels[0],
+        ylabel=labels[1],
+        title="Greedy action",
+        xticks=range(greedy.shape[0]),
+        yticks=range(greedy.shape[1]),
+    )
     return fig

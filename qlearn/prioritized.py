@@ -35,7 +35,7 @@ class SumTree:
     def __init__(self, capacity):
         self.n = 1 << max(0, int(capacity - 1).bit_length())
         self.depth = self.n.bit_length() - 1
-        self.tree = np.zeros(2 * self.n)                       # tree[0] unused
+        self.tree = np.zeros(2 * self.n)  # tree[0] unused
 
     @property
     def total(self):
@@ -79,21 +79,31 @@ class SumTree:
 class PrioritizedReplayBuffer(ReplayBuffer):
     """A :class:`ReplayBuffer` that draws transitions in proportion to ``p_i^alpha``."""
 
-    def __init__(self, capacity, obs_shape, *, rng, alpha=0.6, eps=1e-6,
-                 obs_dtype=np.float32, store_discount=False):
-        super().__init__(capacity, obs_shape, rng=rng, obs_dtype=obs_dtype,
-                         store_discount=store_discount)
+    def __init__(
+        self,
+        capacity,
+        obs_shape,
+        *,
+        rng,
+        alpha=0.6,
+        eps=1e-6,
+        obs_dtype=np.float32,
+        store_discount=False,
+    ):
+        super().__init__(
+            capacity, obs_shape, rng=rng, obs_dtype=obs_dtype, store_discount=store_discount
+        )
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha={alpha!r} must be in [0, 1]")
         if not eps > 0.0:
             raise ValueError(f"eps={eps!r} must be > 0")
         self.alpha, self.eps = alpha, eps
         self.tree = SumTree(capacity)
-        self.max_priority = 1.0                                # the largest p_i seen so far
+        self.max_priority = 1.0  # the largest p_i seen so far
 
     def add(self, obs, action, reward, next_obs, terminated, discount=None):
         i = super().add(obs, action, reward, next_obs, terminated, discount)
-        self.tree.set(i, self.max_priority ** self.alpha)
+        self.tree.set(i, self.max_priority**self.alpha)
         return i
 
     def sample(self, batch_size, beta=0.4):
@@ -103,19 +113,21 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         segment = total / batch_size
         u = (np.arange(batch_size) + self.rng.random(batch_size)) * segment
         idx = np.minimum(self.tree.find(np.minimum(u, np.nextafter(total, 0))), self.size - 1)
-        prob = self.tree.values(idx) / total                   # P(i)
+        prob = self.tree.values(idx) / total  # P(i)
         weights = (self.size * prob) ** (-beta)
         return self._batch(idx, (weights / weights.max()).astype(np.float32))
 
     def update_priorities(self, idx, td_errors):
         """``p_i = |delta_i| + eps`` for the transitions just learned from."""
         p = np.abs(np.asarray(td_errors, dtype=np.float64)) + self.eps
-        self.tree.update(idx, p ** self.alpha)
+        self.tree.update(idx, p**self.alpha)
         self.max_priority = max(self.max_priority, float(p.max()))
 
     def state(self):
-        return super().state() | {"tree": self.tree.tree,
-                                  "max_priority": np.array(self.max_priority)}
+        return super().state() | {
+            "tree": self.tree.tree,
+            "max_priority": np.array(self.max_priority),
+        }
 
     def load_state(self, arrays):
         super().load_state(arrays)

@@ -28,13 +28,14 @@ import numpy as np
 
 class Batch(NamedTuple):
     """A mini-batch of transitions; row i of every array is one transition."""
-    obs: np.ndarray           # (B, *obs_shape)
-    action: np.ndarray        # (B,) int64
-    reward: np.ndarray        # (B,) float32
-    next_obs: np.ndarray      # (B, *obs_shape): the real s', also at a truncation
-    terminated: np.ndarray    # (B,) float32: 1 where s' is terminal (no bootstrap)
-    indices: np.ndarray       # (B,) which slots were drawn (prioritized replay updates them)
-    weights: np.ndarray | None = None   # (B,) importance weights, prioritized replay only
+
+    obs: np.ndarray  # (B, *obs_shape)
+    action: np.ndarray  # (B,) int64
+    reward: np.ndarray  # (B,) float32
+    next_obs: np.ndarray  # (B, *obs_shape): the real s', also at a truncation
+    terminated: np.ndarray  # (B,) float32: 1 where s' is terminal (no bootstrap)
+    indices: np.ndarray  # (B,) which slots were drawn (prioritized replay updates them)
+    weights: np.ndarray | None = None  # (B,) importance weights, prioritized replay only
     discount: np.ndarray | None = None  # (B,) gamma^m of an m-step transition (None: 1 step)
 
 
@@ -53,8 +54,8 @@ class ReplayBuffer:
         self.reward = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.float32)
         self.discount = np.zeros(capacity, np.float32) if store_discount else None
-        self.pos = 0        # the slot the next transition goes into
-        self.size = 0       # how many slots hold a transition
+        self.pos = 0  # the slot the next transition goes into
+        self.size = 0  # how many slots hold a transition
 
     def __len__(self):
         return self.size
@@ -63,14 +64,16 @@ class ReplayBuffer:
         """Store one transition; returns the slot it went into. ``discount`` (gamma^m of an
         m-step transition) is required when the buffer stores discounts, refused otherwise."""
         if (discount is None) != (self.discount is None):
-            raise ValueError(f"discount={discount!r}: this buffer was made with "
-                             f"store_discount={self.discount is not None}")
+            raise ValueError(
+                f"discount={discount!r}: this buffer was made with "
+                f"store_discount={self.discount is not None}"
+            )
         i = self.pos
         self.obs[i], self.action[i], self.reward[i] = obs, action, reward
         self.next_obs[i], self.terminated[i] = next_obs, terminated
         if discount is not None:
             self.discount[i] = discount
-        self.pos = (i + 1) % self.capacity                  # wrap around: overwrite the oldest
+        self.pos = (i + 1) % self.capacity  # wrap around: overwrite the oldest
         self.size = min(self.size + 1, self.capacity)
         return i
 
@@ -83,15 +86,28 @@ class ReplayBuffer:
 
     def _batch(self, idx, weights=None):
         # .take(idx, axis=0) is row fancy-indexing, ~5x faster on (N, obs_dim) arrays
-        return Batch(self.obs.take(idx, axis=0), self.action[idx], self.reward[idx],
-                     self.next_obs.take(idx, axis=0), self.terminated[idx], idx, weights,
-                     None if self.discount is None else self.discount[idx])
+        return Batch(
+            self.obs.take(idx, axis=0),
+            self.action[idx],
+            self.reward[idx],
+            self.next_obs.take(idx, axis=0),
+            self.terminated[idx],
+            idx,
+            weights,
+            None if self.discount is None else self.discount[idx],
+        )
 
     def state(self):
         """Every array and counter, for an exact checkpoint."""
-        arrays = {"obs": self.obs, "next_obs": self.next_obs, "action": self.action,
-                  "reward": self.reward, "terminated": self.terminated,
-                  "pos": np.array(self.pos), "size": np.array(self.size)}
+        arrays = {
+            "obs": self.obs,
+            "next_obs": self.next_obs,
+            "action": self.action,
+            "reward": self.reward,
+            "terminated": self.terminated,
+            "pos": np.array(self.pos),
+            "size": np.array(self.size),
+        }
         return arrays if self.discount is None else arrays | {"discount": self.discount}
 
     def load_state(self, arrays):
@@ -112,8 +128,8 @@ class NStep:
     """
 
     def __init__(self, n, gamma):
-        self.n, self.gamma, self.pending = n, gamma, deque()   # pending: (obs, action, reward)
-        self.powers = [gamma ** k for k in range(n)]           # gamma^k, computed once
+        self.n, self.gamma, self.pending = n, gamma, deque()  # pending: (obs, action, reward)
+        self.powers = [gamma**k for k in range(n)]  # gamma^k, computed once
 
     def push(self, obs, action, reward, next_obs, terminated, done):
         """Add one step; returns the n-step transitions it completes (at an episode end,
@@ -124,17 +140,19 @@ class NStep:
             m = len(self.pending)
             ret = sum(map(mul, self.powers, [r for _, _, r in self.pending]))  # sum gamma^k r_k
             first_obs, first_action, _ = self.pending.popleft()
-            finished.append((first_obs, first_action, ret, next_obs, terminated,
-                             self.gamma ** m))
+            finished.append((first_obs, first_action, ret, next_obs, terminated, self.gamma**m))
         return finished
 
     def state(self):
         """The pending steps, as arrays for an exact checkpoint."""
         obs = [o for o, _, _ in self.pending]
-        return {"obs": np.array(obs, np.float64), "action": np.array([a for _, a, _ in
-                                                                       self.pending], np.int64),
-                "reward": np.array([r for _, _, r in self.pending], np.float64)}
+        return {
+            "obs": np.array(obs, np.float64),
+            "action": np.array([a for _, a, _ in self.pending], np.int64),
+            "reward": np.array([r for _, _, r in self.pending], np.float64),
+        }
 
     def load_state(self, arrays):
-        self.pending = deque(zip(list(arrays["obs"]), arrays["action"].tolist(),
-                                 arrays["reward"].tolist()))
+        self.pending = deque(
+            zip(list(arrays["obs"]), arrays["action"].tolist(), arrays["reward"].tolist())
+        )

@@ -37,6 +37,6 @@ def evaluate(policy, env, episodes, seed):
     exploration. The first reset uses ``seed``; later ones continue its stream."""
     check_positive_int("episodes", episodes)
     check_seed("seed", seed)
-    return np.array([rollout(policy, env, seed=seed if i == 0 else None)[0]
-                     for i in range(episodes)])
-
+    return np.array(
+        [rollout(policy, env, seed=seed if i == 0 else None)[0] for i in range(episodes)]
+    )

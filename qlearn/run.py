@@ -53,13 +53,14 @@ class Run:
     seconds of training (a periodic checkpoint: a crash loses at most that much).
     """
 
-    def __init__(self, progress=None, callback=None, stop=None, resume=None, save=None,
-                 save_every=60.0):
+    def __init__(
+        self, progress=None, callback=None, stop=None, resume=None, save=None, save_every=60.0
+    ):
         self.progress, self.callback, self.stop, self.resume = progress, callback, stop, resume
         self.save, self.save_every, self._saved_at = save, save_every, time.monotonic()
         self.returns, self.lengths, self.losses = [], [], []
         self.env_steps = 0
-        self.snapshot = None                     # (arrays, meta) once stopped early
+        self.snapshot = None  # (arrays, meta) once stopped early
         self.episode_return, self.actions = 0.0, []
         self._env_rng_state, self._first_seed = None, None
 
@@ -87,15 +88,23 @@ class Run:
         self.returns.append(ret)
         self.lengths.append(length)
         if self.progress is not None:
-            self.progress({"episode": len(self.returns), "return": ret, "length": length,
-                           "env_steps": self.env_steps, "epsilon": epsilon})
+            self.progress(
+                {
+                    "episode": len(self.returns),
+                    "return": ret,
+                    "length": length,
+                    "env_steps": self.env_steps,
+                    "epsilon": epsilon,
+                }
+            )
         return self._reset(env)
 
     def check_finite(self, value, *, what="loss", hint=""):
         """Raise :class:`TrainingDiverged` if ``value`` is nan or infinite."""
         if not math.isfinite(value):
-            raise TrainingDiverged(f"the {what} became {value} at env step {self.env_steps}"
-                                   f"{hint}", self)
+            raise TrainingDiverged(
+                f"the {what} became {value} at env step {self.env_steps}{hint}", self
+            )
 
     def record_loss(self, loss, hint=""):
         """Keep a gradient step's loss; a nan or infinite one stops the run (see
@@ -119,12 +128,18 @@ class Run:
     # -- snapshots ---------------------------------------------------------------------------
     def pack(self):
         """Everything needed to continue from here, as ``(arrays, meta)``."""
-        arrays = arrays_of(self.components) | {"returns": np.array(self.returns, np.float64),
-                   "lengths": np.array(self.lengths, np.int64),
-                   "losses": np.array(self.losses, np.float64),
-                   "episode_actions": np.array(self.actions, np.int64)}
-        meta = {"env_steps": self.env_steps, "rng": self.rng.bit_generator.state,
-                "env_rng": self._env_rng_state, "first_seed": self._first_seed}
+        arrays = arrays_of(self.components) | {
+            "returns": np.array(self.returns, np.float64),
+            "lengths": np.array(self.lengths, np.int64),
+            "losses": np.array(self.losses, np.float64),
+            "episode_actions": np.array(self.actions, np.int64),
+        }
+        meta = {
+            "env_steps": self.env_steps,
+            "rng": self.rng.bit_generator.state,
+            "env_rng": self._env_rng_state,
+            "first_seed": self._first_seed,
+        }
         return arrays, meta
 
     def _restore(self, arrays, meta):
@@ -136,21 +151,22 @@ class Run:
         if meta["first_seed"] is not None:
             obs = self._reset(self.env, meta["first_seed"])
         else:
-            self.env.reset(seed=0)                                  # creates np_random
+            self.env.reset(seed=0)  # creates np_random
             self.env.unwrapped.np_random.bit_generator.state = meta["env_rng"]
             obs = self._reset(self.env)
         for action in arrays["episode_actions"].tolist():
             obs, reward, *_ = self.env.step(action)
             self.actions.append(action)
             self.episode_return += reward
-        self.rng.bit_generator.state = meta["rng"]     # after the replay, which draws nothing
+        self.rng.bit_generator.state = meta["rng"]  # after the replay, which draws nothing
         return obs
 
     def _reset(self, env, seed=None):
         """``env.reset``, remembering how to redo it."""
         self._first_seed = seed
-        self._env_rng_state = (None if seed is not None
-                               else env.unwrapped.np_random.bit_generator.state)
+        self._env_rng_state = (
+            None if seed is not None else env.unwrapped.np_random.bit_generator.state
+        )
         self.episode_return, self.actions = 0.0, []
         obs, _ = env.reset(seed=seed)
         return obs
@@ -174,12 +190,15 @@ def load_arrays(components, arrays):
         if isinstance(part, np.ndarray):
             saved = arrays.get(name)
             if saved is None or saved.shape != part.shape:
-                raise ValueError(f"the saved {name} does not fit: it has shape "
-                                 f"{None if saved is None else saved.shape}, needs {part.shape}")
+                raise ValueError(
+                    f"the saved {name} does not fit: it has shape "
+                    f"{None if saved is None else saved.shape}, needs {part.shape}"
+                )
             part[...] = saved
         else:
-            part.load_state({k[len(name) + 1:]: v for k, v in arrays.items()
-                             if k.startswith(name + ".")})
+            part.load_state(
+                {k[len(name) + 1 :]: v for k, v in arrays.items() if k.startswith(name + ".")}
+            )
 
 
 # -- what a command-line run adds: signals that stop it cleanly, progress lines ----------
@@ -209,12 +228,15 @@ class StopOnSignal:
     def __enter__(self):
         def handler(signum, frame):
             if not self.requested:
-                print(f"\n{signal.Signals(signum).name}: stopping after this step and "
-                      "saving", flush=True)
+                print(
+                    f"\n{signal.Signals(signum).name}: stopping after this step and saving",
+                    flush=True,
+                )
             self.requested = True
+
         for sig in SIGNALS:
             self._previous[sig] = signal.signal(sig, handler)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)    # one held since start() lands now
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)  # one held since start() lands now
         return self
 
     def __exit__(self, *exc):
@@ -244,6 +266,9 @@ class Progress:
         rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
         self.t0, self.steps0 = now, info["env_steps"]
         epsilon = "" if info["epsilon"] is None else f" | epsilon {info['epsilon']:.3f}"
-        print(f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
-              f"{epsilon} | steps {info['env_steps']:8d} | {rate:8.0f} steps/s",
-              file=self.stream, flush=True)
+        print(
+            f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
+            f"{epsilon} | steps {info['env_steps']:8d} | {rate:8.0f} steps/s",
+            file=self.stream,
+            flush=True,
+        )

@@ -32,10 +32,15 @@ def new_run_dir(out=None, *, algo, env, seed, overwrite=False, root="runs"):
         if out.exists() and not out.is_dir():
             raise RunExistsError(f"--out {out} is a file, not a folder")
         if out.is_dir() and any(out.iterdir()) and not overwrite:
-            hint = (f"; continue it with: python -m qlearn train --resume {out}"
-                    if (out / "checkpoint.npz").is_file() else "")
-            raise RunExistsError(f"--out {out} already holds a run; choose another folder "
-                                 f"or pass --overwrite to replace it{hint}")
+            hint = (
+                f"; continue it with: python -m qlearn train --resume {out}"
+                if (out / "checkpoint.npz").is_file()
+                else ""
+            )
+            raise RunExistsError(
+                f"--out {out} already holds a run; choose another folder "
+                f"or pass --overwrite to replace it{hint}"
+            )
         out.mkdir(parents=True, exist_ok=True)
         return out
     stem = f"{algo}-{env.replace('/', '_')}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -59,9 +64,10 @@ def read_json(path):
         try:
             return json.load(f)
         except (json.JSONDecodeError, RecursionError, UnicodeDecodeError) as e:
-            raise ValueError(f"{path} is not valid JSON: "
-                             f"{'nested too deeply' if isinstance(e, RecursionError) else e}") \
-                from None
+            raise ValueError(
+                f"{path} is not valid JSON: "
+                f"{'nested too deeply' if isinstance(e, RecursionError) else e}"
+            ) from None
 
 
 def write_returns_csv(path, returns, lengths):

@@ -26,6 +26,7 @@ from dataclasses import dataclass, fields
 @dataclass(frozen=True)
 class Constant:
     """``value`` at every t."""
+
     value: float
 
     def __call__(self, t):
@@ -38,6 +39,7 @@ class Constant:
 @dataclass(frozen=True)
 class Linear:
     """From ``start`` to ``end`` in a straight line over ``duration`` steps, then ``end``."""
+
     start: float
     end: float
     duration: int
@@ -51,18 +53,20 @@ class Linear:
 @dataclass(frozen=True)
 class Exponential:
     """``max(end, start * rate ** t)`` (the Keras tutorial's ``epsilon *= 0.995``)."""
+
     start: float
     end: float
     rate: float
 
     def __call__(self, t):
-        return max(self.end, self.start * self.rate ** t)
+        return max(self.end, self.start * self.rate**t)
 
 
 @dataclass(frozen=True)
 class Log:
     """``max(min_value, min(1, 1 - log10((t + 1) / scale)))``: 1 for ``t < scale``, then a
     slow logarithmic fall to ``min_value``; the classic tabular CartPole schedule."""
+
     min_value: float
     scale: float
 
@@ -105,17 +109,20 @@ def parse(spec):
     m = re.fullmatch(r"(\w+)\s*\((.*)\)", text)
     cls = _KINDS.get(m.group(1)) if m else None
     if cls is None:
-        raise ValueError(f"schedule {spec!r} is not valid; use a number or one of "
-                         "linear(start, end, duration), exp(start, end, rate), "
-                         "log(min_value, scale)")
+        raise ValueError(
+            f"schedule {spec!r} is not valid; use a number or one of "
+            "linear(start, end, duration), exp(start, end, rate), "
+            "log(min_value, scale)"
+        )
     names = [f.name for f in fields(cls)]
     try:
         args = [float(a) for a in m.group(2).split(",")]
     except ValueError:
         args = []
     if len(args) != len(names):
-        raise ValueError(f"schedule {spec!r}: {m.group(1)} takes {len(names)} numbers "
-                         f"({', '.join(names)})")
+        raise ValueError(
+            f"schedule {spec!r}: {m.group(1)} takes {len(names)} numbers ({', '.join(names)})"
+        )
     if not all(math.isfinite(a) for a in args):
         raise ValueError(f"schedule {spec!r}: every number must be finite")
     if cls is Linear:

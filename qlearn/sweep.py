@@ -42,11 +42,11 @@ from qlearn.plots import moving_mean
 class Cell:
     """One run of the sweep: a setting (its grid values) and a seed."""
 
-    setting: str            # e.g. "lr=1e-3 n_step=20"; "default" for an empty grid
+    setting: str  # e.g. "lr=1e-3 n_step=20"; "default" for an empty grid
     seed: int
-    out: Path               # its run folder
-    args: list              # the arguments of ``python -m qlearn train`` that make it
-    config: object          # the checked config it will run with
+    out: Path  # its run folder
+    args: list  # the arguments of ``python -m qlearn train`` that make it
+    config: object  # the checked config it will run with
 
 
 def parse_seeds(text):
@@ -82,7 +82,7 @@ def parse_value(f, text):
         if f.type is bool:
             return {"true": True, "1": True, "false": False, "0": False}[text.lower()]
         if f.type is int:
-            number = float(text)                # 1e5 is an integer too
+            number = float(text)  # 1e5 is an integer too
             if number != int(number):
                 raise ValueError
             return int(number)
@@ -93,8 +93,13 @@ def parse_value(f, text):
         if f.type is dict:
             return json.loads(text)
     except (KeyError, ValueError):
-        kind = {bool: "true or false", int: "an integer", float: "a number",
-                list: "a list like [64,64]", dict: "a JSON object"}[f.type]
+        kind = {
+            bool: "true or false",
+            int: "an integer",
+            float: "a number",
+            list: "a list like [64,64]",
+            dict: "a JSON object",
+        }[f.type]
         raise ValueError(f"--grid {f.name}={text}: {text!r} is not {kind}") from None
     return text
 
@@ -111,8 +116,10 @@ def parse_grid(cls, items):
             raise ValueError(f"--grid {item!r}: expected NAME=VALUE1,VALUE2,...")
         if name not in by_name or name == "seed":
             hint = "; use --seeds for seeds" if name == "seed" else ""
-            raise ValueError(f"--grid {item!r}: unknown setting {name!r}{hint}; valid: "
-                             f"{', '.join(n for n in by_name if n != 'seed')}")
+            raise ValueError(
+                f"--grid {item!r}: unknown setting {name!r}{hint}; valid: "
+                f"{', '.join(n for n in by_name if n != 'seed')}"
+            )
         if name in (n for n, _ in grid):
             raise ValueError(f"--grid names {name!r} twice; give all its values in one item")
         texts = split_values(values)
@@ -148,9 +155,17 @@ def plan(algo, flags, grid, seeds, out, save_every=None):
             except (ValueError, TypeError) as e:
                 raise ValueError(f"{setting}: {e}") from None
             run_dir = Path(out) / folder / f"seed{seed}"
-            args = ["train", algo, *base, *[a for n, t, _ in combo for a in
-                                            as_flag(n, t)], "--seed", str(seed),
-                    "--out", str(run_dir), *extra]
+            args = [
+                "train",
+                algo,
+                *base,
+                *[a for n, t, _ in combo for a in as_flag(n, t)],
+                "--seed",
+                str(seed),
+                "--out",
+                str(run_dir),
+                *extra,
+            ]
             cells.append(Cell(setting, seed, run_dir, args, config))
     return cells
 
@@ -168,8 +183,10 @@ def state(cell):
     mine = {"algo": saved.get("algo"), **to_dict(cell.config)}
     differ = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
     if differ:
-        raise ValueError(f"{cell.out} holds a run with other settings ({', '.join(differ)}); "
-                         "choose another --out or remove it")
+        raise ValueError(
+            f"{cell.out} holds a run with other settings ({', '.join(differ)}); "
+            "choose another --out or remove it"
+        )
     try:
         metrics = runs.read_json(cell.out / "metrics.json")
     except (OSError, ValueError):
@@ -188,7 +205,7 @@ def state(cell):
 def command(cell, status):
     """The ``python -m qlearn ...`` arguments that bring the cell to "done"."""
     if status == "resume":
-        return ["train", "--resume", str(cell.out)] + cell.args[cell.args.index("--out") + 2:]
+        return ["train", "--resume", str(cell.out)] + cell.args[cell.args.index("--out") + 2 :]
     return cell.args + (["--overwrite"] if status == "restart" else [])
 
 
@@ -205,11 +222,16 @@ def run(cells, jobs, log_dir, stream=None):
             todo.append((i, status))
     running, stopped, total = {}, False, len(cells)
     resumed = sum(status == "resume" for _, status in todo)
-    print(f"{total - len(todo)} of {total} runs already finished; {resumed} to resume, "
-          f"{len(todo) - resumed} to start", file=stream, flush=True)
+    print(
+        f"{total - len(todo)} of {total} runs already finished; {resumed} to resume, "
+        f"{len(todo) - resumed} to start",
+        file=stream,
+        flush=True,
+    )
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
+
     previous = signal.signal(signal.SIGTERM, on_term)
     env = dict(os.environ, OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
     Path(log_dir).mkdir(parents=True, exist_ok=True)
@@ -217,8 +239,9 @@ def run(cells, jobs, log_dir, stream=None):
         while todo or running:
             while todo and len(running) < jobs and not stopped:
                 i, status = todo.pop(0)
-                log = open(Path(log_dir) / f"{cells[i].out.parent.name}-seed{cells[i].seed}.log",
-                           "ab")
+                log = open(
+                    Path(log_dir) / f"{cells[i].out.parent.name}-seed{cells[i].seed}.log", "ab"
+                )
                 argv = [sys.executable, "-m", "qlearn", *command(cells[i], status)]
                 proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env)
                 running[i] = (proc, log, time.perf_counter())
@@ -240,13 +263,20 @@ def run(cells, jobs, log_dir, stream=None):
                     what = f"FAILED: {errors[i]}"
                 left = len(todo)
                 eta = np.mean(durations) * (left + len(running)) / jobs
-                print(f"[{total - left - len(running)} done | {len(running)} running | {left} "
-                      f"left | ETA {_clock(eta)}] {cell.setting} seed {cell.seed}: {what} "
-                      f"({durations[-1]:.0f} s)", file=stream, flush=True)
+                print(
+                    f"[{total - left - len(running)} done | {len(running)} running | {left} "
+                    f"left | ETA {_clock(eta)}] {cell.setting} seed {cell.seed}: {what} "
+                    f"({durations[-1]:.0f} s)",
+                    file=stream,
+                    flush=True,
+                )
     except KeyboardInterrupt:
         stopped = True
-        print(f"stopping: waiting for {len(running)} running cell(s) to save", file=stream,
-              flush=True)
+        print(
+            f"stopping: waiting for {len(running)} running cell(s) to save",
+            file=stream,
+            flush=True,
+        )
         for proc, _, _ in running.values():
             proc.send_signal(signal.SIGINT)
         for proc, log, _ in running.values():
@@ -265,8 +295,11 @@ def _last_error(log_path):
 
 def _clock(seconds):
     seconds = int(round(seconds))
-    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m" if seconds >= 3600 else \
-        f"{seconds // 60}m{seconds % 60:02d}s"
+    return (
+        f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+        if seconds >= 3600
+        else f"{seconds // 60}m{seconds % 60:02d}s"
+    )
 
 
 def summarize(cells, errors=None):
@@ -274,8 +307,10 @@ def summarize(cells, errors=None):
     greedy score over finished seeds, median wall seconds, and failures with messages."""
     rows = {}
     for i, cell in enumerate(cells):
-        row = rows.setdefault(cell.setting, {"setting": cell.setting, "seeds": 0,
-                                             "scores": [], "walls": [], "failed": []})
+        row = rows.setdefault(
+            cell.setting,
+            {"setting": cell.setting, "seeds": 0, "scores": [], "walls": [], "failed": []},
+        )
         row["seeds"] += 1
         try:
             metrics = runs.read_json(cell.out / "metrics.json")
@@ -291,15 +326,34 @@ def summarize(cells, errors=None):
         s = np.array(row.pop("scores"), float)
         walls = row.pop("walls")
         q25, q50, q75 = np.percentile(s, [25, 50, 75]) if len(s) else [np.nan] * 3
-        table.append(row | {"finished": len(s), "median": q50, "q25": q25, "q75": q75,
-                            "iqr": q75 - q25, "min": s.min() if len(s) else np.nan,
-                            "max": s.max() if len(s) else np.nan,
-                            "wall_median": float(np.median(walls)) if walls else np.nan})
+        table.append(
+            row
+            | {
+                "finished": len(s),
+                "median": q50,
+                "q25": q25,
+                "q75": q75,
+                "iqr": q75 - q25,
+                "min": s.min() if len(s) else np.nan,
+                "max": s.max() if len(s) else np.nan,
+                "wall_median": float(np.median(walls)) if walls else np.nan,
+            }
+        )
     return table
 
 
-COLUMNS = ["setting", "seeds", "finished", "median", "q25", "q75", "iqr", "min", "max",
-           "wall_median"]
+COLUMNS = [
+    "setting",
+    "seeds",
+    "finished",
+    "median",
+    "q25",
+    "q75",
+    "iqr",
+    "min",
+    "max",
+    "wall_median",
+]
 
 
 def write_summary(out, table):
@@ -310,12 +364,16 @@ def write_summary(out, table):
     for row in table:
         w.writerow([row[c] for c in COLUMNS] + ["; ".join(row["failed"])])
     checkpoint.atomic_write(Path(out) / "summary.csv", lambda f: f.write(buf.getvalue().encode()))
-    lines = ["| setting | seeds done | median | IQR (q25..q75) | min | max | wall s (median) |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "| setting | seeds done | median | IQR (q25..q75) | min | max | wall s (median) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in table:
-        lines.append(f"| {r['setting']} | {r['finished']}/{r['seeds']} | {r['median']:.2f} | "
-                     f"{r['iqr']:.2f} ({r['q25']:.2f}..{r['q75']:.2f}) | {r['min']:.2f} | "
-                     f"{r['max']:.2f} | {r['wall_median']:.1f} |")
+        lines.append(
+            f"| {r['setting']} | {r['finished']}/{r['seeds']} | {r['median']:.2f} | "
+            f"{r['iqr']:.2f} ({r['q25']:.2f}..{r['q75']:.2f}) | {r['min']:.2f} | "
+            f"{r['max']:.2f} | {r['wall_median']:.1f} |"
+        )
     failed = [f"- {r['setting']} {msg}" for r in table for msg in r["failed"]]
     text = "\n".join(lines + (["", "Failed:", *failed] if failed else [])) + "\n"
     checkpoint.atomic_write(Path(out) / "summary.md", lambda f: f.write(text.encode()))
@@ -338,14 +396,15 @@ def plot_sweep(cells, window=20, ax=None, points=200):
         if rows:
             steps = np.cumsum([int(r["length"]) for r in rows])
             curves.setdefault(cell.setting, []).append(
-                (steps, moving_mean([float(r["return"]) for r in rows], window)))
+                (steps, moving_mean([float(r["return"]) for r in rows], window))
+            )
     for setting, seed_curves in curves.items():
         x = np.linspace(0, max(s[-1] for s, _ in seed_curves), points)
         ys = np.stack([np.where(x <= s[-1], np.interp(x, s, y), np.nan) for s, y in seed_curves])
         keep = np.isfinite(ys).any(0) & (x >= min(s[0] for s, _ in seed_curves))
         with np.errstate(all="ignore"):
             mid, lo, hi = np.nanmedian(ys, 0), np.nanmin(ys, 0), np.nanmax(ys, 0)
-        line, = ax.plot(x[keep], mid[keep], label=f"{setting} ({len(seed_curves)} seeds)")
+        (line,) = ax.plot(x[keep], mid[keep], label=f"{setting} ({len(seed_curves)} seeds)")
         ax.fill_between(x[keep], lo[keep], hi[keep], color=line.get_color(), alpha=0.2)
     ax.set(xlabel="env steps", ylabel=f"return ({window}-episode mean)")
     if curves:

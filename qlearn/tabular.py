@@ -49,7 +49,7 @@ from qlearn.dynamic_programming import value_iteration
 from qlearn.run import Run
 from qlearn.schedules import parse
 
-MAX_TABLE_BYTES = 2**30             # Q-table + visit counts; beyond this, refuse up front
+MAX_TABLE_BYTES = 2**30  # Q-table + visit counts; beyond this, refuse up front
 ALGORITHMS = ("q_learning", "sarsa", "expected_sarsa", "double_q_learning")
 
 
@@ -59,21 +59,41 @@ class TabularConfig:
 
     env: str = doc("qlearn/RobotArm-v0", "gymnasium env id")
     env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")
-    algorithm: str = doc("q_learning", "the TD target: q_learning (max), sarsa (the next "
-                         "action taken), expected_sarsa (epsilon-greedy mean) or "
-                         "double_q_learning (two tables)", choices=ALGORITHMS)
+    algorithm: str = doc(
+        "q_learning",
+        "the TD target: q_learning (max), sarsa (the next "
+        "action taken), expected_sarsa (epsilon-greedy mean) or "
+        "double_q_learning (two tables)",
+        choices=ALGORITHMS,
+    )
     episodes: int = doc(500, "training episodes", low=1)
-    alpha: str = doc("0.5", "step size: a number or a schedule of the episode, e.g. "
-                     "log(0.1, 25)", low=0, high=1, low_open=True, schedule=True)
-    alpha_clock: str = doc("episode", "what alpha's schedule counts: the episode, or "
-                           "visits, the updates N(s, a) of the entry being updated (each "
-                           "state-action then decays on its own)", choices=("episode", "visits"))
+    alpha: str = doc(
+        "0.5",
+        "step size: a number or a schedule of the episode, e.g. log(0.1, 25)",
+        low=0,
+        high=1,
+        low_open=True,
+        schedule=True,
+    )
+    alpha_clock: str = doc(
+        "episode",
+        "what alpha's schedule counts: the episode, or "
+        "visits, the updates N(s, a) of the entry being updated (each "
+        "state-action then decays on its own)",
+        choices=("episode", "visits"),
+    )
     gamma: float = doc(0.9, "discount factor in [0, 1]", low=0, high=1)
-    epsilon: str = doc("0.2", "exploration rate: a number or a schedule of the episode",
-                       low=0, high=1, schedule=True)
+    epsilon: str = doc(
+        "0.2",
+        "exploration rate: a number or a schedule of the episode",
+        low=0,
+        high=1,
+        schedule=True,
+    )
     seed: int = doc(0, "seed of the env resets and of exploration", low=0)
-    terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only "
-                                  "(not truncation)")
+    terminal_penalty: float = doc(
+        0.0, "added to the reward of terminated steps only (not truncation)"
+    )
     bins: list = doc([], "bins per observation dimension, for a Box observation", items=int)
     low: list = doc([], "lower edge of the bins per dimension", items=float)
     high: list = doc([], "upper edge of the bins per dimension", items=float)
@@ -87,17 +107,28 @@ class TabularConfig:
 class TabularResult:
     """What :func:`train` returns."""
 
-    q: np.ndarray                                   # the learned table, (*S, n_actions)
-    visits: np.ndarray                              # N(s, a): updates of each entry
-    returns: list = field(default_factory=list)     # undiscounted return of each episode
-    lengths: list = field(default_factory=list)     # steps in each episode
-    env_steps: int = 0                              # total env steps taken
-    tables: tuple = ()                              # double_q_learning: (q1, q2); q is their mean
-    snapshot: tuple | None = None                   # (arrays, meta) if stopped early
+    q: np.ndarray  # the learned table, (*S, n_actions)
+    visits: np.ndarray  # N(s, a): updates of each entry
+    returns: list = field(default_factory=list)  # undiscounted return of each episode
+    lengths: list = field(default_factory=list)  # steps in each episode
+    env_steps: int = 0  # total env steps taken
+    tables: tuple = ()  # double_q_learning: (q1, q2); q is their mean
+    snapshot: tuple | None = None  # (arrays, meta) if stopped early
 
 
-def train(env, config=None, seed=None, *, progress=None, callback=None, stop=None,
-          resume=None, save=None, save_every=60.0, **settings):
+def train(
+    env,
+    config=None,
+    seed=None,
+    *,
+    progress=None,
+    callback=None,
+    stop=None,
+    resume=None,
+    save=None,
+    save_every=60.0,
+    **settings,
+):
     """``config.algorithm`` on ``env`` for ``config.episodes`` episodes, epsilon-greedy.
 
     ``config`` is a :class:`TabularConfig`; keyword ``settings`` override its fields, so
@@ -110,20 +141,24 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
     """
     config = configure(TabularConfig, config, settings)
     seed = config.seed if seed is None else seed
-    alpha, epsilon, gamma, algo = (parse(config.alpha), parse(config.epsilon), config.gamma,
-                                   config.algorithm)
+    alpha, epsilon, gamma, algo = (
+        parse(config.alpha),
+        parse(config.epsilon),
+        config.gamma,
+        config.algorithm,
+    )
     rng = np.random.default_rng(seed)
-    q = np.zeros(q_table_shape(env))                                   # (*S, A)
-    q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)       # Double's 2nd table
+    q = np.zeros(q_table_shape(env))  # (*S, A)
+    q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)  # Double's 2nd table
     visits = np.zeros(q.shape, np.int64)
-    next_action = np.array([-1])          # SARSA's a', chosen before the update; -1: none
+    next_action = np.array([-1])  # SARSA's a', chosen before the update; -1: none
     run = Run(progress, callback, stop, resume, save, save_every)
     _, obs = run.start(env, seed, rng=rng, q=q, q2=q2, visits=visits, next_action=next_action)
     while len(run.returns) < config.episodes:
         episode = len(run.returns)
         eps = epsilon(episode)
         s = state_index(obs)
-        if next_action[0] >= 0:                                        # SARSA: a' from last step
+        if next_action[0] >= 0:  # SARSA: a' from last step
             action = int(next_action[0])
         else:
             action = epsilon_greedy(q[s] + q2[s] if q2.size else q[s], eps, rng)
@@ -142,22 +177,32 @@ def train(env, config=None, seed=None, *, progress=None, callback=None, stop=Non
             next_action[0] = -1 if terminated or truncated else a_next
         elif algo == "expected_sarsa":
             y = expected_sarsa_target(r, q[s_next], terminated, gamma, eps)
-        else:                                                  # double_q_learning
+        else:  # double_q_learning
             learner, other = (q, q2) if rng.random() < 0.5 else (q2, q)
             y = double_td_target(r, learner[s_next], other[s_next], terminated, gamma)
         n = episode if config.alpha_clock == "episode" else visits[s + (action,)]
         td_error = td_update(learner, s, action, y, alpha(n))
-        run.check_finite(td_error, what="TD error", hint="; rewards this large need "
-                         "gamma < 1 or a smaller alpha")
+        run.check_finite(
+            td_error,
+            what="TD error",
+            hint="; rewards this large need gamma < 1 or a smaller alpha",
+        )
         visits[s + (action,)] += 1
-        obs = next_obs                                                 # easy to overlook
+        obs = next_obs  # easy to overlook
         if terminated or truncated:
             obs = run.end_episode(env, eps)
         if run.should_stop():
             break
     tables = (q, q2) if q2.size else ()
-    return TabularResult((q + q2) / 2 if q2.size else q, visits, run.returns, run.lengths,
-                         run.env_steps, tables, run.snapshot)
+    return TabularResult(
+        (q + q2) / 2 if q2.size else q,
+        visits,
+        run.returns,
+        run.lengths,
+        run.env_steps,
+        tables,
+        run.snapshot,
+    )
 
 
 def q_table_shape(env):
@@ -171,19 +216,27 @@ def q_table_shape(env):
     elif isinstance(obs, spaces.MultiDiscrete) and obs.nvec.ndim == 1 and not obs.start.any():
         shape = tuple(int(n) for n in obs.nvec)
     elif isinstance(obs, spaces.Tuple) and all(
-            isinstance(s, spaces.Discrete) and s.start == 0 for s in obs.spaces):
+        isinstance(s, spaces.Discrete) and s.start == 0 for s in obs.spaces
+    ):
         shape = tuple(int(s.n) for s in obs.spaces)
     else:
-        hint = ("flatten it with gymnasium.wrappers.FlattenObservation, then bin it with "
-                "qlearn.envs.DiscretizeObservation" if isinstance(obs, (spaces.Tuple, spaces.Dict))
-                else "wrap a Box observation with qlearn.envs.DiscretizeObservation (--bins)")
-        raise ValueError(f"tabular Q-learning needs a Discrete, MultiDiscrete or Tuple of "
-                         f"Discrete observation space (starting at 0); got {obs}: {hint}")
+        hint = (
+            "flatten it with gymnasium.wrappers.FlattenObservation, then bin it with "
+            "qlearn.envs.DiscretizeObservation"
+            if isinstance(obs, (spaces.Tuple, spaces.Dict))
+            else "wrap a Box observation with qlearn.envs.DiscretizeObservation (--bins)"
+        )
+        raise ValueError(
+            f"tabular Q-learning needs a Discrete, MultiDiscrete or Tuple of "
+            f"Discrete observation space (starting at 0); got {obs}: {hint}"
+        )
     shape += (int(act.n),)
-    gb = 16 * np.prod(shape, dtype=np.float64) / 1e9               # Q (float64) + visits
+    gb = 16 * np.prod(shape, dtype=np.float64) / 1e9  # Q (float64) + visits
     if gb * 1e9 > MAX_TABLE_BYTES:
-        raise ValueError(f"a Q-table of shape {shape} would need {gb:.1f} GB of memory; "
-                         "use fewer bins (--bins) or a smaller observation space")
+        raise ValueError(
+            f"a Q-table of shape {shape} would need {gb:.1f} GB of memory; "
+            "use fewer bins (--bins) or a smaller observation space"
+        )
     return shape
 
 
@@ -222,16 +275,16 @@ def optimal_policy(env):
     FrozenLake picks "left" into the wall forever: every path reaches the goal eventually,
     so at gamma = 1 they all look alike."""
     u = env.unwrapped
-    if getattr(u, "fickle_passenger", False):   # Taxi's fickle passenger is not in its P
+    if getattr(u, "fickle_passenger", False):  # Taxi's fickle passenger is not in its P
         return None
     if not (hasattr(u, "model") or hasattr(u, "P") or type(u).__name__ == "BlackjackEnv"):
         return None
     try:
         q, q_soon = value_iteration(env, 1.0, max_iterations=20_000), value_iteration(env, 0.999)
-    except RuntimeError:                        # gamma = 1 diverges: no undiscounted optimum
+    except RuntimeError:  # gamma = 1 diverges: no undiscounted optimum
         return None
-    best = q >= q.max(axis=-1, keepdims=True) - 1e-9                   # (*S, A)
-    actions = np.where(best, q_soon, -np.inf).argmax(axis=-1)          # (*S,)
+    best = q >= q.max(axis=-1, keepdims=True) - 1e-9  # (*S, A)
+    actions = np.where(best, q_soon, -np.inf).argmax(axis=-1)  # (*S,)
     return lambda obs: int(actions[state_index(obs)])
 
 
@@ -251,28 +304,46 @@ RECIPES = {
     # seeds 0-9 end with a greedy 500, the median reaching a 475 training mean in ~290
     # episodes.
     "CartPole-v1": dict(
-        episodes=400, alpha="log(0.1, 25)", epsilon="log(0.01, 25)", gamma=1.0,
-        bins=[1, 1, 6, 3], low=[-2.4, -0.5, -0.2095, -0.8727],
-        high=[2.4, 0.5, 0.2095, 0.8727]),
+        episodes=400,
+        alpha="log(0.1, 25)",
+        epsilon="log(0.01, 25)",
+        gamma=1.0,
+        bins=[1, 1, 6, 3],
+        low=[-2.4, -0.5, -0.2095, -0.8727],
+        high=[2.4, 0.5, 0.2095, 0.8727],
+    ),
     # Slippery 4x4, ~230k env steps: median 0.737 against the optimum's 0.730 (1,000
     # episodes). gamma 0.99 has the same greedy policy as gamma 1.
-    "FrozenLake-v1": dict(episodes=30_000, alpha="linear(0.1, 0.001, 30000)", epsilon="1.0",
-                          gamma=0.99, eval_episodes=1000),
+    "FrozenLake-v1": dict(
+        episodes=30_000,
+        alpha="linear(0.1, 0.001, 30000)",
+        epsilon="1.0",
+        gamma=0.99,
+        eval_episodes=1000,
+    ),
     # Slippery 8x8, ~640k env steps: median 0.911 against 0.913. gamma 0.999, because 0.99
     # already prefers a worse policy (0.863 vs 0.886 within the 200-step limit).
-    "FrozenLake8x8-v1": dict(episodes=20_000, alpha="linear(0.2, 0.005, 20000)",
-                             epsilon="1.0", gamma=0.999, eval_episodes=1000),
+    "FrozenLake8x8-v1": dict(
+        episodes=20_000,
+        alpha="linear(0.2, 0.005, 20000)",
+        epsilon="1.0",
+        gamma=0.999,
+        eval_episodes=1000,
+    ),
     # Sutton & Barto's Example 6.6 settings: the optimal 13-step path (-13) on every seed.
-    "CliffWalking-v1": dict(episodes=500, alpha="0.5", epsilon="0.1", gamma=1.0,
-                            eval_episodes=1),
+    "CliffWalking-v1": dict(episodes=500, alpha="0.5", epsilon="0.1", gamma=1.0, eval_episodes=1),
     # ~85k env steps: median 7.873 against 7.907. Taxi-v4 is deterministic unless is_rainy,
     # so alpha = 1 copies each target exactly.
-    "Taxi-v4": dict(episodes=4000, alpha="1.0", epsilon="0.2", gamma=0.99,
-                    eval_episodes=1000),
+    "Taxi-v4": dict(episodes=4000, alpha="1.0", epsilon="0.2", gamma=0.99, eval_episodes=1000),
     # 100,000 hands, evaluated on 100,000: median -0.048 (optimum -0.041 on the same hands,
     # -0.043 exactly). Gymnasium's tutorial keeps alpha at 0.01 and lets epsilon fall.
-    "Blackjack-v1": dict(episodes=100_000, alpha="linear(0.05, 0.002, 100000)",
-                         epsilon="1.0", gamma=1.0, eval_episodes=100_000),
+    "Blackjack-v1": dict(
+        episodes=100_000,
+        alpha="linear(0.05, 0.002, 100000)",
+        epsilon="1.0",
+        gamma=1.0,
+        eval_episodes=100_000,
+    ),
 }
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from qlearn.exercises import memory, networks, tables
 
+
 def fast_mode():
     """True when ``QLEARN_FAST=1``: run a lesson in seconds, with smaller counts."""
     return os.environ.get("QLEARN_FAST", "") == "1"
@@ -42,11 +43,13 @@ def show(fig, name):
     """
     import matplotlib
     import matplotlib.pyplot as plt
+
     path = figure_dir() / name
     fig.savefig(path, dpi=100, bbox_inches="tight")
     print(f"figure saved to {path}")
     if _in_jupyter_kernel():
         from IPython.display import Image, display
+
         display(Image(filename=str(path)))
         plt.close(fig)
     elif matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo", "template"):
@@ -82,34 +85,36 @@ EXERCISES = {
     "sum_tree": ("qlearn.prioritized", ("SumTree",), ("update", "find"), 11),
     "importance_weights": ("qlearn.prioritized", ("PrioritizedReplayBuffer",), ("sample",), 11),
 }
-CHECKS = tables.CHECKS | networks.CHECKS | memory.CHECKS      # exercise: [check functions]
-TEMPLATE_IMPORTS = {"q_update": "from qlearn.bellman import td_target",
-                    "value_iteration": "from qlearn.bellman import td_target",
-                    "dqn_targets": "from qlearn.bellman import double_td_target, td_target"}
-METHOD_DOCS = {       # what a method must do, where the library's own docstring is silent
+CHECKS = tables.CHECKS | networks.CHECKS | memory.CHECKS  # exercise: [check functions]
+TEMPLATE_IMPORTS = {
+    "q_update": "from qlearn.bellman import td_target",
+    "value_iteration": "from qlearn.bellman import td_target",
+    "dqn_targets": "from qlearn.bellman import double_td_target, td_target",
+}
+METHOD_DOCS = {  # what a method must do, where the library's own docstring is silent
     "Adam.__init__": "Keep ``params`` (the caller's arrays, updated in place) and the "
-                     "settings;\nm and v start at 0 for each array, and the step count t at 0.",
+    "settings;\nm and v start at 0 for each array, and the step count t at 0.",
     "Adam.step": "One step of Algorithm 1 (above) for every array in ``params``, in place\n"
-                 "(``p -= ...``): ``grads[i]`` is the gradient of ``params[i]``.",
+    "(``p -= ...``): ``grads[i]`` is the gradient of ``params[i]``.",
     "Dense.backward": "``dy = dL/dy`` (B, out) -> ``dx`` (B, in). ``forward`` kept its input "
-                      "as ``self.x``.\nSet ``self.dW`` and ``self.db`` in place (``[...] =`` "
-                      "or ``out=``): ``self.grads`` holds them.",
+    "as ``self.x``.\nSet ``self.dW`` and ``self.db`` in place (``[...] =`` "
+    "or ``out=``): ``self.grads`` holds them.",
     "ReLU.backward": "``dy = dL/dy`` -> ``dx``; ``forward`` kept its output as ``self.y``.",
     "DuelingHead.forward": "``h`` (B, in) -> Q (B, n_actions) from ``self.value`` and "
-                           "``self.advantage`` (two Dense layers).",
+    "``self.advantage`` (two Dense layers).",
     "DuelingHead.backward": "``dq = dL/dQ`` (B, n_actions) -> ``dh`` (B, in), through both "
-                            "streams' ``backward``.",
+    "streams' ``backward``.",
     "PrioritizedReplayBuffer.sample": "``batch_size`` transitions drawn with probability P(i) "
-                                      "(stratified, ``self.tree``),\nreturned as "
-                                      "``self._batch(idx, weights)`` with float32 weights w_i.",
+    "(stratified, ``self.tree``),\nreturned as "
+    "``self._batch(idx, weights)`` with float32 weights w_i.",
     "DQNAgent.targets": "``y`` (B,) for each row of ``batch`` (a ``qlearn.replay.Batch``):\n"
-                        "``r + gamma (1 - terminated) max_a' Q_target(s', a')`` with "
-                        "``self.target.forward``;\nwith ``self.config.double`` the online net "
-                        "(``self.online``) picks a'; ``batch.discount``\n(gamma^m of n-step "
-                        "rows) replaces ``self.config.gamma`` when it is not None.",
+    "``r + gamma (1 - terminated) max_a' Q_target(s', a')`` with "
+    "``self.target.forward``;\nwith ``self.config.double`` the online net "
+    "(``self.online``) picks a'; ``batch.discount``\n(gamma^m of n-step "
+    "rows) replaces ``self.config.gamma`` when it is not None.",
     "DiscretizeObservation.observation": "The bin index of each dimension of ``observation``, "
-                                         "as int64; ``self.low``,\n``self.high`` and "
-                                         "``self.bins`` are arrays, one entry per dimension.",
+    "as int64; ``self.low``,\n``self.high`` and "
+    "``self.bins`` are arrays, one entry per dimension.",
 }
 
 
@@ -135,11 +140,13 @@ def load_answers(name, path):
     """Import the learner's file ``path`` (not the library) and take the exercise's names."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"--file {path}: no such file (python -m qlearn check {name} "
-                         "--template writes a starter)")
+        raise ValueError(
+            f"--file {path}: no such file (python -m qlearn check {name} "
+            "--template writes a starter)"
+        )
     spec = importlib.util.spec_from_file_location(f"qlearn_answer_{name}", path)
     module = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(path.resolve().parent))       # its own helper files import too
+    sys.path.insert(0, str(path.resolve().parent))  # its own helper files import too
     try:
         spec.loader.exec_module(module)
     finally:
@@ -147,32 +154,38 @@ def load_answers(name, path):
     names = exercise(name)[1]
     missing = [n for n in names if not hasattr(module, n)]
     if missing:
-        raise ValueError(f"{path} defines no {', '.join(missing)}; the {name} check needs "
-                         f"{', '.join(names)}")
+        raise ValueError(
+            f"{path} defines no {', '.join(missing)}; the {name} check needs {', '.join(names)}"
+        )
     return {n: getattr(module, n) for n in names}
 
 
 def _doc(obj, indent):
     doc = METHOD_DOCS.get(obj.__qualname__) or inspect.cleandoc(obj.__doc__ or "")
     quotes = 'r"""' if "\\" in doc else '"""'
-    return textwrap.indent(f"{quotes}{doc}\n" + '"""' if "\n" in doc else f'{quotes}{doc}"""',
-                           indent)
+    return textwrap.indent(
+        f"{quotes}{doc}\n" + '"""' if "\n" in doc else f'{quotes}{doc}"""', indent
+    )
 
 
 def _stub(name, obj, indent):
     signature = inspect.signature(obj)
-    return (f"{indent}def {name}{signature}:\n{_doc(obj, indent + '    ')}\n"
-            f'{indent}    raise NotImplementedError("write {obj.__qualname__}")\n')
+    return (
+        f"{indent}def {name}{signature}:\n{_doc(obj, indent + '    ')}\n"
+        f'{indent}    raise NotImplementedError("write {obj.__qualname__}")\n'
+    )
 
 
 def template_text(name):
     """A starter file: the signatures and docstrings, each body ``raise NotImplementedError``."""
     module, names, methods, lesson = exercise(name)
     lib = library_answers(name)
-    parts = [f'"""Exercise {name} (lesson {lesson}): write {what_to_write(name)} yourself.\n\n'
-             f"Check it with:  python -m qlearn check {name} --file THIS_FILE.py\n"
-             'The library is not touched: the check imports this file.\n"""\n\n'
-             "import numpy as np\n"]
+    parts = [
+        f'"""Exercise {name} (lesson {lesson}): write {what_to_write(name)} yourself.\n\n'
+        f"Check it with:  python -m qlearn check {name} --file THIS_FILE.py\n"
+        'The library is not touched: the check imports this file.\n"""\n\n'
+        "import numpy as np\n"
+    ]
     subclass = methods and "__init__" not in methods
     if name in TEMPLATE_IMPORTS or subclass:
         parts.append("\n")
@@ -186,10 +199,12 @@ def template_text(name):
             parts.append("\n\n" + _stub(n, obj, ""))
             continue
         doc = obj.__doc__ or ""
-        if name in ("adam", "sum_tree", "importance_weights"):   # the math is in the module
+        if name in ("adam", "sum_tree", "importance_weights"):  # the math is in the module
             doc += "\n\n" + inspect.cleandoc(inspect.getmodule(obj).__doc__)
-        parts.append(f"\n\nclass {n}{f'(Library{n})' if subclass else ''}:\n"
-                     f"{_doc(type(n, (), {'__doc__': doc}), '    ')}\n")
+        parts.append(
+            f"\n\nclass {n}{f'(Library{n})' if subclass else ''}:\n"
+            f"{_doc(type(n, (), {'__doc__': doc}), '    ')}\n"
+        )
         parts += ["\n" + _stub(m, getattr(obj, m), "    ") for m in methods]
     return "".join(parts)
 
@@ -199,11 +214,13 @@ def write_template(name, path=None):
     path = Path(path or f"my_{name}.py")
     text = template_text(name)
     try:
-        with open(path, "x") as f:                         # "x": fails if the file exists
+        with open(path, "x") as f:  # "x": fails if the file exists
             f.write(text)
     except FileExistsError:
-        raise ValueError(f"{path} already exists; not overwriting it (remove it, or "
-                         "choose another file with --file)") from None
+        raise ValueError(
+            f"{path} already exists; not overwriting it (remove it, or "
+            "choose another file with --file)"
+        ) from None
     except OSError as e:
         raise ValueError(f"cannot write {path}: {e.strerror}") from None
     return path
@@ -220,6 +237,7 @@ def _where_it_broke(error, path):
 def check(name, file=None, stream=sys.stdout):
     """Run exercise ``name``'s checks on the objects in ``file`` (the learner's own file)
     or, without ``file``, on the library's code; print each, return 0 if all pass else 1."""
+
     def say(text):
         print(text, file=stream, flush=True)
 
@@ -228,7 +246,7 @@ def check(name, file=None, stream=sys.stdout):
         answers = load_answers(name, file) if file else library_answers(name)
     except ValueError:
         raise
-    except Exception as e:                                  # the file does not even import
+    except Exception as e:  # the file does not even import
         say(f"FAIL: {file} does not run: {type(e).__name__}: {e} ({_where_it_broke(e, file)})")
         return 1
     where = file or f"the library ({exercise(name)[0]})"
@@ -247,8 +265,7 @@ def check(name, file=None, stream=sys.stdout):
             say(f"  FAIL  {title}\n        {e or 'NotImplementedError'}: not written yet")
         except Exception as e:
             failed += 1
-            say(f"  FAIL  {title}\n        {type(e).__name__}: {e} "
-                f"({_where_it_broke(e, file)})")
+            say(f"  FAIL  {title}\n        {type(e).__name__}: {e} ({_where_it_broke(e, file)})")
     total = len(CHECKS[name])
     say(f"\n{name}: " + ("PASS" if not failed else f"FAIL ({failed} of {total} checks)"))
     return 1 if failed else 0

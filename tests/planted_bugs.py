@@ -21,86 +21,156 @@ ROOT = Path(__file__).resolve().parent.parent
 # name: (file, correct text, buggy text, tests that must fail)
 BUGS = {
     "n-step truncation stored as terminal": (
-        "qlearn/dqn.py", "learn_reward, next_obs, terminated,",
+        "qlearn/dqn.py",
+        "learn_reward, next_obs, terminated,",
         "learn_reward, next_obs, terminated or truncated,",
-        ["tests/test_dqn.py::test_n_step_truncation_bootstraps_from_the_real_last_state"]),
+        ["tests/test_dqn.py::test_n_step_truncation_bootstraps_from_the_real_last_state"],
+    ),
     "prioritized replay silently uniform (train never updates priorities)": (
-        "qlearn/dqn.py", "buffer.update_priorities(batch.indices, td_errors)", "pass",
-        ["tests/test_dqn.py::test_prioritized_training_feeds_the_td_errors_back_as_priorities"]),
+        "qlearn/dqn.py",
+        "buffer.update_priorities(batch.indices, td_errors)",
+        "pass",
+        ["tests/test_dqn.py::test_prioritized_training_feeds_the_td_errors_back_as_priorities"],
+    ),
     "PER beta never annealed": (
         "qlearn/dqn.py",
         "beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps",
         "beta = config.per_beta0",
-        ["tests/test_dqn.py::test_prioritized_beta_is_annealed_from_beta0_to_one"]),
+        ["tests/test_dqn.py::test_prioritized_beta_is_annealed_from_beta0_to_one"],
+    ),
     "gradient clipping never applied": (
-        "qlearn/dqn.py", "clip_grad_norm(self.online.grads, self.config.grad_clip)", "pass",
-        ["tests/test_dqn.py::test_updates_clip_the_global_gradient_norm"]),
-    "importance weights left out of the DQN loss": (
-        "qlearn/dqn.py", "self.loss_fn(q_sa, y, weights=batch.weights)",
-        "self.loss_fn(q_sa, y)",
-        ["tests/test_prioritized.py::"
-         "test_the_loss_uses_the_importance_weights_and_returns_the_td_errors"]),
-    "resume: the n-step window left out of the snapshot": (
-        "qlearn/dqn.py", "buffer=buffer, window=window)", "buffer=buffer)",
-        ["tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
-         "[uniform]"]),
-    "resume: PER max_priority not restored": (
-        "qlearn/prioritized.py", 'self.max_priority = float(arrays["max_priority"])',
-        "self.max_priority = 1.0",
-        ["tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
-         "[prioritized]",
-         "tests/test_prioritized.py::test_state_round_trip_restores_the_tree_and_max_priority"]),
-    "resume: PER sum tree not restored": (
-        "qlearn/prioritized.py", 'self.tree.tree[...] = arrays["tree"]', "pass",
-        ["tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
-         "[prioritized]",
-         "tests/test_prioritized.py::test_state_round_trip_restores_the_tree_and_max_priority"]),
-    "resume: the episode under way not replayed": (
-        "qlearn/run.py", 'for action in arrays["episode_actions"].tolist():',
-        "for action in []:",
-        ["tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[later episode]",
-         "tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[first episode]"]),
-    "resume: the exploration generator not restored": (
-        "qlearn/run.py", 'self.rng.bit_generator.state = meta["rng"]', "pass",
-        ["tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[later episode]",
-         "tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
-         "[uniform]"]),
-    "resume: the env generator of a later episode not restored": (
-        "qlearn/run.py", 'self.env.unwrapped.np_random.bit_generator.state = meta["env_rng"]',
+        "qlearn/dqn.py",
+        "clip_grad_norm(self.online.grads, self.config.grad_clip)",
         "pass",
-        ["tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[later episode]"]),
+        ["tests/test_dqn.py::test_updates_clip_the_global_gradient_norm"],
+    ),
+    "importance weights left out of the DQN loss": (
+        "qlearn/dqn.py",
+        "self.loss_fn(q_sa, y, weights=batch.weights)",
+        "self.loss_fn(q_sa, y)",
+        [
+            "tests/test_prioritized.py::"
+            "test_the_loss_uses_the_importance_weights_and_returns_the_td_errors"
+        ],
+    ),
+    "resume: the n-step window left out of the snapshot": (
+        "qlearn/dqn.py",
+        "buffer=buffer, window=window)",
+        "buffer=buffer)",
+        [
+            "tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
+            "[uniform]"
+        ],
+    ),
+    "resume: PER max_priority not restored": (
+        "qlearn/prioritized.py",
+        'self.max_priority = float(arrays["max_priority"])',
+        "self.max_priority = 1.0",
+        [
+            "tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
+            "[prioritized]",
+            "tests/test_prioritized.py::test_state_round_trip_restores_the_tree_and_max_priority",
+        ],
+    ),
+    "resume: PER sum tree not restored": (
+        "qlearn/prioritized.py",
+        'self.tree.tree[...] = arrays["tree"]',
+        "pass",
+        [
+            "tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
+            "[prioritized]",
+            "tests/test_prioritized.py::test_state_round_trip_restores_the_tree_and_max_priority",
+        ],
+    ),
+    "resume: the episode under way not replayed": (
+        "qlearn/run.py",
+        'for action in arrays["episode_actions"].tolist():',
+        "for action in []:",
+        [
+            "tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[later episode]",
+            "tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[first episode]",
+        ],
+    ),
+    "resume: the exploration generator not restored": (
+        "qlearn/run.py",
+        'self.rng.bit_generator.state = meta["rng"]',
+        "pass",
+        [
+            "tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[later episode]",
+            "tests/test_run.py::test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly"
+            "[uniform]",
+        ],
+    ),
+    "resume: the env generator of a later episode not restored": (
+        "qlearn/run.py",
+        'self.env.unwrapped.np_random.bit_generator.state = meta["env_rng"]',
+        "pass",
+        ["tests/test_run.py::test_tabular_cut_mid_episode_resumes_exactly[later episode]"],
+    ),
     "snapshot aliases the live Q-table": (
-        "qlearn/run.py", "arrays[name] = part.copy()", "arrays[name] = part",
-        ["tests/test_run.py::test_the_snapshot_is_a_copy_not_a_view_of_the_live_arrays"]),
+        "qlearn/run.py",
+        "arrays[name] = part.copy()",
+        "arrays[name] = part",
+        ["tests/test_run.py::test_the_snapshot_is_a_copy_not_a_view_of_the_live_arrays"],
+    ),
     "checkpoint.save accepts object arrays": (
-        "qlearn/checkpoint.py", "    if bad:\n", "    if False:\n",
-        ["tests/test_checkpoint.py::"
-         "test_object_arrays_are_refused_at_save_time_and_nothing_is_written"]),
+        "qlearn/checkpoint.py",
+        "    if bad:\n",
+        "    if False:\n",
+        [
+            "tests/test_checkpoint.py::"
+            "test_object_arrays_are_refused_at_save_time_and_nothing_is_written"
+        ],
+    ),
     "tabular alpha schedule ignored (always alpha(0))": (
-        "qlearn/tabular.py", "alpha(episode), config.gamma)", "alpha(0), config.gamma)",
-        ["tests/test_tabular.py::test_the_alpha_schedule_sets_each_episodes_step_size"]),
+        "qlearn/tabular.py",
+        "alpha(episode), config.gamma)",
+        "alpha(0), config.gamma)",
+        ["tests/test_tabular.py::test_the_alpha_schedule_sets_each_episodes_step_size"],
+    ),
     "RobotArm step counter not reset on reset()": (
-        "qlearn/envs/robot_arm.py", "        self._steps = 0\n        return", "        return",
-        ["tests/test_robot_arm.py::test_reset_restarts_the_time_limit"]),
+        "qlearn/envs/robot_arm.py",
+        "        self._steps = 0\n        return",
+        "        return",
+        ["tests/test_robot_arm.py::test_reset_restarts_the_time_limit"],
+    ),
     "evaluate() ignores its policy": (
-        "qlearn/rollout.py", "action = policy(obs)", "action = 0",
-        ["tests/test_tabular.py::test_evaluate_runs_the_policy_it_is_given"]),
+        "qlearn/rollout.py",
+        "action = policy(obs)",
+        "action = 0",
+        ["tests/test_tabular.py::test_evaluate_runs_the_policy_it_is_given"],
+    ),
     "evaluate() reseeds every episode": (
-        "qlearn/rollout.py", "seed=seed if i == 0 else None", "seed=seed",
-        ["tests/test_tabular.py::test_evaluate_seeds_the_first_reset_and_continues_the_stream"]),
-    **{f"buffer load_state skips the {column} column": (
-        "qlearn/replay.py", '("obs", "next_obs", "action", "reward", "terminated")',
-        repr(tuple(c for c in ("obs", "next_obs", "action", "reward", "terminated")
-                   if c != column)),
-        ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"])
-       for column in ("obs", "next_obs", "action", "reward", "terminated")},
+        "qlearn/rollout.py",
+        "seed=seed if i == 0 else None",
+        "seed=seed",
+        ["tests/test_tabular.py::test_evaluate_seeds_the_first_reset_and_continues_the_stream"],
+    ),
+    **{
+        f"buffer load_state skips the {column} column": (
+            "qlearn/replay.py",
+            '("obs", "next_obs", "action", "reward", "terminated")',
+            repr(
+                tuple(
+                    c for c in ("obs", "next_obs", "action", "reward", "terminated") if c != column
+                )
+            ),
+            ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"],
+        )
+        for column in ("obs", "next_obs", "action", "reward", "terminated")
+    },
     "buffer load_state skips the discount column": (
-        "qlearn/replay.py", 'self.discount[...] = arrays["discount"]', "pass",
-        ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"]),
+        "qlearn/replay.py",
+        'self.discount[...] = arrays["discount"]',
+        "pass",
+        ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"],
+    ),
     "buffer load_state skips pos": (
-        "qlearn/replay.py", 'self.pos, self.size = int(arrays["pos"]), int(arrays["size"])',
+        "qlearn/replay.py",
+        'self.pos, self.size = int(arrays["pos"]), int(arrays["size"])',
         'self.size = int(arrays["size"])',
-        ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"]),
+        ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"],
+    ),
 }
 
 
@@ -111,8 +181,19 @@ def copy_project(dest):
 
 
 def run_tests(folder, tests):
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:randomly",
-           "-o", "addopts=", *tests]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pytest",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "-p",
+        "no:randomly",
+        "-o",
+        "addopts=",
+        *tests,
+    ]
     return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=600)
 
 
@@ -135,7 +216,7 @@ def main(pattern=""):
                 failures += 1
                 continue
             (folder / file).write_text(source.replace(right, wrong))
-            caught = run_tests(folder, tests).returncode == 1       # 1: tests failed
+            caught = run_tests(folder, tests).returncode == 1  # 1: tests failed
             print(f"{'caught' if caught else 'MISSED'}  {name}  <- {', '.join(tests)}")
             failures += not caught
             shutil.rmtree(folder)

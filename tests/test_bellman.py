@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
-from qlearn.bellman import (double_td_target, epsilon_greedy_probs, expected_sarsa_target,
-                            q_update, sarsa_target, td_target, td_update)
+from qlearn.bellman import (
+    double_td_target,
+    epsilon_greedy_probs,
+    expected_sarsa_target,
+    q_update,
+    sarsa_target,
+    td_target,
+    td_update,
+)
 from qlearn.dynamic_programming import value_iteration
 from qlearn.envs import RobotArmEnv
 
@@ -18,7 +25,7 @@ def test_td_target_hand_worked_batch():
     reward = np.array([1.0, 0.0, -2.0])
     next_q = np.array([[0.5, 1.5], [4.0, -1.0], [10.0, 20.0]])
     terminated = np.array([False, False, True])
-    expected = np.array([1.0 + 0.5 * 1.5, 0.0 + 0.5 * 4.0, -2.0])   # worked by hand
+    expected = np.array([1.0 + 0.5 * 1.5, 0.0 + 0.5 * 4.0, -2.0])  # worked by hand
     np.testing.assert_allclose(td_target(reward, next_q, terminated, 0.5), expected)
 
 
@@ -44,16 +51,20 @@ def test_double_td_target_equals_td_target_when_networks_agree():
     rng = np.random.default_rng(0)
     next_q = rng.normal(size=(16, 3))
     reward, terminated = rng.normal(size=16), rng.random(16) < 0.3
-    np.testing.assert_allclose(double_td_target(reward, next_q, next_q, terminated, 0.9),
-                               td_target(reward, next_q, terminated, 0.9))
+    np.testing.assert_allclose(
+        double_td_target(reward, next_q, next_q, terminated, 0.9),
+        td_target(reward, next_q, terminated, 0.9),
+    )
     # Same argmax but different values: still the target net's value at that argmax.
     online = next_q * 2.0 + 1.0
-    np.testing.assert_allclose(double_td_target(reward, online, next_q, terminated, 0.9),
-                               td_target(reward, next_q, terminated, 0.9))
+    np.testing.assert_allclose(
+        double_td_target(reward, online, next_q, terminated, 0.9),
+        td_target(reward, next_q, terminated, 0.9),
+    )
 
 
 def test_double_td_target_uses_online_argmax_and_target_value():
-    online = np.array([[1.0, 0.0], [0.0, 1.0]])      # chooses action 0, then action 1
+    online = np.array([[1.0, 0.0], [0.0, 1.0]])  # chooses action 0, then action 1
     target = np.array([[3.0, 7.0], [8.0, -2.0]])
     y = double_td_target(np.array([1.0, 1.0]), online, target, np.array([0, 0]), 0.5)
     np.testing.assert_allclose(y, [1.0 + 0.5 * 3.0, 1.0 + 0.5 * -2.0])
@@ -66,14 +77,16 @@ def test_q_update_hand_worked_and_returns_td_error():
     q = np.zeros((2, 2, 3))
     q[1, 1] = [1.0, 4.0, 2.0]
     q[0, 1, 2] = 1.0
-    td_error = q_update(q, (0, 1), 2, reward=-1.0, next_state=(1, 1), terminated=False,
-                        alpha=0.25, gamma=0.5)
+    td_error = q_update(
+        q, (0, 1), 2, reward=-1.0, next_state=(1, 1), terminated=False, alpha=0.25, gamma=0.5
+    )
     # target = -1 + 0.5 * 4 = 1; td_error = 1 - 1 = 0  -> nothing moves
     assert td_error == pytest.approx(0.0)
-    td_error = q_update(q, (0, 0), 0, reward=2.0, next_state=(1, 1), terminated=False,
-                        alpha=0.25, gamma=0.5)
-    assert td_error == pytest.approx(4.0)               # 2 + 0.5 * 4 - 0
-    assert q[0, 0, 0] == pytest.approx(1.0)             # 0 + 0.25 * 4
+    td_error = q_update(
+        q, (0, 0), 0, reward=2.0, next_state=(1, 1), terminated=False, alpha=0.25, gamma=0.5
+    )
+    assert td_error == pytest.approx(4.0)  # 2 + 0.5 * 4 - 0
+    assert q[0, 0, 0] == pytest.approx(1.0)  # 0 + 0.25 * 4
 
 
 def test_q_update_alpha_zero_is_refused_and_leaves_the_table_alone():
@@ -109,21 +122,35 @@ def test_q_update_is_a_no_op_at_q_star():
     next_state, reward, terminated = env.model()
     q = q_star.copy()
     for x, y, a in np.ndindex(q.shape):
-        td_error = q_update(q, (x, y), a, reward[x, y, a], tuple(next_state[x, y, a]),
-                            terminated[x, y, a], alpha=1.0, gamma=0.9)
+        td_error = q_update(
+            q,
+            (x, y),
+            a,
+            reward[x, y, a],
+            tuple(next_state[x, y, a]),
+            terminated[x, y, a],
+            alpha=1.0,
+            gamma=0.9,
+        )
         assert abs(td_error) < 1e-8, f"TD error {td_error} at Q*({x},{y},{a})"
     np.testing.assert_allclose(q, q_star, atol=1e-8)
 
 
 # --- SARSA, Expected SARSA, the epsilon-greedy probabilities, td_update ---------------------
 
+
 def test_sarsa_target_uses_the_action_taken_next_not_the_max():
     next_q = np.array([2.0, 5.0, -1.0])
     # r + gamma * Q(s', a') with a' = 2: -1 + 0.5 * -1 = -1.5 (Q-learning would use 5: 1.5)
     assert sarsa_target(-1.0, next_q, 2, False, 0.5) == pytest.approx(-1.5)
     assert td_target(-1.0, next_q, False, 0.5) == pytest.approx(1.5)
-    batch = sarsa_target(np.array([1.0, 0.0]), np.array([[1.0, 3.0], [4.0, 2.0]]),
-                         np.array([1, 1]), np.array([False, False]), 0.5)
+    batch = sarsa_target(
+        np.array([1.0, 0.0]),
+        np.array([[1.0, 3.0], [4.0, 2.0]]),
+        np.array([1, 1]),
+        np.array([False, False]),
+        0.5,
+    )
     np.testing.assert_allclose(batch, [1.0 + 0.5 * 3.0, 0.0 + 0.5 * 2.0])
 
 
@@ -146,6 +173,7 @@ def test_epsilon_greedy_probs_hand_worked_with_ties():
 def test_epsilon_greedy_probs_match_the_sampling_rule_of_tabular_epsilon_greedy():
     # The same policy as qlearn.tabular.epsilon_greedy (ties at random), sampled 40,000 times.
     from qlearn.tabular import epsilon_greedy
+
     rng = np.random.default_rng(0)
     q_s = np.array([1.0, 3.0, 3.0, 0.0])
     picks = np.array([epsilon_greedy(q_s, 0.3, rng) for _ in range(40_000)])
@@ -159,9 +187,14 @@ def test_expected_sarsa_target_hand_worked():
     # next_q = [2, 5, 5]: epsilon 0.3 -> pi = [0.1, 0.45, 0.45]; E[Q] = 0.2 + 2.25 + 2.25 = 4.7
     next_q = np.array([2.0, 5.0, 5.0])
     assert expected_sarsa_target(1.0, next_q, False, 0.5, 0.3) == pytest.approx(1 + 0.5 * 4.7)
-    assert expected_sarsa_target(1.0, next_q, True, 0.5, 0.3) == 1.0      # terminated
-    y = expected_sarsa_target(np.array([0.0, 1.0]), np.array([[2.0, 4.0], [6.0, 0.0]]),
-                              np.array([False, False]), 1.0, 0.5)
+    assert expected_sarsa_target(1.0, next_q, True, 0.5, 0.3) == 1.0  # terminated
+    y = expected_sarsa_target(
+        np.array([0.0, 1.0]),
+        np.array([[2.0, 4.0], [6.0, 0.0]]),
+        np.array([False, False]),
+        1.0,
+        0.5,
+    )
     # pi = [0.25, 0.75] and [0.75, 0.25]: 0.5 + 3 = 3.5 and 1 + 4.5 = 5.5
     np.testing.assert_allclose(y, [3.5, 5.5])
 
@@ -169,17 +202,20 @@ def test_expected_sarsa_target_hand_worked():
 def test_expected_sarsa_is_q_learning_at_epsilon_0_and_the_mean_at_epsilon_1():
     rng = np.random.default_rng(4)
     reward, next_q, term = rng.normal(size=8), rng.normal(size=(8, 3)), rng.random(8) < 0.3
-    np.testing.assert_allclose(expected_sarsa_target(reward, next_q, term, 0.9, 0.0),
-                               td_target(reward, next_q, term, 0.9))
-    np.testing.assert_allclose(expected_sarsa_target(reward, next_q, term, 0.9, 1.0),
-                               reward + 0.9 * ~term * next_q.mean(axis=1))
+    np.testing.assert_allclose(
+        expected_sarsa_target(reward, next_q, term, 0.9, 0.0), td_target(reward, next_q, term, 0.9)
+    )
+    np.testing.assert_allclose(
+        expected_sarsa_target(reward, next_q, term, 0.9, 1.0),
+        reward + 0.9 * ~term * next_q.mean(axis=1),
+    )
 
 
 def test_td_update_hand_worked_and_q_update_is_td_target_then_td_update():
     q = np.zeros((3, 2))
     q[0, 1] = 2.0
-    assert td_update(q, 0, 1, target=6.0, alpha=0.25) == pytest.approx(4.0)   # 6 - 2
-    assert q[0, 1] == pytest.approx(3.0)                                     # 2 + 0.25 * 4
+    assert td_update(q, 0, 1, target=6.0, alpha=0.25) == pytest.approx(4.0)  # 6 - 2
+    assert q[0, 1] == pytest.approx(3.0)  # 2 + 0.25 * 4
     rng = np.random.default_rng(5)
     a = rng.normal(size=(4, 3))
     b = a.copy()
@@ -193,15 +229,16 @@ def test_tabular_double_q_learning_step_as_in_the_docstring():
     # Sutton & Barto 6.7: the learning table picks argmax at s', the other table values it.
     q1, q2 = np.zeros((2, 2)), np.zeros((2, 2))
     q1[1], q2[1] = [1.0, 0.0], [3.0, 7.0]
-    y = double_td_target(0.5, q1[1], q2[1], False, 0.9)           # q1 learns: 0.5 + 0.9 * 3
+    y = double_td_target(0.5, q1[1], q2[1], False, 0.9)  # q1 learns: 0.5 + 0.9 * 3
     td_update(q1, 0, 0, y, alpha=0.5)
     assert q1[0, 0] == pytest.approx(0.5 * (0.5 + 0.9 * 3.0))
-    y = double_td_target(0.5, q2[1], q1[1], False, 0.9)           # q2 learns: 0.5 + 0.9 * 0
+    y = double_td_target(0.5, q2[1], q1[1], False, 0.9)  # q2 learns: 0.5 + 0.9 * 0
     td_update(q2, 0, 0, y, alpha=0.5)
     assert q2[0, 0] == pytest.approx(0.5 * 0.5)
 
 
 # --- refusals (issue 13, item 5): each names the argument and what is valid -------------------
+
 
 def test_reward_shaped_b_by_1_is_refused_instead_of_broadcasting_to_b_by_b():
     with pytest.raises(ValueError, match=r"reward \(4, 1\).*shaped \(4,\)"):
@@ -220,39 +257,47 @@ def test_double_td_target_refuses_mismatched_shapes():
 @pytest.mark.parametrize("gamma", [2.0, -0.1, float("nan"), np.array([0.9, 1.5])])
 def test_gamma_outside_0_1_or_nan_is_refused_by_every_target(gamma):
     next_q, r, t = np.ones((2, 3)), np.ones(2), np.zeros(2)
-    for call in (lambda: td_target(r, next_q, t, gamma),
-                 lambda: sarsa_target(r, next_q, np.array([0, 1]), t, gamma),
-                 lambda: expected_sarsa_target(r, next_q, t, gamma, 0.1),
-                 lambda: double_td_target(r, next_q, next_q, t, gamma),
-                 lambda: q_update(np.zeros((2, 3)), 0, 0, 1.0, 1, False, 0.5, gamma)):
+    for call in (
+        lambda: td_target(r, next_q, t, gamma),
+        lambda: sarsa_target(r, next_q, np.array([0, 1]), t, gamma),
+        lambda: expected_sarsa_target(r, next_q, t, gamma, 0.1),
+        lambda: double_td_target(r, next_q, next_q, t, gamma),
+        lambda: q_update(np.zeros((2, 3)), 0, 0, 1.0, 1, False, 0.5, gamma),
+    ):
         with pytest.raises(ValueError, match=r"gamma=.* must be in \[0, 1\]"):
             call()
 
 
-@pytest.mark.parametrize("kwargs, error, fragment", [
-    ({"state": -1}, ValueError, r"state=-1 is outside the table"),
-    ({"state": 3}, ValueError, r"state=3 is outside the table"),
-    ({"next_state": -1}, ValueError, r"next_state=-1 is outside the table"),
-    ({"next_state": 3}, ValueError, r"next_state=3 is outside"),
-    ({"state": 1.7}, TypeError, r"state=1.7 must hold integers"),
-    ({"state": np.array([1.0])}, TypeError, r"must hold integers"),
-    ({"state": (1, 0)}, ValueError, r"has 2 indices; the table \(3, 2\) needs 1"),
-    ({"action": -1}, ValueError, r"action=-1 must be an integer in \[0, 2\)"),
-    ({"action": 2}, ValueError, r"action=2 must be an integer in \[0, 2\)"),
-    ({"action": 1.0}, ValueError, r"action=1.0 must be an integer"),
-    ({"alpha": -1.0}, ValueError, r"alpha=-1.0 must be in \(0, 1\]"),
-    ({"alpha": 1.5}, ValueError, r"alpha=1.5"),
-    ({"alpha": float("nan")}, ValueError, r"alpha=nan"),
-])
-def test_q_update_refuses_indices_that_would_wrap_or_truncate_and_bad_alpha(kwargs, error,
-                                                                             fragment):
+@pytest.mark.parametrize(
+    "kwargs, error, fragment",
+    [
+        ({"state": -1}, ValueError, r"state=-1 is outside the table"),
+        ({"state": 3}, ValueError, r"state=3 is outside the table"),
+        ({"next_state": -1}, ValueError, r"next_state=-1 is outside the table"),
+        ({"next_state": 3}, ValueError, r"next_state=3 is outside"),
+        ({"state": 1.7}, TypeError, r"state=1.7 must hold integers"),
+        ({"state": np.array([1.0])}, TypeError, r"must hold integers"),
+        ({"state": (1, 0)}, ValueError, r"has 2 indices; the table \(3, 2\) needs 1"),
+        ({"action": -1}, ValueError, r"action=-1 must be an integer in \[0, 2\)"),
+        ({"action": 2}, ValueError, r"action=2 must be an integer in \[0, 2\)"),
+        ({"action": 1.0}, ValueError, r"action=1.0 must be an integer"),
+        ({"alpha": -1.0}, ValueError, r"alpha=-1.0 must be in \(0, 1\]"),
+        ({"alpha": 1.5}, ValueError, r"alpha=1.5"),
+        ({"alpha": float("nan")}, ValueError, r"alpha=nan"),
+    ],
+)
+def test_q_update_refuses_indices_that_would_wrap_or_truncate_and_bad_alpha(
+    kwargs, error, fragment
+):
     q = np.arange(6.0).reshape(3, 2)
     before = q.copy()
-    args = dict(state=0, action=1, reward=1.0, next_state=2, terminated=False, alpha=0.5,
-                gamma=0.9) | kwargs
+    args = (
+        dict(state=0, action=1, reward=1.0, next_state=2, terminated=False, alpha=0.5, gamma=0.9)
+        | kwargs
+    )
     with pytest.raises(error, match=fragment):
         q_update(q, **args)
-    np.testing.assert_array_equal(q, before)        # nothing was written
+    np.testing.assert_array_equal(q, before)  # nothing was written
 
 
 def test_td_update_refuses_an_integer_table_and_bad_indices():

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 LESSONS = sorted((ROOT / "lessons").glob("[0-9][0-9]_*.py"))
 
 for module in ("mkdocs", "mkdocs_jupyter", "material", "jupytext", "ipykernel"):
-    pytest.importorskip(module, reason=f"the book needs {module}: pip install -e \".[book]\"")
+    pytest.importorskip(module, reason=f'the book needs {module}: pip install -e ".[book]"')
 
 
 @pytest.fixture(scope="module")
@@ -26,10 +26,19 @@ def site(tmp_path_factory):
     # No MPLBACKEND: the kernel uses Jupyter's inline backend, as a learner's notebook does
     # (figures left open at the end of a cell would appear twice).
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "MPLBACKEND")}
-    env |= {"QLEARN_FAST": "1", "OPENBLAS_NUM_THREADS": "1",
-            "QLEARN_FIGURES": str(tmp_path_factory.mktemp("figures"))}
-    result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--site-dir", str(out)],
-                            cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
+    env |= {
+        "QLEARN_FAST": "1",
+        "OPENBLAS_NUM_THREADS": "1",
+        "QLEARN_FIGURES": str(tmp_path_factory.mktemp("figures")),
+    }
+    result = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--site-dir", str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert result.returncode == 0, f"mkdocs build failed:\n{result.stderr[-4000:]}"
     return out
 
@@ -47,8 +56,10 @@ def test_every_lesson_page_shows_its_figures_and_output(site, lesson):
     figures = len(re.findall(r"^\s*show\(fig,", lesson.read_text(), re.MULTILINE))
     embedded = len(re.findall(r'<img[^>]+src="data:image/png;base64,', html))
     assert figures >= 1, f"{lesson.name} calls show(fig, ...) nowhere"
-    assert embedded == figures, (f"{lesson.name}: {embedded} inline PNGs on its page, "
-                                 f"but the lesson shows {figures} figures")
+    assert embedded == figures, (
+        f"{lesson.name}: {embedded} inline PNGs on its page, "
+        f"but the lesson shows {figures} figures"
+    )
     assert html.count("figure saved to") == figures, "the printed output is not on the page"
     title = re.search(r"^# # (.+)$", lesson.read_text(), re.MULTILINE).group(1)
     assert title.split(":")[0] in html
@@ -60,14 +71,18 @@ def test_no_lesson_page_shows_an_error_or_a_warning(site, lesson):
     assert "Traceback" not in html, f"{lesson.name}'s page shows a traceback"
     # nbconvert renders stderr and errors as output divs with the stderr mime type (the same
     # string also sits in the page's CSS, so match the element)
-    stderr = re.findall(r'<div[^>]+data-mime-type="application/vnd.jupyter.stderr"[^>]*>'
-                        r'(.{0,300})', html, re.DOTALL)
+    stderr = re.findall(
+        r'<div[^>]+data-mime-type="application/vnd.jupyter.stderr"[^>]*>'
+        r"(.{0,300})",
+        html,
+        re.DOTALL,
+    )
     assert not stderr, f"{lesson.name}'s page shows stderr output: {stderr[0]}"
 
 
 def test_home_page_lists_the_lessons_in_reading_order(site):
     home = (site / "index.html").read_text(encoding="utf-8")
-    content = home[home.index("<article"):home.index("</article>")]   # not the nav or footer
+    content = home[home.index("<article") : home.index("</article>")]  # not the nav or footer
     linked = re.findall(r'href="(\d\d_[a-z0-9_]+)\.html"', content)
     assert linked == [p.stem for p in LESSONS], linked
 

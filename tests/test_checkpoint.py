@@ -12,20 +12,36 @@ from qlearn.checkpoint import FORMAT_VERSION, CheckpointError, atomic_write, loa
 
 
 def test_round_trip_keeps_every_array_its_dtype_and_the_header(tmp_path):
-    arrays = {"q": np.arange(24.0).reshape(2, 3, 4), "visits": np.arange(6, dtype=np.int64),
-              "agent.online.0.W": np.full((2, 2), 0.25, np.float32), "t": np.array(7),
-              "flags": np.array([True, False])}
+    arrays = {
+        "q": np.arange(24.0).reshape(2, 3, 4),
+        "visits": np.arange(6, dtype=np.int64),
+        "agent.online.0.W": np.full((2, 2), 0.25, np.float32),
+        "t": np.array(7),
+        "flags": np.array([True, False]),
+    }
     config = {"gamma": 0.9, "hidden": [16, 16], "env_kwargs": {"width": 3}}
-    save(tmp_path / "c.npz", arrays, algo="tabular", env="qlearn/RobotArm-v0", config=config,
-         resume={"env_steps": 5}, wall_seconds=1.5)
+    save(
+        tmp_path / "c.npz",
+        arrays,
+        algo="tabular",
+        env="qlearn/RobotArm-v0",
+        config=config,
+        resume={"env_steps": 5},
+        wall_seconds=1.5,
+    )
     loaded, header = load(tmp_path / "c.npz", algo="tabular", env="qlearn/RobotArm-v0")
     assert sorted(loaded) == sorted(arrays)
     for name, a in arrays.items():
         assert loaded[name].dtype == a.dtype, name
         np.testing.assert_array_equal(loaded[name], a, err_msg=name)
-    assert header == {"format_version": FORMAT_VERSION, "algo": "tabular",
-                      "env": "qlearn/RobotArm-v0", "config": config,
-                      "resume": {"env_steps": 5}, "wall_seconds": 1.5}
+    assert header == {
+        "format_version": FORMAT_VERSION,
+        "algo": "tabular",
+        "env": "qlearn/RobotArm-v0",
+        "config": config,
+        "resume": {"env_steps": 5},
+        "wall_seconds": 1.5,
+    }
 
 
 def test_object_arrays_are_refused_at_save_time_and_nothing_is_written(tmp_path):
@@ -45,22 +61,34 @@ def header(**fields):
     return np.array(json.dumps({"format_version": FORMAT_VERSION, "algo": "dqn", **fields}))
 
 
-@pytest.mark.parametrize("make, fragment", [
-    (lambda p: p, "no checkpoint at"),
-    (lambda p: p.write_bytes(b"not a zip file at all" * 10) and p, "not an .npz archive"),
-    (lambda p: write_raw(p, q=np.zeros(2)), "has no qlearn header"),
-    (lambda p: write_raw(p, __header__=np.array("{not json")), "unreadable header"),
-    (lambda p: write_raw(p, __header__=np.array("[1, 2]")), "header that is not a JSON object"),
-    (lambda p: write_raw(p, __header__=header(format_version=99)),
-     "format version 99; this qlearn reads version 2: upgrade qlearn"),
-    (lambda p: write_raw(p, __header__=header(format_version=1)),
-     "format version 1, from an older qlearn"),
-    (lambda p: write_raw(p, __header__=header(format_version="2")), "format version '2'"),
-    (lambda p: write_raw(p, __header__=header(format_version=True)), "format version True"),
-    (lambda p: write_raw(p, __header__=header(format_version=0)), "format version 0"),
-    (lambda p: write_raw(p, __header__=header(), evil=np.array([{"a": 1}], dtype=object)),
-     "contains pickled Python objects"),
-])
+@pytest.mark.parametrize(
+    "make, fragment",
+    [
+        (lambda p: p, "no checkpoint at"),
+        (lambda p: p.write_bytes(b"not a zip file at all" * 10) and p, "not an .npz archive"),
+        (lambda p: write_raw(p, q=np.zeros(2)), "has no qlearn header"),
+        (lambda p: write_raw(p, __header__=np.array("{not json")), "unreadable header"),
+        (
+            lambda p: write_raw(p, __header__=np.array("[1, 2]")),
+            "header that is not a JSON object",
+        ),
+        (
+            lambda p: write_raw(p, __header__=header(format_version=99)),
+            "format version 99; this qlearn reads version 2: upgrade qlearn",
+        ),
+        (
+            lambda p: write_raw(p, __header__=header(format_version=1)),
+            "format version 1, from an older qlearn",
+        ),
+        (lambda p: write_raw(p, __header__=header(format_version="2")), "format version '2'"),
+        (lambda p: write_raw(p, __header__=header(format_version=True)), "format version True"),
+        (lambda p: write_raw(p, __header__=header(format_version=0)), "format version 0"),
+        (
+            lambda p: write_raw(p, __header__=header(), evil=np.array([{"a": 1}], dtype=object)),
+            "contains pickled Python objects",
+        ),
+    ],
+)
 def test_bad_files_are_refused_with_the_reason(tmp_path, make, fragment):
     path = make(tmp_path / "c.npz")
     with pytest.raises(CheckpointError, match=fragment.replace("(", r"\(").replace(".", r"\.")):
@@ -94,8 +122,9 @@ def test_the_temporary_file_sits_beside_the_target_with_a_dot_name(tmp_path):
         f.write(b"data")
 
     atomic_write(path, write)
-    assert len(seen) == 1 and seen[0].startswith(".checkpoint.npz.") \
-        and seen[0].endswith(".tmp"), seen
+    assert (
+        len(seen) == 1 and seen[0].startswith(".checkpoint.npz.") and seen[0].endswith(".tmp")
+    ), seen
     assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.npz"]
     assert path.read_bytes() == b"data"
 

@@ -6,7 +6,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,13 +16,27 @@ from qlearn.checkpoint import CheckpointError, load, save
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = os.environ | {"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
-TINY_DQN = ["--steps", "1500", "--learning-starts", "200", "--hidden", "16",
-            "--eval-episodes", "3"]
+TINY_DQN = [
+    "--steps",
+    "1500",
+    "--learning-starts",
+    "200",
+    "--hidden",
+    "16",
+    "--eval-episodes",
+    "3",
+]
 
 
 def qlearn(*args, cwd, check=True, timeout=120):
-    result = subprocess.run([sys.executable, "-m", "qlearn", *map(str, args)], cwd=cwd,
-                            env=ENV, capture_output=True, text=True, timeout=timeout)
+    result = subprocess.run(
+        [sys.executable, "-m", "qlearn", *map(str, args)],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     if check and result.returncode != 0:
         raise AssertionError(f"exit {result.returncode}\n{result.stdout}\n{result.stderr}")
     return result
@@ -60,18 +73,28 @@ def printed_numbers(line, *words):
 def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_run):
     for cwd, run in (tabular_run, dqn_run):
         out = (cwd / "train_stdout.txt").read_text()
-        assert {p.name for p in run.iterdir()} >= {"config.json", "metrics.json", "returns.csv",
-                                                  "learning_curve.png", "checkpoint.npz"}
+        assert {p.name for p in run.iterdir()} >= {
+            "config.json",
+            "metrics.json",
+            "returns.csv",
+            "learning_curve.png",
+            "checkpoint.npz",
+        }
         metrics = json.loads((run / "metrics.json").read_text())
         config = json.loads((run / "config.json").read_text())
         # the line printed at the end is the number in metrics.json ...
         line = next(x for x in out.splitlines() if x.startswith("greedy evaluation"))
-        optimum = metrics.get("eval_optimal_mean_return")       # envs with a model
-        assert line == (f"greedy evaluation over {config['eval_episodes']} episodes: "
-                        f"{metrics['eval_mean_return']:.2f} +- "
-                        f"{metrics['eval_std_return']:.2f}"
-                        + ("" if optimum is None else f"; optimal {optimum:.2f} (value "
-                           "iteration's policy on the same seeds)")), (line, metrics)
+        optimum = metrics.get("eval_optimal_mean_return")  # envs with a model
+        assert line == (
+            f"greedy evaluation over {config['eval_episodes']} episodes: "
+            f"{metrics['eval_mean_return']:.2f} +- "
+            f"{metrics['eval_std_return']:.2f}"
+            + (
+                ""
+                if optimum is None
+                else f"; optimal {optimum:.2f} (value iteration's policy on the same seeds)"
+            )
+        ), (line, metrics)
         # RobotArm has a model: its optimum is value iteration's, -32.387 worked in
         # tests/test_plots.py
         assert config["algo"] == "dqn" or optimum == pytest.approx(-32.387, abs=1e-3)
@@ -85,9 +108,9 @@ def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_r
         assert rows[0] == ["episode", "return", "length"]
         assert [int(r[0]) for r in rows[1:]] == list(range(1, metrics["episodes"] + 1))
         steps_in_rows = sum(int(r[2]) for r in rows[1:])
-        if config["algo"] == "tabular":              # 50 whole episodes
+        if config["algo"] == "tabular":  # 50 whole episodes
             assert metrics["episodes"] == 50 and metrics["env_steps"] == steps_in_rows
-        else:                                        # 1500 steps; the last episode unfinished
+        else:  # 1500 steps; the last episode unfinished
             assert metrics["env_steps"] == 1500 and steps_in_rows <= 1500
 
 
@@ -101,8 +124,17 @@ def test_config_file_repeats_a_run_and_flags_win(tabular_run):
     cwd, run = tabular_run
     qlearn("train", "tabular", "--config", run / "config.json", "--out", "again", cwd=cwd)
     assert (cwd / "again" / "returns.csv").read_text() == (run / "returns.csv").read_text()
-    qlearn("train", "tabular", "--config", run / "config.json", "--episodes", "7",
-           "--out", "shorter", cwd=cwd)
+    qlearn(
+        "train",
+        "tabular",
+        "--config",
+        run / "config.json",
+        "--episodes",
+        "7",
+        "--out",
+        "shorter",
+        cwd=cwd,
+    )
     assert json.loads((cwd / "shorter" / "config.json").read_text())["episodes"] == 7
 
 
@@ -113,12 +145,13 @@ def test_evaluate_prints_the_saved_agents_mean_std_min_max(tabular_run, dqn_run)
         assert first.endswith(": 3 greedy episodes from seed 1"), first
         returns, _, _ = experiment.evaluate_run(run, 3, seed=1)
         expected = [returns.mean(), returns.std(), returns.min(), returns.max()]
-        np.testing.assert_allclose(printed_numbers(numbers, "mean", "std", "min", "max"),
-                                   expected, atol=0.005)
+        np.testing.assert_allclose(
+            printed_numbers(numbers, "mean", "std", "min", "max"), expected, atol=0.005
+        )
     # With the run's own seed and episode count, evaluate repeats the training run's number.
     cwd, run = dqn_run
     out = qlearn("evaluate", run / "checkpoint.npz", "--episodes", "3", cwd=cwd).stdout
-    mean, = printed_numbers(out.splitlines()[1], "mean")
+    (mean,) = printed_numbers(out.splitlines()[1], "mean")
     metrics = json.loads((run / "metrics.json").read_text())
     assert mean == pytest.approx(metrics["eval_mean_return"], abs=0.005), (mean, metrics)
 
@@ -126,10 +159,12 @@ def test_evaluate_prints_the_saved_agents_mean_std_min_max(tabular_run, dqn_run)
 def test_plot_and_play_gif(tabular_run, dqn_run, tmp_path):
     qlearn("plot", tabular_run[1], dqn_run[1], "--out", tmp_path / "curves.png", cwd=tmp_path)
     assert (tmp_path / "curves.png").stat().st_size > 1000
-    qlearn("play", dqn_run[1], "--gif", tmp_path / "cartpole.gif", "--max-frames", "5",
-           cwd=tmp_path)
-    qlearn("play", tabular_run[1], "--gif", tmp_path / "arm.gif", "--max-frames", "5",
-           cwd=tmp_path)
+    qlearn(
+        "play", dqn_run[1], "--gif", tmp_path / "cartpole.gif", "--max-frames", "5", cwd=tmp_path
+    )
+    qlearn(
+        "play", tabular_run[1], "--gif", tmp_path / "arm.gif", "--max-frames", "5", cwd=tmp_path
+    )
     for gif in ("cartpole.gif", "arm.gif"):
         assert (tmp_path / gif).read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     out = qlearn("play", tabular_run[1], "--episodes", "2", cwd=tmp_path).stdout
@@ -139,33 +174,44 @@ def test_plot_and_play_gif(tabular_run, dqn_run, tmp_path):
 def test_out_refuses_an_existing_run_unless_overwrite(tabular_run):
     cwd, run = tabular_run
     before = (run / "checkpoint.npz").read_bytes()
-    assert_refused(qlearn("train", "tabular", "--out", run, cwd=cwd, check=False),
-                   "already holds a run", "--overwrite")
+    assert_refused(
+        qlearn("train", "tabular", "--out", run, cwd=cwd, check=False),
+        "already holds a run",
+        "--overwrite",
+    )
     assert (run / "checkpoint.npz").read_bytes() == before
     qlearn("train", "tabular", "--episodes", "5", "--out", cwd / "copy", cwd=cwd)
     qlearn("train", "tabular", "--episodes", "6", "--out", cwd / "copy", "--overwrite", cwd=cwd)
     assert json.loads((cwd / "copy" / "metrics.json").read_text())["episodes"] == 6
 
 
-@pytest.mark.parametrize("args, fragments", [
-    (["train", "tabular", "--env", "NoSuchEnv-v0"], ["unknown env id 'NoSuchEnv-v0'"]),
-    (["train", "ppo"], ["invalid choice: 'ppo'"]),
-    (["train", "dqn", "--env", "MountainCarContinuous-v0"], ["Discrete action space"]),
-    (["train", "dqn", "--steps", "0"], ["steps=0 must be a positive integer"]),
-    (["train", "dqn", "--steps", "-3"], ["steps=-3"]),
-    (["train", "tabular", "--episodes", "0"], ["episodes=0 must be a positive integer"]),
-    (["train", "tabular", "--gamma", "1.5"], ["gamma=1.5 must be in [0, 1]"]),
-    (["train", "dqn", "--gamma", "-0.1"], ["gamma=-0.1 must be in [0, 1]"]),
-    (["train", "tabular", "--alpha", "0"], ["alpha=0"]),
-    (["train", "dqn", "--lr=-1e-3"], ["lr=-0.001 gives -0.001", "(0, inf]"]),
-    (["train", "tabular", "--epsilon", "1.5"], ["epsilon=1.5"]),
-    (["train", "dqn", "--epsilon", "linear(1.0, -0.1, 100)"], ["epsilon=linear(1.0, -0.1, 100)"]),
-    (["train", "tabular", "--env", "CartPole-v1", "--bins", "1,6,3"],
-     ["bins=[1, 6, 3] has 3 entries; the observation has 4"]),
-    (["train", "tabular", "--env", "CartPole-v1", "--bins", "[]"], ["DiscretizeObservation"]),
-    (["train", "tabular", "--config", "missing.json"], ["--config missing.json"]),
-    (["evaluate", "no_such_run"], ["no checkpoint at no_such_run"]),
-])
+@pytest.mark.parametrize(
+    "args, fragments",
+    [
+        (["train", "tabular", "--env", "NoSuchEnv-v0"], ["unknown env id 'NoSuchEnv-v0'"]),
+        (["train", "ppo"], ["invalid choice: 'ppo'"]),
+        (["train", "dqn", "--env", "MountainCarContinuous-v0"], ["Discrete action space"]),
+        (["train", "dqn", "--steps", "0"], ["steps=0 must be a positive integer"]),
+        (["train", "dqn", "--steps", "-3"], ["steps=-3"]),
+        (["train", "tabular", "--episodes", "0"], ["episodes=0 must be a positive integer"]),
+        (["train", "tabular", "--gamma", "1.5"], ["gamma=1.5 must be in [0, 1]"]),
+        (["train", "dqn", "--gamma", "-0.1"], ["gamma=-0.1 must be in [0, 1]"]),
+        (["train", "tabular", "--alpha", "0"], ["alpha=0"]),
+        (["train", "dqn", "--lr=-1e-3"], ["lr=-0.001 gives -0.001", "(0, inf]"]),
+        (["train", "tabular", "--epsilon", "1.5"], ["epsilon=1.5"]),
+        (
+            ["train", "dqn", "--epsilon", "linear(1.0, -0.1, 100)"],
+            ["epsilon=linear(1.0, -0.1, 100)"],
+        ),
+        (
+            ["train", "tabular", "--env", "CartPole-v1", "--bins", "1,6,3"],
+            ["bins=[1, 6, 3] has 3 entries; the observation has 4"],
+        ),
+        (["train", "tabular", "--env", "CartPole-v1", "--bins", "[]"], ["DiscretizeObservation"]),
+        (["train", "tabular", "--config", "missing.json"], ["--config missing.json"]),
+        (["evaluate", "no_such_run"], ["no checkpoint at no_such_run"]),
+    ],
+)
 def test_bad_input_is_one_clear_line_and_exit_2(args, fragments, tmp_path):
     result = qlearn(*args, cwd=tmp_path, check=False)
     assert_refused(result, *fragments)
@@ -179,14 +225,19 @@ def test_checkpoint_refusals(tmp_path, dqn_run):
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"not a zip file at all" * 10)
     pickled = tmp_path / "pickled.npz"
-    np.savez(pickled, __header__=np.array(json.dumps({"format_version": 1, "algo": "dqn"})),
-             evil=np.array([{"a": 1}], dtype=object))
+    np.savez(
+        pickled,
+        __header__=np.array(json.dumps({"format_version": 1, "algo": "dqn"})),
+        evil=np.array([{"a": 1}], dtype=object),
+    )
     newer = tmp_path / "newer.npz"
     np.savez(newer, __header__=np.array(json.dumps({"format_version": 99, "algo": "dqn"})))
-    for path, fragment in ((truncated, "truncated or corrupted"),
-                           (garbage, "truncated or corrupted"),
-                           (pickled, "pickled Python objects"),
-                           (newer, "format version 99")):
+    for path, fragment in (
+        (truncated, "truncated or corrupted"),
+        (garbage, "truncated or corrupted"),
+        (pickled, "pickled Python objects"),
+        (newer, "format version 99"),
+    ):
         with pytest.raises(CheckpointError, match=fragment):
             load(path)
         assert_refused(qlearn("evaluate", path, cwd=tmp_path, check=False), fragment)
@@ -198,11 +249,22 @@ def test_checkpoint_refusals(tmp_path, dqn_run):
 
 def test_checkpoint_from_another_env_is_refused(tmp_path):
     arrays = {"q": np.zeros((10, 10, 4)), "visits": np.zeros((10, 10, 4), np.int64)}
-    config = {"env": "qlearn/RobotArm-v0", "env_kwargs": {"width": 3, "height": 3, "target": [2, 2]}}
-    save(tmp_path / "checkpoint.npz", arrays, algo="tabular", env="qlearn/RobotArm-v0",
-         config=config)
-    assert_refused(qlearn("evaluate", tmp_path, cwd=tmp_path, check=False),
-                   "does not fit qlearn/RobotArm-v0", "(3, 3, 4)")
+    config = {
+        "env": "qlearn/RobotArm-v0",
+        "env_kwargs": {"width": 3, "height": 3, "target": [2, 2]},
+    }
+    save(
+        tmp_path / "checkpoint.npz",
+        arrays,
+        algo="tabular",
+        env="qlearn/RobotArm-v0",
+        config=config,
+    )
+    assert_refused(
+        qlearn("evaluate", tmp_path, cwd=tmp_path, check=False),
+        "does not fit qlearn/RobotArm-v0",
+        "(3, 3, 4)",
+    )
 
 
 def test_checkpoints_are_written_atomically(tmp_path):
@@ -217,17 +279,35 @@ def test_checkpoints_are_written_atomically(tmp_path):
         raise Boom
 
     from qlearn.checkpoint import atomic_write
+
     with pytest.raises(Boom):
         atomic_write(path, fail_midway)
-    arrays, _ = load(path)                                  # the good one is still there
+    arrays, _ = load(path)  # the good one is still there
     np.testing.assert_array_equal(arrays["q"], np.ones(3))
     assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.npz"]
 
 
 def test_divergence_stops_with_the_step_and_the_likely_cause(tmp_path):
-    result = qlearn("train", "dqn", "--steps", "3000", "--learning-starts", "100",
-                    "--lr", "1e10", "--grad-clip", "0", "--loss", "mse", "--hidden", "16",
-                    "--out", "run", cwd=tmp_path, check=False)
+    result = qlearn(
+        "train",
+        "dqn",
+        "--steps",
+        "3000",
+        "--learning-starts",
+        "100",
+        "--lr",
+        "1e10",
+        "--grad-clip",
+        "0",
+        "--loss",
+        "mse",
+        "--hidden",
+        "16",
+        "--out",
+        "run",
+        cwd=tmp_path,
+        check=False,
+    )
     assert_refused(result, "at env step", "learning rate", "gradient clipping is off")
     assert (tmp_path / "run" / "checkpoint.npz").exists()
     assert "diverged" in json.loads((tmp_path / "run" / "metrics.json").read_text())
@@ -236,10 +316,15 @@ def test_divergence_stops_with_the_step_and_the_likely_cause(tmp_path):
 def interrupt_and_resume(algo_args, tmp_path):
     """Run once uninterrupted; run again, Ctrl-C it once it prints progress, resume it."""
     qlearn("train", *algo_args, "--out", "full", cwd=tmp_path)
-    proc = subprocess.Popen([sys.executable, "-m", "qlearn", "train", *algo_args, "--out",
-                             "cut", "--log-every", "1"], cwd=tmp_path, env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    for line in proc.stdout:                       # wait for a few episodes, then Ctrl-C
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "qlearn", "train", *algo_args, "--out", "cut", "--log-every", "1"],
+        cwd=tmp_path,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    for line in proc.stdout:  # wait for a few episodes, then Ctrl-C
         if line.startswith("episode") and int(line.split()[1]) >= 5:
             proc.send_signal(signal.SIGINT)
             break
@@ -253,12 +338,15 @@ def interrupt_and_resume(algo_args, tmp_path):
     assert sorted(full) == sorted(resumed)
     for name in full:
         np.testing.assert_array_equal(resumed[name], full[name], err_msg=name)
-    assert (tmp_path / "cut" / "returns.csv").read_text() == \
-        (tmp_path / "full" / "returns.csv").read_text()
-    m_full, m_cut = (json.loads((tmp_path / d / "metrics.json").read_text())
-                     for d in ("full", "cut"))
-    assert {k: v for k, v in m_full.items() if k != "wall_seconds"} == \
-        {k: v for k, v in m_cut.items() if k != "wall_seconds"}
+    assert (tmp_path / "cut" / "returns.csv").read_text() == (
+        tmp_path / "full" / "returns.csv"
+    ).read_text()
+    m_full, m_cut = (
+        json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("full", "cut")
+    )
+    assert {k: v for k, v in m_full.items() if k != "wall_seconds"} == {
+        k: v for k, v in m_cut.items() if k != "wall_seconds"
+    }
 
 
 def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
@@ -270,30 +358,63 @@ def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
 
 @pytest.mark.slow
 def test_interrupted_dqn_run_resumes_bit_for_bit(tmp_path):
-    interrupt_and_resume(["dqn", "--steps", "8000", "--learning-starts", "300",
-                          "--hidden", "16", "--prioritized", "--eval-episodes", "3"], tmp_path)
+    interrupt_and_resume(
+        [
+            "dqn",
+            "--steps",
+            "8000",
+            "--learning-starts",
+            "300",
+            "--hidden",
+            "16",
+            "--prioritized",
+            "--eval-episodes",
+            "3",
+        ],
+        tmp_path,
+    )
 
 
 def test_dqn_cli_on_another_env(tmp_path):
-    qlearn("train", "dqn", "--env", "Acrobot-v1", "--steps", "400", "--learning-starts", "100",
-           "--hidden", "8", "--eval-episodes", "1", "--out", "acro", cwd=tmp_path)
+    qlearn(
+        "train",
+        "dqn",
+        "--env",
+        "Acrobot-v1",
+        "--steps",
+        "400",
+        "--learning-starts",
+        "100",
+        "--hidden",
+        "8",
+        "--eval-episodes",
+        "1",
+        "--out",
+        "acro",
+        cwd=tmp_path,
+    )
     assert json.loads((tmp_path / "acro" / "metrics.json").read_text())["env_steps"] == 400
 
 
 # ---- check, plot and play ------------------------------------------------------------------
 
-@pytest.mark.parametrize("args, fragment", [
-    (["plot", "{tab}", "--window", "-1", "--out", "c.png"], "--window -1 must be a positive"),
-    (["plot", "{tab}", "--out", "/etc/passwd/x.png"], "/etc/passwd is a file, not a folder"),
-    (["plot", "{tab}", "--out", "c.jpg"], "--out c.jpg must end in .png"),
-    (["play", "{tab}", "--max-frames", "0", "--gif", "a.gif"], "--max-frames 0 must be a"),
-    (["play", "{tab}", "--gif", "/etc/passwd/x.gif"], "/etc/passwd is a file, not a folder"),
-    (["play", "{tab}", "--gif", "a.png"], "--gif a.png must end in .gif"),
-    (["check", "no_such"], "no exercise called 'no_such'"),
-    (["check", "adam", "--file", "missing.py"], "--file missing.py: no such file"),
-])
-def test_bad_plot_play_check_input_is_one_line_exit_2_and_writes_nothing(args, fragment,
-                                                                         tabular_run, tmp_path):
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["plot", "{tab}", "--window", "-1", "--out", "c.png"], "--window -1 must be a positive"),
+        (["plot", "{tab}", "--out", "/etc/passwd/x.png"], "/etc/passwd is a file, not a folder"),
+        (["plot", "{tab}", "--out", "c.jpg"], "--out c.jpg must end in .png"),
+        (["play", "{tab}", "--max-frames", "0", "--gif", "a.gif"], "--max-frames 0 must be a"),
+        (["play", "{tab}", "--gif", "/etc/passwd/x.gif"], "/etc/passwd is a file, not a folder"),
+        (["play", "{tab}", "--gif", "a.png"], "--gif a.png must end in .gif"),
+        (["check", "no_such"], "no exercise called 'no_such'"),
+        (["check", "adam", "--file", "missing.py"], "--file missing.py: no such file"),
+    ],
+)
+def test_bad_plot_play_check_input_is_one_line_exit_2_and_writes_nothing(
+    args, fragment, tabular_run, tmp_path
+):
     args = [a.format(tab=tabular_run[1]) for a in args]
     result = qlearn(*args, cwd=tmp_path, check=False)
     assert_refused(result, fragment)
@@ -303,9 +424,10 @@ def test_bad_plot_play_check_input_is_one_line_exit_2_and_writes_nothing(args, f
 
 def test_play_gif_holds_the_whole_episode_unless_capped_and_then_says_so(dqn_run, tmp_path):
     from PIL import Image
+
     out = qlearn("play", dqn_run[1], "--gif", "whole.gif", cwd=tmp_path).stdout
     steps = int(out.split("the whole episode, ")[1].split(" steps")[0])
-    assert f"episode 1: return {steps:.2f}" in out           # CartPole: return = steps
+    assert f"episode 1: return {steps:.2f}" in out  # CartPole: return = steps
     with Image.open(tmp_path / "whole.gif") as gif:
         assert gif.n_frames == steps
     out = qlearn("play", dqn_run[1], "--gif", "cut.gif", "--max-frames", "5", cwd=tmp_path).stdout

@@ -51,8 +51,11 @@ CASES = [
     (["train", "dqn", "--epsilon", "linear(1, 0, 1e400)"], 2, ["epsilon", "finite"]),
     (["train", "dqn", "--epsilon", "linear(1, 0, 0)"], 2, ["duration"]),
     (["train", "dqn", "--epsilon", "bogus(1)"], 2, ["schedule 'bogus(1)' is not valid"]),
-    (["train", "dqn", "--steps", "500"], 2, ["learning_starts=1000 >= steps=500",
-                                            "nothing would be learned"]),
+    (
+        ["train", "dqn", "--steps", "500"],
+        2,
+        ["learning_starts=1000 >= steps=500", "nothing would be learned"],
+    ),
     (["train", "dqn", "--env-kwargs", "[1]"], 2, ["env_kwargs=[1]", "JSON object"]),
     (["train", "dqn", "--env-kwargs", "{bad"], 2, ["--env-kwargs", "not valid JSON"]),
     (["train", "dqn", "--env-kwargs", DEEP], 2, ["nested too deeply"]),
@@ -63,8 +66,7 @@ CASES = [
     (["train", "dqn", "--config", "list.json"], 2, ["expected a JSON object"]),
     (["train", "dqn", "--config", "null.json"], 2, ["expected a JSON object"]),
     (["train", "dqn", "--config", "deep.json"], 2, ["nested too deeply"]),
-    (["train", "dqn", "--config", "double_string.json"], 2, ["double='false'",
-                                                             "true or false"]),
+    (["train", "dqn", "--config", "double_string.json"], 2, ["double='false'", "true or false"]),
     (["train", "dqn", "--config", "dueling_2.json"], 2, ["dueling=2"]),
     (["train", "dqn", "--config", "tau_true.json"], 2, ["tau=True"]),
     (["train", "dqn", "--config", "hidden_bool.json"], 2, ["hidden[0]=True"]),
@@ -75,8 +77,11 @@ CASES = [
     (["train", "tabular", "--bins", "abc"], 2, ["--bins", "not valid JSON"]),
     (["train", "tabular", "--bins", "[[1]]"], 2, ["bins[0]=[1]"]),
     (["train", "tabular", "--env", "CartPole-v1", "--bins=-3,1,6,3"], 2, ["bins", "-3"]),
-    (["train", "tabular", "--env", "CartPole-v1", "--bins", "1000,1000,1000,1000"], 2,
-     ["GB", "--bins"]),
+    (
+        ["train", "tabular", "--env", "CartPole-v1", "--bins", "1000,1000,1000,1000"],
+        2,
+        ["GB", "--bins"],
+    ),
     (["train", "tabular", "--alpha", "log(0.1, 0)"], 2, ["alpha", "scale must be > 0"]),
     (["train", "tabular", "--episodes", "0"], 2, ["episodes=0", "positive integer"]),
     (["train", "tabular", "--epsilon", "1.2"], 2, ["epsilon=1.2"]),
@@ -93,7 +98,7 @@ CASES = [
     (["no-such-command"], 2, ["invalid choice"]),
 ]
 
-SETUP = {            # files a case needs, written into its folder first
+SETUP = {  # files a case needs, written into its folder first
     "afile": "",
     "list.json": "[1, 2]",
     "null.json": "null",
@@ -111,12 +116,14 @@ SETUP = {            # files a case needs, written into its folder first
 def make_checkpoints(folder):
     """Damaged checkpoints, each in its own run folder."""
     q = np.zeros((10, 10, 4))
-    good = dict(algo="tabular", env="qlearn/RobotArm-v0",
-                config={"env": "qlearn/RobotArm-v0"})
-    cases = {"bad_version": ({"q": q, "visits": q.astype(np.int64)}, {"format_version": 0}),
-             "header_list": None, "no_config": ({"q": q}, {"config": None}),
-             "strings": ({"q": q.astype(str)}, {}),
-             "nan_q": ({"q": q * np.nan, "visits": q.astype(np.int64)}, {})}
+    good = dict(algo="tabular", env="qlearn/RobotArm-v0", config={"env": "qlearn/RobotArm-v0"})
+    cases = {
+        "bad_version": ({"q": q, "visits": q.astype(np.int64)}, {"format_version": 0}),
+        "header_list": None,
+        "no_config": ({"q": q}, {"config": None}),
+        "strings": ({"q": q.astype(str)}, {}),
+        "nan_q": ({"q": q * np.nan, "visits": q.astype(np.int64)}, {}),
+    }
     for name, spec in cases.items():
         (folder / name).mkdir()
         path = folder / name / "checkpoint.npz"
@@ -129,8 +136,14 @@ def make_checkpoints(folder):
 
 
 def qlearn(*args, cwd, timeout=120):
-    return subprocess.run([sys.executable, "-m", "qlearn", *map(str, args)], cwd=cwd, env=ENV,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "qlearn", *map(str, args)],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.mark.parametrize("args, code, words", CASES, ids=[" ".join(c[0])[:60] for c in CASES])
@@ -150,8 +163,18 @@ def test_bad_input_is_one_line_and_writes_nothing(args, code, words, tmp_path):
 
 
 # -- runs that end saved ------------------------------------------------------------------
-TRAIN = ["train", "dqn", "--steps", "15000", "--learning-starts", "300", "--hidden", "16",
-         "--eval-episodes", "3"]
+TRAIN = [
+    "train",
+    "dqn",
+    "--steps",
+    "15000",
+    "--learning-starts",
+    "300",
+    "--hidden",
+    "16",
+    "--eval-episodes",
+    "3",
+]
 
 
 def arrays_equal(a_dir, b_dir):
@@ -171,10 +194,15 @@ def uninterrupted(tmp_path_factory):
 
 
 def start_and_wait_for_progress(cwd, *extra):
-    proc = subprocess.Popen([sys.executable, "-m", "qlearn", *TRAIN, "--out", "cut", *extra],
-                            cwd=cwd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    for line in proc.stdout:                          # training has started, and learned
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "qlearn", *TRAIN, "--out", "cut", *extra],
+        cwd=cwd,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    for line in proc.stdout:  # training has started, and learned
         if "episode    100" in line:
             return proc
     raise AssertionError(proc.stderr.read())
@@ -184,7 +212,7 @@ def start_and_wait_for_progress(cwd, *extra):
 def test_a_signal_saves_and_resume_continues_bit_for_bit(sig, uninterrupted, tmp_path):
     proc = start_and_wait_for_progress(tmp_path)
     proc.send_signal(sig)
-    proc.send_signal(sig)                             # twice, quickly: still saved
+    proc.send_signal(sig)  # twice, quickly: still saved
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (out, err)
     assert "Continue with: python -m qlearn train --resume cut" in out
@@ -198,18 +226,19 @@ def test_kill_9_loses_at_most_the_save_interval(uninterrupted, tmp_path):
     proc.kill()
     proc.communicate()
     _, header = load(tmp_path / "cut" / "checkpoint.npz")
-    assert header["resume"]["env_steps"] > 0          # a periodic checkpoint was written
+    assert header["resume"]["env_steps"] > 0  # a periodic checkpoint was written
     assert qlearn("train", "--resume", "cut", cwd=tmp_path, timeout=300).returncode == 0
     arrays_equal(uninterrupted, tmp_path / "cut")
 
 
-def test_a_signal_during_the_final_evaluation_still_ends_saved(uninterrupted, tmp_path,
-                                                               monkeypatch, capsys):
+def test_a_signal_during_the_final_evaluation_still_ends_saved(
+    uninterrupted, tmp_path, monkeypatch, capsys
+):
     """SIGINT arrives while the greedy evaluation runs: the run completes and is saved."""
     real = experiment.evaluate
 
     def evaluate_then_interrupted(*args, **kwargs):
-        os.kill(os.getpid(), signal.SIGINT)           # held by StopOnSignal, not raised
+        os.kill(os.getpid(), signal.SIGINT)  # held by StopOnSignal, not raised
         return real(*args, **kwargs)
 
     monkeypatch.setattr(experiment, "evaluate", evaluate_then_interrupted)

@@ -7,9 +7,9 @@ import pytest
 
 from qlearn.bellman import td_target
 from qlearn.dqn import DQNAgent, DQNConfig, greedy_evaluate, train
+from qlearn.dynamic_programming import value_iteration
 from qlearn.envs import OneHotObservation, RobotArmEnv
 from qlearn.replay import Batch
-from qlearn.dynamic_programming import value_iteration
 
 VARIANTS = {
     "dqn": {},
@@ -30,10 +30,14 @@ def manual_forward(params, x):
 
 def make_batch(rng, n=8, obs_dim=4, terminated=None):
     term = rng.random(n) < 0.5 if terminated is None else np.asarray(terminated)
-    return Batch(obs=rng.normal(size=(n, obs_dim)).astype(np.float32),
-                 action=rng.integers(2, size=n), reward=rng.normal(size=n).astype(np.float32),
-                 next_obs=rng.normal(size=(n, obs_dim)).astype(np.float32),
-                 terminated=term.astype(np.float32), indices=np.arange(n))
+    return Batch(
+        obs=rng.normal(size=(n, obs_dim)).astype(np.float32),
+        action=rng.integers(2, size=n),
+        reward=rng.normal(size=n).astype(np.float32),
+        next_obs=rng.normal(size=(n, obs_dim)).astype(np.float32),
+        terminated=term.astype(np.float32),
+        indices=np.arange(n),
+    )
 
 
 def make_agent(seed=0, **overrides):
@@ -44,14 +48,15 @@ def make_agent(seed=0, **overrides):
 def test_targets_equal_td_target_from_the_target_network():
     rng = np.random.default_rng(0)
     agent = make_agent()
-    for p in agent.online.params:           # make online and target differ
+    for p in agent.online.params:  # make online and target differ
         p += rng.normal(scale=0.5, size=p.shape).astype(p.dtype)
     batch = make_batch(rng)
     next_q = manual_forward(agent.target.params, batch.next_obs)
     expected = batch.reward + 0.99 * (1 - batch.terminated) * next_q.max(axis=1)
     np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
-    np.testing.assert_allclose(agent.targets(batch),
-                               td_target(batch.reward, next_q, batch.terminated, 0.99), rtol=1e-5)
+    np.testing.assert_allclose(
+        agent.targets(batch), td_target(batch.reward, next_q, batch.terminated, 0.99), rtol=1e-5
+    )
 
 
 def test_terminal_rows_do_not_bootstrap_and_truncated_rows_do():
@@ -99,8 +104,15 @@ def test_one_small_update_moves_q_toward_its_target_and_not_the_target_net():
 
 def test_target_network_changes_only_at_its_sync():
     env = gym.make("CartPole-v1")
-    config = DQNConfig(steps=120, learning_starts=10, train_every=1, gradient_steps=1,
-                       target_update_every=50, hidden=[8], batch_size=8)
+    config = DQNConfig(
+        steps=120,
+        learning_starts=10,
+        train_every=1,
+        gradient_steps=1,
+        target_update_every=50,
+        hidden=[8],
+        batch_size=8,
+    )
     snapshots = {}
 
     def record(step, agent):
@@ -127,12 +139,13 @@ class StepRecorder(gym.Wrapper):
 def test_truncation_stores_the_real_next_obs_and_is_not_terminal():
     # max_steps=2 on a 4-cell line: from x=0 the target at x=3 is out of reach, so every
     # episode ends by truncation, right after which the env is reset.
-    env = StepRecorder(OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0),
-                                                     max_steps=2)))
+    env = StepRecorder(
+        OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0), max_steps=2))
+    )
     config = DQNConfig(steps=8, learning_starts=100, hidden=[4], buffer_size=8, n_step=1)
     buf = train(env, config, seed=0).buffer
-    for i, (next_obs, _, terminated, truncated) in enumerate(env.steps):
-        np.testing.assert_array_equal(buf.next_obs[i], next_obs)    # the real s'
+    for i, (next_obs, _, terminated, _truncated) in enumerate(env.steps):
+        np.testing.assert_array_equal(buf.next_obs[i], next_obs)  # the real s'
         assert buf.terminated[i] == terminated == 0.0
     assert sum(truncated for *_, truncated in env.steps) == 4
     # the obs after a truncation is the reset one (x=0), not the s' stored before it
@@ -144,29 +157,36 @@ def test_n_step_truncation_bootstraps_from_the_real_last_state():
     # target at x=3 is out of reach, so each episode ends truncated and hands the buffer
     # two transitions, (s0, a0, r0 + gamma r1, s2, gamma^2) and (s1, a1, r1, s2, gamma),
     # both bootstrapping (terminated = 0) from the real s2, not from the reset state.
-    env = StepRecorder(OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0),
-                                                     max_steps=2)))
+    env = StepRecorder(
+        OneHotObservation(RobotArmEnv(width=4, height=1, target=(3, 0), max_steps=2))
+    )
     gamma = 0.9
     config = DQNConfig(steps=8, learning_starts=100, hidden=[4], buffer_size=8, gamma=gamma)
     assert config.n_step == 20
     buf = train(env, config, seed=0).buffer
     assert len(buf) == 8 and [s[3] for s in env.steps] == [False, True] * 4
     np.testing.assert_array_equal(buf.terminated, np.zeros(8))
-    np.testing.assert_allclose(buf.discount, [gamma ** 2, gamma] * 4, rtol=1e-6)
+    np.testing.assert_allclose(buf.discount, [gamma**2, gamma] * 4, rtol=1e-6)
     rewards = np.array([s[1] for s in env.steps])
     for e in range(4):
         r0, r1 = rewards[2 * e], rewards[2 * e + 1]
-        np.testing.assert_allclose(buf.reward[2 * e:2 * e + 2], [r0 + gamma * r1, r1],
-                                   rtol=1e-6)
+        np.testing.assert_allclose(buf.reward[2 * e : 2 * e + 2], [r0 + gamma * r1, r1], rtol=1e-6)
         for i in (2 * e, 2 * e + 1):
             np.testing.assert_array_equal(buf.next_obs[i], env.steps[2 * e + 1][0])
 
 
 def test_terminal_penalty_is_applied_to_terminated_steps_only():
-    env = StepRecorder(OneHotObservation(RobotArmEnv(width=2, height=1, target=(1, 0),
-                                                     max_steps=3)))
-    config = DQNConfig(steps=60, learning_starts=1000, terminal_penalty=-10.0, hidden=[4],
-                       buffer_size=60, n_step=1)
+    env = StepRecorder(
+        OneHotObservation(RobotArmEnv(width=2, height=1, target=(1, 0), max_steps=3))
+    )
+    config = DQNConfig(
+        steps=60,
+        learning_starts=1000,
+        terminal_penalty=-10.0,
+        hidden=[4],
+        buffer_size=60,
+        n_step=1,
+    )
     buf = train(env, config, seed=0).buffer
     rewards = np.array([r for _, r, _, _ in env.steps])
     terminated = np.array([t for _, _, t, _ in env.steps])
@@ -191,21 +211,37 @@ def test_greedy_policy_reaches_the_value_iteration_optimum_on_a_tiny_grid(varian
     width, height, target, gamma = 4, 3, (3, 2), 0.9
     grid = RobotArmEnv(width=width, height=height, target=target, start=None, max_steps=20)
     q_star = value_iteration(grid, gamma)
-    config = DQNConfig(env="tiny", steps=3000, learning_starts=200, train_every=1,
-                       gradient_steps=1, target_update_every=100, batch_size=32, lr=1e-3,
-                       buffer_size=5000, gamma=gamma, epsilon="linear(1.0, 0.1, 1500)",
-                       hidden=[32], n_step=1, loss="huber", init="he", **VARIANTS[variant])
+    config = DQNConfig(
+        env="tiny",
+        steps=3000,
+        learning_starts=200,
+        train_every=1,
+        gradient_steps=1,
+        target_update_every=100,
+        batch_size=32,
+        lr=1e-3,
+        buffer_size=5000,
+        gamma=gamma,
+        epsilon="linear(1.0, 0.1, 1500)",
+        hidden=[32],
+        n_step=1,
+        loss="huber",
+        init="he",
+        **VARIANTS[variant],
+    )
     # n_step=1: one-step Q-learning, whose fixed point is Q*. (Uncorrected n-step returns
     # from epsilon-greedy data are biased toward the exploring policy's values.)
     result = train(OneHotObservation(grid), config, seed=0)
-    env = OneHotObservation(RobotArmEnv(width=width, height=height, target=target,
-                                        start=None, max_steps=50))
+    env = OneHotObservation(
+        RobotArmEnv(width=width, height=height, target=target, start=None, max_steps=50)
+    )
     for x, y in np.ndindex(width, height):
         if (x, y) == target:
             continue
         mine = greedy_return_from(result.agent, env, (x, y), gamma)
-        assert mine == pytest.approx(q_star[x, y].max(), abs=1e-6), \
+        assert mine == pytest.approx(q_star[x, y].max(), abs=1e-6), (
             f"{variant}, start {(x, y)}: greedy return {mine:.4f} vs V* {q_star[x, y].max():.4f}"
+        )
 
 
 def test_same_seed_same_numbers():
@@ -217,9 +253,12 @@ def test_same_seed_same_numbers():
         np.testing.assert_array_equal(p, q)
 
 
-@pytest.mark.parametrize("env_id, fragment", [
-    ("MountainCarContinuous-v0", "Discrete action space"),
-])
+@pytest.mark.parametrize(
+    "env_id, fragment",
+    [
+        ("MountainCarContinuous-v0", "Discrete action space"),
+    ],
+)
 def test_unsupported_spaces_are_refused(env_id, fragment):
     with pytest.raises(ValueError, match=fragment):
         train(gym.make(env_id), DQNConfig(steps=10), seed=0)
@@ -227,15 +266,18 @@ def test_unsupported_spaces_are_refused(env_id, fragment):
         train(RobotArmEnv(), DQNConfig(steps=10), seed=0)
 
 
-@pytest.mark.parametrize("overrides, fragment", [
-    ({"steps": 0}, "steps=0 must be a positive integer"),
-    ({"steps": -5}, "steps=-5"),
-    ({"gamma": 1.5}, r"gamma=1.5 must be in \[0, 1\]"),
-    ({"lr": 0.0}, r"lr=0.0 gives 0.0 at t=0; it must be in \(0, inf\]"),
-    ({"epsilon": "1.5"}, "epsilon=1.5"),
-    ({"loss": "l1"}, "loss='l1'"),
-    ({"hidden": []}, "hidden=\\[\\]"),
-])
+@pytest.mark.parametrize(
+    "overrides, fragment",
+    [
+        ({"steps": 0}, "steps=0 must be a positive integer"),
+        ({"steps": -5}, "steps=-5"),
+        ({"gamma": 1.5}, r"gamma=1.5 must be in \[0, 1\]"),
+        ({"lr": 0.0}, r"lr=0.0 gives 0.0 at t=0; it must be in \(0, inf\]"),
+        ({"epsilon": "1.5"}, "epsilon=1.5"),
+        ({"loss": "l1"}, "loss='l1'"),
+        ({"hidden": []}, "hidden=\\[\\]"),
+    ],
+)
 def test_bad_config_is_refused_with_the_value_named(overrides, fragment):
     with pytest.raises(ValueError, match=fragment):
         train(gym.make("CartPole-v1"), DQNConfig(**overrides), seed=0)
@@ -251,34 +293,47 @@ def test_default_config_solves_cartpole():
 
 def test_n_step_transitions_hand_worked():
     from qlearn.replay import NStep
+
     window = NStep(3, gamma=0.5)
     steps = [(1.0, False, False), (2.0, False, False), (4.0, False, False), (8.0, True, True)]
     out = []
     for t, (r, terminated, done) in enumerate(steps):
         out += window.push(f"s{t}", t, r, f"s{t + 1}", terminated, done)
     # (obs, action, sum_k gamma^k r, s_{t+m}, terminated, gamma^m), worked by hand:
-    assert out == [("s0", 0, 1 + 0.5 * 2 + 0.25 * 4, "s3", False, 0.125),
-                   ("s1", 1, 2 + 0.5 * 4 + 0.25 * 8, "s4", True, 0.125),
-                   ("s2", 2, 4 + 0.5 * 8, "s4", True, 0.25),
-                   ("s3", 3, 8.0, "s4", True, 0.5)]
+    assert out == [
+        ("s0", 0, 1 + 0.5 * 2 + 0.25 * 4, "s3", False, 0.125),
+        ("s1", 1, 2 + 0.5 * 4 + 0.25 * 8, "s4", True, 0.125),
+        ("s2", 2, 4 + 0.5 * 8, "s4", True, 0.25),
+        ("s3", 3, 8.0, "s4", True, 0.5),
+    ]
     assert not window.pending
 
 
 def test_n_step_truncation_inside_the_window_still_bootstraps_with_gamma_m():
     from qlearn.replay import NStep
+
     window = NStep(5, gamma=0.9)
     assert window.push("a", 0, 1.0, "b", False, False) == []
-    out = window.push("b", 1, 1.0, "c", False, True)          # truncated after 2 steps
-    assert out == [("a", 0, 1.0 + 0.9, "c", False, pytest.approx(0.81)),
-                   ("b", 1, 1.0, "c", False, pytest.approx(0.9))]
+    out = window.push("b", 1, 1.0, "c", False, True)  # truncated after 2 steps
+    assert out == [
+        ("a", 0, 1.0 + 0.9, "c", False, pytest.approx(0.81)),
+        ("b", 1, 1.0, "c", False, pytest.approx(0.9)),
+    ]
 
 
 def test_training_waits_for_the_first_n_step_transition():
     # One update per step from step 5 on, but only once the buffer holds a transition: the
     # 20-step window delivers its first one after step index 19, or at the end of the first
     # episode if that comes sooner (CartPole under random actions: ~20 steps).
-    config = DQNConfig(steps=60, learning_starts=5, train_every=1, gradient_steps=1,
-                       n_step=20, hidden=[4], batch_size=4)
+    config = DQNConfig(
+        steps=60,
+        learning_starts=5,
+        train_every=1,
+        gradient_steps=1,
+        n_step=20,
+        hidden=[4],
+        batch_size=4,
+    )
     result = train(gym.make("CartPole-v1"), config, seed=0)
     first = min(19, result.lengths[0] - 1) if result.lengths else 19
     expected = 60 - max(5, first)
@@ -288,17 +343,27 @@ def test_training_waits_for_the_first_n_step_transition():
 def test_n_step_targets_use_the_stored_discount():
     rng = np.random.default_rng(7)
     agent = make_agent(n_step=3)
-    batch = make_batch(rng)._replace(discount=np.full(8, 0.99 ** 3, np.float32))
+    batch = make_batch(rng)._replace(discount=np.full(8, 0.99**3, np.float32))
     next_q = manual_forward(agent.target.params, batch.next_obs)
-    expected = batch.reward + 0.99 ** 3 * (1 - batch.terminated) * next_q.max(axis=1)
+    expected = batch.reward + 0.99**3 * (1 - batch.terminated) * next_q.max(axis=1)
     np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
 
 
 def test_any_box_observation_discrete_action_env_works():
     # Acrobot-v1: a 6-d Box observation and 3 actions; nothing CartPole-specific may leak in.
     env = gym.make("Acrobot-v1")
-    result = train(env, DQNConfig(env="Acrobot-v1", steps=600, learning_starts=100,
-                                  train_every=50, gradient_steps=4, hidden=[16]), seed=0)
+    result = train(
+        env,
+        DQNConfig(
+            env="Acrobot-v1",
+            steps=600,
+            learning_starts=100,
+            train_every=50,
+            gradient_steps=4,
+            hidden=[16],
+        ),
+        seed=0,
+    )
     assert result.agent.q_values(np.zeros((2, 6))).shape == (2, 3)
     # Bursts of 4 at steps 100, 150, ..., 550 (Acrobot's episodes last 500 steps, so the
     # 20-step window has delivered transitions long before step 100): 10 x 4 updates.
@@ -313,9 +378,18 @@ def test_prioritized_training_feeds_the_td_errors_back_as_priorities():
     # is the same now as when it was learned from: recomputed by plain matrix algebra,
     # p_i^alpha = (|y_i - Q(s_i, a_i)| + eps)^alpha must be what the sum tree holds for the
     # replayed slots (and a slot never replayed keeps the max priority it arrived with).
-    config = DQNConfig(steps=300, learning_starts=50, train_every=1, gradient_steps=1,
-                       batch_size=16, n_step=3, hidden=[8, 8], lr=1e-12, prioritized=True,
-                       per_alpha=0.6)
+    config = DQNConfig(
+        steps=300,
+        learning_starts=50,
+        train_every=1,
+        gradient_steps=1,
+        batch_size=16,
+        n_step=3,
+        hidden=[8, 8],
+        lr=1e-12,
+        prioritized=True,
+        per_alpha=0.6,
+    )
     result = train(gym.make("CartPole-v1"), config, seed=0)
     buf, agent = result.buffer, result.agent
     n = len(buf)
@@ -325,9 +399,11 @@ def test_prioritized_training_feeds_the_td_errors_back_as_priorities():
     expected = (np.abs(y - q_sa) + config.per_eps) ** config.per_alpha
     leaves = buf.tree.values(np.arange(n))
     replayed = np.isclose(leaves, expected, rtol=1e-4)
-    assert replayed.mean() > 0.8, (f"only {replayed.sum()} of {n} priorities are "
-                                   f"(|delta| + eps)^alpha; leaves {leaves[:5]} vs "
-                                   f"{expected[:5]}")
+    assert replayed.mean() > 0.8, (
+        f"only {replayed.sum()} of {n} priorities are "
+        f"(|delta| + eps)^alpha; leaves {leaves[:5]} vs "
+        f"{expected[:5]}"
+    )
     assert buf.max_priority == pytest.approx(max(1.0, (leaves ** (1 / 0.6)).max()), rel=1e-6)
 
 
@@ -335,6 +411,7 @@ def test_prioritized_beta_is_annealed_from_beta0_to_one():
     # Schaul et al. 2016: beta rises linearly from beta0 at step 0 to 1 at the end. Every
     # draw of a burst at env step t gets beta0 + (1 - beta0) * t / steps.
     from qlearn.prioritized import PrioritizedReplayBuffer
+
     betas = []
     original = PrioritizedReplayBuffer.sample
 
@@ -342,8 +419,17 @@ def test_prioritized_beta_is_annealed_from_beta0_to_one():
         betas.append(beta)
         return original(self, batch_size, beta)
 
-    config = DQNConfig(steps=200, learning_starts=20, train_every=10, gradient_steps=2,
-                       batch_size=8, n_step=1, hidden=[8], prioritized=True, per_beta0=0.3)
+    config = DQNConfig(
+        steps=200,
+        learning_starts=20,
+        train_every=10,
+        gradient_steps=2,
+        batch_size=8,
+        n_step=1,
+        hidden=[8],
+        prioritized=True,
+        per_beta0=0.3,
+    )
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(PrioritizedReplayBuffer, "sample", spy)
         train(gym.make("CartPole-v1"), config, seed=0)
@@ -366,19 +452,19 @@ def test_updates_clip_the_global_gradient_norm():
     assert norm > 1e-3, norm
     np.testing.assert_allclose(grads[1e-3], raw * 1e-3 / norm, rtol=1e-4)
     assert np.linalg.norm(grads[1e-3]) == pytest.approx(1e-3, rel=1e-4)
-    np.testing.assert_array_equal(grads[1e9], raw)           # under the limit: untouched
+    np.testing.assert_array_equal(grads[1e9], raw)  # under the limit: untouched
 
 
 def test_the_agent_is_built_from_its_config():
     agent = make_agent(lr="linear(0.01, 0.001, 100)", loss="mse")
-    assert agent.optimizer.lr == 0.01                            # the schedule at step 0
+    assert agent.optimizer.lr == 0.01  # the schedule at step 0
     assert make_agent().optimizer.lr == pytest.approx(2.3e-3)
     # mse: the loss of an update is mean (Q(s, a) - y)^2, whatever the TD errors' size
     rng = np.random.default_rng(8)
     batch = make_batch(rng, n=16)._replace(reward=np.full(16, 50.0, np.float32))
     q_sa = manual_forward(agent.online.params, batch.obs)[np.arange(16), batch.action]
     loss, td = agent.update(batch)
-    assert loss == pytest.approx(np.mean(td ** 2), rel=1e-5) and np.abs(td).min() > 10
+    assert loss == pytest.approx(np.mean(td**2), rel=1e-5) and np.abs(td).min() > 10
     np.testing.assert_allclose(td, agent.targets(batch) - q_sa, rtol=1e-5)
     assert agent.q_values(np.zeros((2, 4))).dtype == np.float32
 

@@ -22,16 +22,23 @@ class ToyTextMDP(gymnasium.Env):
 def two_state_mdp():
     # s0: a0 stays (r 0); a1 reaches s1 w.p. 0.8, else stays (r 0).
     # s1: a0 ends the episode with r 1; a1 ends with r 2 w.p. 0.5, else back to s0 (r 0).
-    P = {0: {0: [(1.0, 0, 0.0, False)], 1: [(0.8, 1, 0.0, False), (0.2, 0, 0.0, False)]},
-         1: {0: [(1.0, 1, 1.0, True)], 1: [(0.5, 1, 2.0, True), (0.5, 0, 0.0, False)]}}
+    P = {
+        0: {0: [(1.0, 0, 0.0, False)], 1: [(0.8, 1, 0.0, False), (0.2, 0, 0.0, False)]},
+        1: {0: [(1.0, 1, 1.0, True)], 1: [(0.5, 1, 2.0, True), (0.5, 0, 0.0, False)]},
+    }
     return ToyTextMDP(P, 2, 2)
 
 
 def chain_mdp():
     # States 0-3, 3 terminal. Action 1 ("right") advances w.p. 0.75, else stays; action 0
     # stays. Every step costs -1; reaching 3 terminates.
-    P = {s: {0: [(1.0, s, -1.0, False)],
-             1: [(0.75, s + 1, -1.0, s + 1 == 3), (0.25, s, -1.0, False)]} for s in range(3)}
+    P = {
+        s: {
+            0: [(1.0, s, -1.0, False)],
+            1: [(0.75, s + 1, -1.0, s + 1 == 3), (0.25, s, -1.0, False)],
+        }
+        for s in range(3)
+    }
     P[3] = {0: [(1.0, 3, 0.0, True)], 1: [(1.0, 3, 0.0, True)]}
     return ToyTextMDP(P, 4, 2)
 
@@ -55,6 +62,7 @@ def rollout(env, policy, gamma, seed, episodes, start_state=None):
 
 # --- copied from tests/test_tabular.py (value iteration moved here) -------------------------
 
+
 def test_value_iteration_hand_worked_2x2():
     # 2x2 grid, target (1, 1), gamma 0.5. From (0, 1) "right" reaches the target: Q = 0.
     # From (0, 0): "up" to (0, 1): -1 + 0.5 * V*(0, 1) = -1 + 0.5 * 0 = -1.
@@ -65,7 +73,7 @@ def test_value_iteration_hand_worked_2x2():
     assert q[0, 0, 0] == pytest.approx(-1.0)
     assert q[0, 0, 1] == pytest.approx(-1.0)
     assert q[0, 0, 3] == pytest.approx(-np.sqrt(2) - 0.5)
-    assert q[0, 0].max() == pytest.approx(-1.0)                    # V*(0, 0)
+    assert q[0, 0].max() == pytest.approx(-1.0)  # V*(0, 0)
 
 
 def test_value_iteration_satisfies_bellman_optimality_equation():
@@ -78,6 +86,7 @@ def test_value_iteration_satisfies_bellman_optimality_equation():
 
 # --- stochastic models ------------------------------------------------------------------------
 
+
 def test_value_iteration_two_state_stochastic_mdp_worked_by_hand():
     # gamma = 0.9. Guess the optimal policy "go" in s0 and "gamble" in s1:
     #   V1 = 0.5 * 2 + 0.5 * 0.9 * V0 = 1 + 0.45 V0
@@ -89,15 +98,22 @@ def test_value_iteration_two_state_stochastic_mdp_worked_by_hand():
     np.testing.assert_allclose(q, expected, atol=1e-9, err_msg=f"mine {q} vs hand {expected}")
 
 
-@pytest.mark.parametrize("env_id, kwargs, gamma", [
-    ("FrozenLake-v1", {"is_slippery": True}, 0.99), ("FrozenLake-v1", {"is_slippery": True}, 1.0),
-    ("FrozenLake-v1", {"is_slippery": False}, 1.0), ("FrozenLake8x8-v1", {}, 0.99),
-    ("CliffWalkingSlippery-v1", {}, 0.9), ("Taxi-v4", {}, 0.99)])
+@pytest.mark.parametrize(
+    "env_id, kwargs, gamma",
+    [
+        ("FrozenLake-v1", {"is_slippery": True}, 0.99),
+        ("FrozenLake-v1", {"is_slippery": True}, 1.0),
+        ("FrozenLake-v1", {"is_slippery": False}, 1.0),
+        ("FrozenLake8x8-v1", {}, 0.99),
+        ("CliffWalkingSlippery-v1", {}, 0.9),
+        ("Taxi-v4", {}, 0.99),
+    ],
+)
 def test_bellman_optimality_equation_holds_on_toy_text_models(env_id, kwargs, gamma):
     env = gymnasium.make(env_id, **kwargs)
     q = value_iteration(env, gamma)
     P, worst = env.unwrapped.P, 0.0
-    for s in range(q.shape[0]):                          # written out, independent of the code
+    for s in range(q.shape[0]):  # written out, independent of the code
         for a in range(q.shape[1]):
             rhs = 0.0
             for p, s_next, r, terminated in P[s][a]:
@@ -116,11 +132,12 @@ def test_greedy_q_star_reaches_the_goal_74_percent_of_the_time_on_frozen_lake():
     policy = np.argmax(q, axis=1)
     v_100, _ = policy_evaluation(env, policy, 1.0, horizon=100)
     assert abs(v_100[0] - 0.74) < 0.005, f"exact P(goal within 100 steps) {v_100[0]:.4f}"
-    assert q[0].max() == pytest.approx(0.8235, abs=1e-4)     # with no time limit: 82%
+    assert q[0].max() == pytest.approx(0.8235, abs=1e-4)  # with no time limit: 82%
     wins = rollout(env, policy, 1.0, seed=0, episodes=2000)
     se = wins.std() / np.sqrt(wins.size)
-    assert abs(wins.mean() - v_100[0]) < 3 * se, \
+    assert abs(wins.mean() - v_100[0]) < 3 * se, (
         f"success {wins.mean():.4f} +- {se:.4f} vs exact {v_100[0]:.4f}"
+    )
 
 
 def test_policy_evaluation_hand_worked_chain():
@@ -132,7 +149,7 @@ def test_policy_evaluation_hand_worked_chain():
     # gamma = 0.5: V2 (1 - 0.125) = -1 -> V2 = -8/7; V1 * 0.875 = -1 + 0.375 * V2 -> -80/49.
     v, q = policy_evaluation(env, np.ones(4, np.int64), gamma=0.5)
     np.testing.assert_allclose(v[1:3], [-80 / 49, -8 / 7], atol=1e-12)
-    assert q[2, 0] == pytest.approx(-1 + 0.5 * v[2])                   # stay, then the policy
+    assert q[2, 0] == pytest.approx(-1 + 0.5 * v[2])  # stay, then the policy
 
 
 def test_policy_evaluation_gamma_1_never_ending_policy():
@@ -145,8 +162,11 @@ def test_policy_evaluation_gamma_1_never_ending_policy():
 
 
 def test_policy_evaluation_of_q_star_greedy_is_q_star():
-    for env, gamma in ((two_state_mdp(), 0.9), (gymnasium.make("FrozenLake-v1"), 0.95),
-                       (RobotArmEnv(width=4, height=3, target=(2, 1)), 0.9)):
+    for env, gamma in (
+        (two_state_mdp(), 0.9),
+        (gymnasium.make("FrozenLake-v1"), 0.95),
+        (RobotArmEnv(width=4, height=3, target=(2, 1)), 0.9),
+    ):
         q_star = value_iteration(env, gamma)
         v, q = policy_evaluation(env, np.argmax(q_star, axis=-1), gamma)
         np.testing.assert_allclose(q, q_star, atol=1e-8)
@@ -170,8 +190,9 @@ def test_policy_evaluation_matches_monte_carlo_on_frozen_lake():
     v, _ = policy_evaluation(env, policy, 0.9)
     g = rollout(env, policy, 0.9, seed=1, episodes=3000)
     se = g.std() / np.sqrt(g.size)
-    assert v[0] > 0.05 and abs(g.mean() - v[0]) < 3 * se, \
+    assert v[0] > 0.05 and abs(g.mean() - v[0]) < 3 * se, (
         f"Monte Carlo {g.mean():.4f} +- {se:.4f} vs exact V^pi {v[0]:.4f}"
+    )
 
 
 def test_cliff_walking_optimal_return_is_minus_13():
@@ -203,8 +224,9 @@ P_CARD = np.where(CARDS == 10, 4 / 13, 1 / 13)
 def test_blackjack_optimal_policy_is_sutton_and_barto_figure_5_2():
     # Figure 5.2's pi*, transcribed (1 = hit, 0 = stick); rows player sum 12..21, columns
     # the dealer's card A, 2, ..., 10.
-    no_ace = np.array([[1, 1, 1, 0, 0, 0, 1, 1, 1, 1]] + [[1, 0, 0, 0, 0, 0, 1, 1, 1, 1]] * 4
-                      + [[0] * 10] * 5)
+    no_ace = np.array(
+        [[1, 1, 1, 0, 0, 0, 1, 1, 1, 1]] + [[1, 0, 0, 0, 0, 0, 1, 1, 1, 1]] * 4 + [[0] * 10] * 5
+    )
     ace = np.array([[1] * 10] * 6 + [[1, 0, 0, 0, 0, 0, 0, 0, 1, 1]] + [[0] * 10] * 3)
     q = value_iteration(gymnasium.make("Blackjack-v1"), gamma=1.0)
     assert q.shape == (32, 11, 2, 2)
@@ -246,13 +268,15 @@ def test_blackjack_optimal_value_matches_play_of_the_real_env():
             done = terminated or truncated
         returns.append(reward)
     se = np.std(returns) / np.sqrt(len(returns))
-    assert abs(np.mean(returns) - exact) < 3 * se, \
+    assert abs(np.mean(returns) - exact) < 3 * se, (
         f"played {np.mean(returns):.4f} +- {se:.4f} vs exact {exact:.4f}"
+    )
     assert -0.05 < exact < -0.04
 
 
-@pytest.mark.parametrize("player, dealer_card, action", [([10, 10], 6, 0), ([10, 6], 10, 1),
-                                                         ([1, 6], 9, 1)])
+@pytest.mark.parametrize(
+    "player, dealer_card, action", [([10, 10], 6, 0), ([10, 6], 10, 1), ([1, 6], 9, 1)]
+)
 def test_blackjack_q_star_of_one_state_matches_play_from_that_hand(player, dealer_card, action):
     # Deal, then replace the hand and the face-up card; the hidden card stays random. Take
     # `action`, then play greedily: the mean return estimates Q*(obs, action).
@@ -270,11 +294,13 @@ def test_blackjack_q_star_of_one_state_matches_play_from_that_hand(player, deale
         returns.append(reward)
     first = (sum(player) + 10 * (1 in player), dealer_card, int(1 in player), action)
     se = np.std(returns) / np.sqrt(len(returns))
-    assert abs(np.mean(returns) - q[first]) < 3 * se, \
+    assert abs(np.mean(returns) - q[first]) < 3 * se, (
         f"played {np.mean(returns):.4f} +- {se:.4f} vs Q*{first} {q[first]:.4f}"
+    )
 
 
 # --- bad input --------------------------------------------------------------------------------
+
 
 def test_an_env_without_a_model_is_refused_in_one_line():
     with pytest.raises(ValueError, match="CartPole-v1 exposes no model: .*model\\(\\).*P\\[s\\]"):

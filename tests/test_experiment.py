@@ -36,16 +36,28 @@ def stop_after(monkeypatch):
 
     def set_k(k):
         StopAfter.k = k
+
     yield set_k
     StopAfter.k = None
 
 
 SETTINGS = {
-    "tabular": {"env_kwargs": {"width": 4, "height": 3, "target": [3, 2], "start": None,
-                               "max_steps": 20}, "episodes": 25, "eval_episodes": 5},
-    "dqn": {"steps": 400, "learning_starts": 100, "train_every": 25, "gradient_steps": 4,
-            "batch_size": 16, "n_step": 5, "hidden": [16], "prioritized": True,
-            "eval_episodes": 2},
+    "tabular": {
+        "env_kwargs": {"width": 4, "height": 3, "target": [3, 2], "start": None, "max_steps": 20},
+        "episodes": 25,
+        "eval_episodes": 5,
+    },
+    "dqn": {
+        "steps": 400,
+        "learning_starts": 100,
+        "train_every": 25,
+        "gradient_steps": 4,
+        "batch_size": 16,
+        "n_step": 5,
+        "hidden": [16],
+        "prioritized": True,
+        "eval_episodes": 2,
+    },
 }
 
 
@@ -57,8 +69,9 @@ def folder_contents(run):
 
 
 @pytest.mark.parametrize("algo, cut", [("tabular", 97), ("dqn", 263)])
-def test_a_stopped_run_resumed_ends_as_the_run_never_stopped(algo, cut, tmp_path, stop_after,
-                                                             capsys):
+def test_a_stopped_run_resumed_ends_as_the_run_never_stopped(
+    algo, cut, tmp_path, stop_after, capsys
+):
     config = experiment.resolve_config(algo, flags=SETTINGS[algo])
     assert experiment.start(algo, config, tmp_path / "full") == 0
     stop_after(cut)
@@ -92,10 +105,11 @@ def test_resume_refuses_a_finished_run_and_an_edited_config(tmp_path, stop_after
 
 def test_settings_come_from_the_recipe_then_the_file_then_the_flags():
     recipe = tabular.default_config("CartPole-v1")
-    config = experiment.resolve_config("tabular", {"env": "CartPole-v1", "episodes": 7,
-                                                   "gamma": 0.5}, {"gamma": 0.8})
+    config = experiment.resolve_config(
+        "tabular", {"env": "CartPole-v1", "episodes": 7, "gamma": 0.5}, {"gamma": 0.8}
+    )
     assert (config.episodes, config.gamma) == (7, 0.8)
-    assert (config.bins, config.alpha) == (recipe.bins, recipe.alpha)     # from the recipe
+    assert (config.bins, config.alpha) == (recipe.bins, recipe.alpha)  # from the recipe
     assert experiment.resolve_config("dqn").steps == 50_000
     with pytest.raises(ValueError, match="env=3 must be a string"):
         experiment.resolve_config("tabular", {"env": 3})

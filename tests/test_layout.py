@@ -24,8 +24,11 @@ def qlearn_imports(path):
 
 def test_every_module_is_in_the_readme():
     listed = set(readme_modules())
-    present = {str(p.relative_to(ROOT)) for p in (ROOT / "qlearn").rglob("*.py")
-               if p.name not in ("__init__.py", "__main__.py")}
+    present = {
+        str(p.relative_to(ROOT))
+        for p in (ROOT / "qlearn").rglob("*.py")
+        if p.name not in ("__init__.py", "__main__.py")
+    }
     assert present == listed, f"missing from README: {present - listed}; stale: {listed - present}"
 
 
@@ -33,6 +36,6 @@ def test_each_module_imports_only_modules_listed_before_it():
     order = readme_modules()
     as_module = [m[:-3].replace("/", ".") for m in order]
     for i, path in enumerate(order):
-        later = set(as_module[i + 1:])
+        later = set(as_module[i + 1 :])
         bad = sorted(n for n in qlearn_imports(ROOT / path) if n in later)
         assert not bad, f"{path} imports {bad}, listed after it in the README"

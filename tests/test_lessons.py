@@ -15,19 +15,26 @@ from qlearn.dqn import DQNConfig
 
 ROOT = Path(__file__).resolve().parent.parent
 LESSONS = sorted((ROOT / "lessons").glob("[0-9][0-9]_*.py"))
-FROM_INSIDE = ["01_bellman_update", "05_discretising_cartpole"]   # and 08, in its own test
+FROM_INSIDE = ["01_bellman_update", "05_discretising_cartpole"]  # and 08, in its own test
 
 
 def run_lesson(command, cwd, figures, fast=True):
     """Run a lesson the way a learner does; no PYTHONPATH, so `import qlearn` must come from
     the installed package."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env |= {"MPLBACKEND": "Agg", "QLEARN_FIGURES": str(figures), "OPENBLAS_NUM_THREADS": "1",
-            "QLEARN_FAST": "1" if fast else "0"}
-    result = subprocess.run([sys.executable, *command], cwd=cwd, env=env, capture_output=True,
-                            text=True, timeout=300)
-    assert result.returncode == 0, (f"`python {' '.join(command)}` in {cwd} failed:\n"
-                                    f"{result.stdout[-2000:]}\n{result.stderr[-3000:]}")
+    env |= {
+        "MPLBACKEND": "Agg",
+        "QLEARN_FIGURES": str(figures),
+        "OPENBLAS_NUM_THREADS": "1",
+        "QLEARN_FAST": "1" if fast else "0",
+    }
+    result = subprocess.run(
+        [sys.executable, *command], cwd=cwd, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert result.returncode == 0, (
+        f"`python {' '.join(command)}` in {cwd} failed:\n"
+        f"{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
+    )
     assert list(figures.glob("*.png")), f"{command[-1]} drew no figure"
     return result.stdout
 
@@ -35,23 +42,29 @@ def run_lesson(command, cwd, figures, fast=True):
 def installed_qlearn():
     """Where `import qlearn` comes from outside the repository, or None if it does not."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    result = subprocess.run([sys.executable, "-c", "import qlearn; print(qlearn.__file__)"],
-                            cwd=tempfile.gettempdir(), env=env,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-c", "import qlearn; print(qlearn.__file__)"],
+        cwd=tempfile.gettempdir(),
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     return Path(result.stdout.strip()).resolve().parent if result.returncode == 0 else None
 
 
 INSTALLED = installed_qlearn()
 needs_install = pytest.mark.skipif(
     INSTALLED != ROOT / "qlearn",
-    reason="qlearn is not installed from this checkout (see test_qlearn_imports_from_anywhere)")
+    reason="qlearn is not installed from this checkout (see test_qlearn_imports_from_anywhere)",
+)
 
 
 def test_qlearn_imports_from_anywhere():
     # `pip install -r requirements.txt` installs this checkout in editable mode.
     assert INSTALLED == ROOT / "qlearn", (
         f"outside the repository `import qlearn` gives {INSTALLED}, not {ROOT / 'qlearn'}: "
-        "run `pip install -r requirements.txt` (or `pip install -e .`) in this checkout")
+        "run `pip install -r requirements.txt` (or `pip install -e .`) in this checkout"
+    )
 
 
 def test_lessons_are_numbered_in_order():
@@ -63,7 +76,8 @@ def test_lessons_are_numbered_in_order():
 def test_lesson_header_says_how_long_it_takes(lesson):
     header = lesson.read_text().split("\n# %%\n", 1)[0]
     assert re.search(r"^# \*\*Time\*\*: about \d", header, re.MULTILINE), (
-        f"{lesson.name}: the first cell has no line '# **Time**: about N s ...'")
+        f"{lesson.name}: the first cell has no line '# **Time**: about N s ...'"
+    )
 
 
 @needs_install
@@ -85,8 +99,9 @@ def test_lesson_08_fast_mode_trains_less_than_the_full_recipe(tmp_path):
     # with s % train_every == 0.
     full = DQNConfig()
     full_updates = full.gradient_steps * sum(
-        1 for s in range(full.learning_starts, full.steps) if s % full.train_every == 0)
-    out = run_lesson(["08_dqn.py"], ROOT / "lessons", tmp_path, fast=True)   # from inside
+        1 for s in range(full.learning_starts, full.steps) if s % full.train_every == 0
+    )
+    out = run_lesson(["08_dqn.py"], ROOT / "lessons", tmp_path, fast=True)  # from inside
     found = re.search(r"trained (\d+) env steps, (\d+) gradient steps", out)
     assert found, f"lesson 08 printed no 'trained N env steps, M gradient steps':\n{out}"
     env_steps, updates = map(int, found.groups())

@@ -5,8 +5,17 @@ import pytest
 
 from qlearn.gradcheck import check_layer, numerical_gradient, relative_error
 from qlearn.losses import mse_loss
-from qlearn.nn import (MLP, Dense, DuelingHead, ReLU, Sequential, hard_update, load_state_dict,
-                       soft_update, state_dict)
+from qlearn.nn import (
+    MLP,
+    Dense,
+    DuelingHead,
+    ReLU,
+    Sequential,
+    hard_update,
+    load_state_dict,
+    soft_update,
+    state_dict,
+)
 
 TOL = 1e-6
 
@@ -38,7 +47,7 @@ def test_relu_gradient_off_the_kink():
 def test_whole_mlp_gradients_of_every_parameter_and_the_input(dueling):
     rng = np.random.default_rng(2)
     net = MLP([3, 16, 8, 4], rng=rng, dtype=np.float64, dueling=dueling)
-    for p in net.params:                       # non-zero biases move hidden units off 0
+    for p in net.params:  # non-zero biases move hidden units off 0
         p += 0.1 * rng.normal(size=p.shape)
     x = rng.normal(size=(5, 3))
     errors = check_layer(net, x, rng)
@@ -69,8 +78,8 @@ def test_dueling_head_equals_v_plus_a_minus_per_state_mean():
     rng = np.random.default_rng(4)
     head = DuelingHead(6, 3, rng=rng, dtype=np.float64)
     h = rng.normal(size=(5, 6))
-    v = h @ head.value.W + head.value.b                          # (5, 1)
-    a = h @ head.advantage.W + head.advantage.b                  # (5, 3)
+    v = h @ head.value.W + head.value.b  # (5, 1)
+    a = h @ head.advantage.W + head.advantage.b  # (5, 3)
     np.testing.assert_allclose(head.forward(h), v + a - a.mean(axis=1, keepdims=True))
 
 
@@ -79,18 +88,18 @@ def test_dueling_head_is_invariant_to_a_constant_added_to_the_advantages():
     head = DuelingHead(4, 3, rng=rng, dtype=np.float64)
     h = rng.normal(size=(2, 4))
     before = head.forward(h)
-    head.advantage.b += 7.5                                      # A(s, a) + 7.5 for all a
+    head.advantage.b += 7.5  # A(s, a) + 7.5 for all a
     np.testing.assert_allclose(head.forward(h), before, atol=1e-12)
 
 
 def test_dueling_head_differs_from_the_wrong_batch_mean_version():
     rng = np.random.default_rng(6)
     head = DuelingHead(4, 3, rng=rng, dtype=np.float64)
-    h = rng.normal(size=(2, 4))                                  # two different states
+    h = rng.normal(size=(2, 4))  # two different states
     q = head.forward(h)
     a = h @ head.advantage.W + head.advantage.b
     v = h @ head.value.W + head.value.b
-    batch_mean_version = v + a - a.mean()                        # mean over batch and actions
+    batch_mean_version = v + a - a.mean()  # mean over batch and actions
     assert np.abs(q - batch_mean_version).max() > 1e-3
     np.testing.assert_allclose(q.mean(axis=1, keepdims=True), v)  # per-state mean of Q is V
 
@@ -155,7 +164,7 @@ def test_state_dict_round_trip_through_an_npz_file_bit_for_bit(tmp_path):
     for p, q in zip(net.params, other.params):
         np.testing.assert_array_equal(p, q)
         assert p.dtype == q.dtype
-    np.testing.assert_array_equal(other.flat_params, net.flat_params)   # the views were written
+    np.testing.assert_array_equal(other.flat_params, net.flat_params)  # the views were written
 
 
 def test_load_refuses_wrong_shape_and_missing_array_and_changes_nothing():
@@ -165,7 +174,7 @@ def test_load_refuses_wrong_shape_and_missing_array_and_changes_nothing():
     before = [p.copy() for p in bigger.params]
     with pytest.raises(ValueError, match=r"0\.W has shape \(4, 8\), the network needs \(4, 16\)"):
         load_state_dict(bigger, small)
-    for p, b in zip(bigger.params, before):                   # nothing half-loaded
+    for p, b in zip(bigger.params, before):  # nothing half-loaded
         np.testing.assert_array_equal(p, b)
     with pytest.raises(ValueError, match=r"missing 4\.W"):
         load_state_dict(MLP([4, 8, 8, 2], rng=rng), small)
@@ -176,8 +185,14 @@ def test_load_refuses_wrong_shape_and_missing_array_and_changes_nothing():
 def test_sequential_param_names_follow_layers():
     rng = np.random.default_rng(14)
     net = Sequential(Dense(2, 3, rng=rng), ReLU(), DuelingHead(3, 2, rng=rng))
-    assert net.param_names() == ["0.W", "0.b", "2.value.W", "2.value.b",
-                                 "2.advantage.W", "2.advantage.b"]
+    assert net.param_names() == [
+        "0.W",
+        "0.b",
+        "2.value.W",
+        "2.value.b",
+        "2.advantage.W",
+        "2.advantage.b",
+    ]
 
 
 def test_bad_sizes_are_refused():
@@ -191,7 +206,7 @@ def test_predict_equals_forward_bit_for_bit(dueling):
     net = MLP([4, 16, 16, 3], rng=rng, dueling=dueling)
     x = rng.normal(size=(7, 4)).astype(np.float32)
     np.testing.assert_array_equal(net.predict(x), net.forward(x))
-    np.testing.assert_array_equal(net.predict(x[2]), net.forward(x[2]))    # one observation
+    np.testing.assert_array_equal(net.predict(x[2]), net.forward(x[2]))  # one observation
     assert net.predict(x).dtype == np.float32
 
 
@@ -211,7 +226,7 @@ def test_predict_between_forward_and_backward_leaves_the_gradients_unchanged(due
     net.predict(other[0])
     np.testing.assert_array_equal(net.backward(dq), dx_alone)
     np.testing.assert_array_equal(net.flat_grads, grads_alone)
-    net.forward(other)                                  # while forward does move the cache
+    net.forward(other)  # while forward does move the cache
     net.backward(dq)
     assert not np.array_equal(net.flat_grads, grads_alone)
 
@@ -221,15 +236,13 @@ def test_params_and_grads_are_views_into_one_flat_vector_each():
     net = MLP([3, 5, 4, 2], rng=rng, dueling=True)
     sizes = [p.size for p in net.params]
     assert net.flat_params.shape == net.flat_grads.shape == (sum(sizes),)
-    np.testing.assert_array_equal(net.flat_params,
-                                  np.concatenate([p.ravel() for p in net.params]))
-    net.params[2][0, 0] = 42.0                          # writing a view writes the vector
+    np.testing.assert_array_equal(net.flat_params, np.concatenate([p.ravel() for p in net.params]))
+    net.params[2][0, 0] = 42.0  # writing a view writes the vector
     assert net.flat_params[sizes[0] + sizes[1]] == 42.0
-    assert net.layers[2].W is net.params[2]             # the layer computes with the view
+    assert net.layers[2].W is net.params[2]  # the layer computes with the view
     net.forward(rng.normal(size=(3, 3)).astype(np.float32))
     net.backward(np.ones((3, 2), np.float32))
-    np.testing.assert_array_equal(net.flat_grads,
-                                  np.concatenate([g.ravel() for g in net.grads]))
+    np.testing.assert_array_equal(net.flat_grads, np.concatenate([g.ravel() for g in net.grads]))
     assert net.layers[-1].advantage.dW is net.grads[-2]
 
 
@@ -242,7 +255,7 @@ def test_backward_sets_rather_than_accumulates():
     first = net.flat_grads.copy()
     net.backward(dq)
     np.testing.assert_array_equal(net.flat_grads, first)
-    W1, b1, W2, _ = net.params                          # dW2 = relu(x W1 + b1).T @ dq
+    W1, b1, W2, _ = net.params  # dW2 = relu(x W1 + b1).T @ dq
     np.testing.assert_allclose(net.grads[2], np.maximum(x @ W1 + b1, 0).T @ dq, rtol=1e-12)
 
 
@@ -251,17 +264,24 @@ def test_hard_and_soft_update_on_the_flat_vectors():
     online, target = MLP([3, 5, 2], rng=rng), MLP([3, 5, 2], rng=rng)
     before = target.flat_params.copy()
     soft_update([target.flat_params], [online.flat_params], tau=0.5)
-    np.testing.assert_allclose(target.flat_params, 0.5 * before + 0.5 * online.flat_params,
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        target.flat_params, 0.5 * before + 0.5 * online.flat_params, rtol=1e-6
+    )
     np.testing.assert_array_equal(target.params[0].ravel(), target.flat_params[:15])  # (3, 5)
     hard_update([target.flat_params], [online.flat_params])
     for t, p in zip(target.params, online.params):
         np.testing.assert_array_equal(t, p)
 
 
-@pytest.mark.parametrize("layer", [Dense(3, 2, rng=np.random.default_rng(0)), ReLU(),
-                                   DuelingHead(3, 2, rng=np.random.default_rng(0)),
-                                   MLP([3, 4, 2], rng=np.random.default_rng(0))])
+@pytest.mark.parametrize(
+    "layer",
+    [
+        Dense(3, 2, rng=np.random.default_rng(0)),
+        ReLU(),
+        DuelingHead(3, 2, rng=np.random.default_rng(0)),
+        MLP([3, 4, 2], rng=np.random.default_rng(0)),
+    ],
+)
 def test_backward_before_forward_is_refused(layer):
     with pytest.raises(ValueError, match=r"backward\(dy\) called before forward\(x\)"):
         layer.backward(np.ones((2, 2), np.float32))

@@ -24,7 +24,7 @@ def test_adam_three_steps_against_algorithm_1_by_hand():
     for t, g in enumerate(grads, start=1):
         m = b1 * m + (1 - b1) * g
         v = b2 * v + (1 - b2) * g * g
-        m_hat, v_hat = m / (1 - b1 ** t), v / (1 - b2 ** t)
+        m_hat, v_hat = m / (1 - b1**t), v / (1 - b2**t)
         theta -= lr * m_hat / (np.sqrt(v_hat) + eps)
         opt.step([np.array([g])])
         assert p[0][0] == pytest.approx(theta, rel=1e-12, abs=1e-12), f"step {t}"
@@ -44,7 +44,7 @@ def test_adam_minimises_a_quadratic():
     p = [np.zeros(3)]
     opt = Adam(p, lr=0.05)
     for _ in range(2000):
-        opt.step([2 * (p[0] - target)])                 # gradient of ||p - target||^2
+        opt.step([2 * (p[0] - target)])  # gradient of ||p - target||^2
     np.testing.assert_allclose(p[0], target, atol=1e-3)
 
 
@@ -67,7 +67,7 @@ def test_adam_state_round_trip_continues_identically():
 def test_clip_grad_norm():
     grads = [np.array([3.0]), np.array([4.0])]
     assert clip_grad_norm(grads, 10.0) == pytest.approx(5.0)
-    np.testing.assert_allclose([grads[0][0], grads[1][0]], [3.0, 4.0])   # under: untouched
+    np.testing.assert_allclose([grads[0][0], grads[1][0]], [3.0, 4.0])  # under: untouched
     clip_grad_norm(grads, 1.0)
     np.testing.assert_allclose([grads[0][0], grads[1][0]], [0.6, 0.8])
 
@@ -100,7 +100,7 @@ def algorithm_1(p, grads, lr, b1=0.9, b2=0.999, eps=1e-8):
     for t, g in enumerate(grads, start=1):
         m = b1 * m + (1 - b1) * g
         v = b2 * v + (1 - b2) * g * g
-        p = p - lr * (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + eps)
+        p = p - lr * (m / (1 - b1**t)) / (np.sqrt(v / (1 - b2**t)) + eps)
     return p
 
 
@@ -122,8 +122,13 @@ def test_adam_on_a_network_updates_every_layer_as_algorithm_1_does(flat):
             h.append(g.copy())
         opt.step([net.flat_grads] if flat else net.grads)
     for i, (p, p0, gs) in enumerate(zip(net.params, start, history)):
-        np.testing.assert_allclose(p, algorithm_1(p0, gs, lr=0.01), rtol=1e-12, atol=1e-15,
-                                   err_msg=f"params[{i}]: mine vs Algorithm 1")
+        np.testing.assert_allclose(
+            p,
+            algorithm_1(p0, gs, lr=0.01),
+            rtol=1e-12,
+            atol=1e-15,
+            err_msg=f"params[{i}]: mine vs Algorithm 1",
+        )
     assert net.layers[0].W is net.params[0]
 
 
@@ -139,7 +144,7 @@ def test_clip_one_flat_vector_equals_clipping_its_pieces():
     rng = np.random.default_rng(2)
     flat = rng.normal(size=10)
     pieces = [flat[:3].copy(), flat[3:].copy()]
-    norm = np.sqrt(np.sum(flat ** 2))
+    norm = np.sqrt(np.sum(flat**2))
     assert clip_grad_norm([flat], 1.0) == pytest.approx(norm, rel=1e-12)
     assert clip_grad_norm(pieces, 1.0) == pytest.approx(norm, rel=1e-12)
     np.testing.assert_allclose(np.concatenate(pieces), flat, rtol=1e-12)
@@ -151,14 +156,20 @@ def test_clip_refuses_a_max_norm_it_cannot_honour(max_norm):
     grads = [np.array([3.0, 4.0])]
     with pytest.raises(ValueError, match="max_norm="):
         clip_grad_norm(grads, max_norm)
-    np.testing.assert_array_equal(grads[0], [3.0, 4.0])           # untouched, not flipped
+    np.testing.assert_array_equal(grads[0], [3.0, 4.0])  # untouched, not flipped
 
 
-@pytest.mark.parametrize("kwargs, fragment", [
-    ({"lr": float("inf")}, "lr=inf"), ({"lr": float("nan")}, "lr=nan"),
-    ({"lr": "0.1"}, "lr='0.1'"), ({"eps": -1.0}, "eps=-1.0"), ({"eps": 0.0}, "eps=0.0"),
-    ({"beta2": float("nan")}, "beta2=nan"),
-])
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"lr": float("inf")}, "lr=inf"),
+        ({"lr": float("nan")}, "lr=nan"),
+        ({"lr": "0.1"}, "lr='0.1'"),
+        ({"eps": -1.0}, "eps=-1.0"),
+        ({"eps": 0.0}, "eps=0.0"),
+        ({"beta2": float("nan")}, "beta2=nan"),
+    ],
+)
 def test_bad_adam_settings_are_refused_with_the_argument_named(kwargs, fragment):
     with pytest.raises(ValueError, match=fragment):
         Adam([np.zeros(1)], **kwargs)
@@ -176,4 +187,4 @@ def test_adam_needs_float_arrays_to_optimize():
 def test_adam_refuses_gradients_of_another_size():
     opt = Adam([np.zeros(3)])
     with pytest.raises(ValueError, match="grads hold 1 numbers; params hold 3"):
-        opt.step([np.ones(1)])                         # would broadcast over all three
+        opt.step([np.ones(1)])  # would broadcast over all three

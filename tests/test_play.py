@@ -19,13 +19,16 @@ def q_values(obs):
     return np.array([-obs[2], obs[2]])
 
 
-@pytest.mark.parametrize("env_id, names", [
-    ("CartPole-v1", ["left", "right"]),
-    ("qlearn/RobotArm-v0", ["up", "right", "down", "left"]),
-    ("Acrobot-v1", ["torque -1", "torque 0", "torque +1"]),
-    ("MountainCar-v0", ["accelerate left", "don't accelerate", "accelerate right"]),
-    ("FrozenLake-v1", ["0", "1", "2", "3"]),                 # not in the table: the index
-])
+@pytest.mark.parametrize(
+    "env_id, names",
+    [
+        ("CartPole-v1", ["left", "right"]),
+        ("qlearn/RobotArm-v0", ["up", "right", "down", "left"]),
+        ("Acrobot-v1", ["torque -1", "torque 0", "torque +1"]),
+        ("MountainCar-v0", ["accelerate left", "don't accelerate", "accelerate right"]),
+        ("FrozenLake-v1", ["0", "1", "2", "3"]),  # not in the table: the index
+    ],
+)
 def test_actions_are_named_as_the_env_docs_name_them(env_id, names):
     assert action_names(gym.make(env_id)) == names
 
@@ -33,7 +36,7 @@ def test_actions_are_named_as_the_env_docs_name_them(env_id, names):
 def test_the_whole_episode_is_recorded_and_written_by_default(tmp_path):
     env = gym.make("CartPole-v1", render_mode="rgb_array")
     frames, qs, ret = record_episode(balance, q_values, env, seed=0)
-    assert ret == 500.0 and len(frames) == len(qs) == 500       # truncated at the time limit
+    assert ret == 500.0 and len(frames) == len(qs) == 500  # truncated at the time limit
     written = write_gif(tmp_path / "cartpole.gif", frames, qs, ["left", "right"], title="t")
     with Image.open(tmp_path / "cartpole.gif") as gif:
         assert written == gif.n_frames == 500
@@ -49,12 +52,15 @@ def test_max_frames_caps_the_frames_but_the_q_values_cover_the_episode():
 
 def test_robot_arm_frames_are_images_with_a_legend_of_their_colours(tmp_path):
     env = gym.make("qlearn/RobotArm-v0", render_mode="rgb_array")
-    frames, qs, _ = record_episode(lambda obs: 1 if obs[0] < 5 else 0, lambda obs: np.zeros(4),
-                                   env, seed=0)
-    assert len(frames) == 10 and frames[0].ndim == 3           # 5 right, then 5 up
+    frames, qs, _ = record_episode(
+        lambda obs: 1 if obs[0] < 5 else 0, lambda obs: np.zeros(4), env, seed=0
+    )
+    assert len(frames) == 10 and frames[0].ndim == 3  # 5 right, then 5 up
     assert [label for label, _ in frame_legend(env)] == ["arm", "target"]
-    assert write_gif(tmp_path / "arm.gif", frames, qs, action_names(env),
-                     legend=frame_legend(env)) == 10
+    assert (
+        write_gif(tmp_path / "arm.gif", frames, qs, action_names(env), legend=frame_legend(env))
+        == 10
+    )
 
 
 def test_a_failed_write_leaves_no_file(tmp_path):

@@ -8,14 +8,24 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from qlearn.envs import RobotArmEnv
-from qlearn.plots import (check_output_path, describe_runs, moving_mean, plot_learning_curve,
-                          plot_policy_heatmap, plot_runs, reference_lines)
+from qlearn.plots import (
+    check_output_path,
+    describe_runs,
+    moving_mean,
+    plot_learning_curve,
+    plot_policy_heatmap,
+    plot_runs,
+    reference_lines,
+)
 
 
 def horizontal_lines(ax):
     """{label: y} of the reference lines (axhline: two points at the same y)."""
-    return {ln.get_label(): ln.get_ydata()[0] for ln in ax.lines
-            if len(ln.get_ydata()) == 2 and ln.get_ydata()[0] == ln.get_ydata()[1]}
+    return {
+        ln.get_label(): ln.get_ydata()[0]
+        for ln in ax.lines
+        if len(ln.get_ydata()) == 2 and ln.get_ydata()[0] == ln.get_ydata()[1]
+    }
 
 
 def legend_is_below_the_axes(fig):
@@ -23,8 +33,13 @@ def legend_is_below_the_axes(fig):
     ax = fig.axes[0]
     legend, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
     width, height = fig.bbox.width, fig.bbox.height
-    return legend.y1 <= box.y0 and legend.x0 >= 0 and legend.x1 <= width and legend.y0 >= 0 \
+    return (
+        legend.y1 <= box.y0
+        and legend.x0 >= 0
+        and legend.x1 <= width
+        and legend.y0 >= 0
         and height > 0
+    )
 
 
 def test_the_positional_call_still_works_and_its_title_is_kept():
@@ -33,40 +48,48 @@ def test_the_positional_call_still_works_and_its_title_is_kept():
     assert ax.get_title() == "tabular on CartPole-v1"
     raw, mean = ax.lines[0], ax.lines[1]
     np.testing.assert_allclose(raw.get_ydata(), [1, 2, 3, 4])
-    np.testing.assert_allclose(mean.get_ydata(), [1, 1.5, 2.5, 3.5])     # worked by hand
-    assert [raw.get_label(), mean.get_label()] == ["return of each episode",
-                                                   "mean of the last 2 episodes"]
+    np.testing.assert_allclose(mean.get_ydata(), [1, 1.5, 2.5, 3.5])  # worked by hand
+    assert [raw.get_label(), mean.get_label()] == [
+        "return of each episode",
+        "mean of the last 2 episodes",
+    ]
 
 
 def test_cartpole_curve_shows_its_maximum_and_solved_line_and_names_the_run():
-    fig = plot_learning_curve(np.arange(50.0), env="CartPole-v1", algo="dqn",
-                              variants=["double", "dueling"], seed=3)
+    fig = plot_learning_curve(
+        np.arange(50.0), env="CartPole-v1", algo="dqn", variants=["double", "dueling"], seed=3
+    )
     ax = fig.axes[0]
     assert horizontal_lines(ax) == {"maximum (500 steps)": 500.0, "solved (475)": 475.0}
     assert ax.get_title() == "dqn (double, dueling) on CartPole-v1, seed 3"
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert texts == ["return of each episode", "mean of the last 100 episodes",
-                     "maximum (500 steps)", "solved (475)"]
+    assert texts == [
+        "return of each episode",
+        "mean of the last 100 episodes",
+        "maximum (500 steps)",
+        "solved (475)",
+    ]
     assert legend_is_below_the_axes(fig)
 
 
-@pytest.mark.parametrize("env_id, y", [("Acrobot-v1", -100.0), ("MountainCar-v0", -110.0),
-                                       ("LunarLander-v3", 200.0)])
+@pytest.mark.parametrize(
+    "env_id, y", [("Acrobot-v1", -100.0), ("MountainCar-v0", -110.0), ("LunarLander-v3", 200.0)]
+)
 def test_known_solved_thresholds(env_id, y):
     assert [line[0] for line in reference_lines(env_id)] == [y]
     assert list(horizontal_lines(plot_learning_curve([0.0], env=env_id).axes[0]).values()) == [y]
 
 
 def test_other_envs_fall_back_to_their_gymnasium_threshold():
-    assert reference_lines("FrozenLake-v1") == [(0.7, "solved (0.7)")]      # its spec's 0.70
-    assert reference_lines("Pendulum-v1") == []                              # none known
+    assert reference_lines("FrozenLake-v1") == [(0.7, "solved (0.7)")]  # its spec's 0.70
+    assert reference_lines("Pendulum-v1") == []  # none known
 
 
 def test_robot_arm_reference_is_the_optimal_return_worked_by_hand():
     # From (0, 0) to (5, 5), up and right in turn: each step's reward is -distance left.
     cells = [(1, 0), (1, 1), (2, 1), (2, 2), (3, 2), (3, 3), (4, 3), (4, 4), (5, 4), (5, 5)]
-    by_hand = -sum(np.hypot(5 - x, 5 - y) for x, y in cells)                  # -32.387
-    (y, label), = reference_lines("qlearn/RobotArm-v0", RobotArmEnv(), gamma=0.9)
+    by_hand = -sum(np.hypot(5 - x, 5 - y) for x, y in cells)  # -32.387
+    ((y, label),) = reference_lines("qlearn/RobotArm-v0", RobotArmEnv(), gamma=0.9)
     assert y == pytest.approx(by_hand), (y, by_hand)
     ax = plot_learning_curve([-60.0, -40.0], reference=[(y, label)]).axes[0]
     assert horizontal_lines(ax) == {label: pytest.approx(by_hand)}
@@ -80,24 +103,40 @@ def test_a_number_as_reference_is_one_labelled_line():
 
 def test_runs_plot_has_a_title_labels_and_a_legend_below():
     rng = np.random.default_rng(0)
-    curves = {"lr=0.001 (2 seeds: 0, 1)": [rng.normal(size=30), rng.normal(size=25)],
-              "lr=0.002 (seed 0)": [rng.normal(size=30)]}
-    fig = plot_runs(curves, window=5, title="Learning curves: dqn on CartPole-v1",
-                    reference=[(500.0, "maximum (500 steps)")])
+    curves = {
+        "lr=0.001 (2 seeds: 0, 1)": [rng.normal(size=30), rng.normal(size=25)],
+        "lr=0.002 (seed 0)": [rng.normal(size=30)],
+    }
+    fig = plot_runs(
+        curves,
+        window=5,
+        title="Learning curves: dqn on CartPole-v1",
+        reference=[(500.0, "maximum (500 steps)")],
+    )
     ax = fig.axes[0]
     assert ax.get_title() == "Learning curves: dqn on CartPole-v1"
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert texts == ["lr=0.001 (2 seeds: 0, 1)", "range over seeds", "lr=0.002 (seed 0)",
-                     "maximum (500 steps)"]
-    np.testing.assert_allclose(ax.lines[1].get_ydata(),
-                               moving_mean(curves["lr=0.002 (seed 0)"][0], 5))
-    assert len(ax.lines[0].get_ydata()) == 25                  # seeds cut to the shortest
+    assert texts == [
+        "lr=0.001 (2 seeds: 0, 1)",
+        "range over seeds",
+        "lr=0.002 (seed 0)",
+        "maximum (500 steps)",
+    ]
+    np.testing.assert_allclose(
+        ax.lines[1].get_ydata(), moving_mean(curves["lr=0.002 (seed 0)"][0], 5)
+    )
+    assert len(ax.lines[0].get_ydata()) == 25  # seeds cut to the shortest
     assert legend_is_below_the_axes(fig)
 
 
 def config(**changes):
-    return {"algo": "dqn", "env": "CartPole-v1", "lr": "1e-3", "seed": 0, "double": False} \
-        | changes
+    return {
+        "algo": "dqn",
+        "env": "CartPole-v1",
+        "lr": "1e-3",
+        "seed": 0,
+        "double": False,
+    } | changes
 
 
 def test_describe_runs_groups_seeds_and_names_what_differs():
@@ -108,37 +147,46 @@ def test_describe_runs_groups_seeds_and_names_what_differs():
     assert labels == ["runs/a, runs/b (2 seeds: 0, 4)"] * 2
     _, title = describe_runs([config(), config(double=True)], ["d", "dd"])
     assert title == "Learning curves: dqn on CartPole-v1"
-    labels, title = describe_runs([config(), config(double=True), config(algo="tabular")],
-                                  ["d", "dd", "t"])
-    assert labels == ["dqn on CartPole-v1: d (seed 0)",
-                      "dqn (double) on CartPole-v1: dd (seed 0)",
-                      "tabular on CartPole-v1: t (seed 0)"]
+    labels, title = describe_runs(
+        [config(), config(double=True), config(algo="tabular")], ["d", "dd", "t"]
+    )
+    assert labels == [
+        "dqn on CartPole-v1: d (seed 0)",
+        "dqn (double) on CartPole-v1: dd (seed 0)",
+        "tabular on CartPole-v1: t (seed 0)",
+    ]
     assert title == "Learning curves: CartPole-v1"
 
 
 def test_binary_policy_map_has_a_two_colour_legend_not_a_colorbar():
     q = np.zeros((1, 1, 3, 2, 2))
-    q[0, 0, 0, 0] = [1.0, 0.0]                               # left
-    q[0, 0, 1, 1] = [0.0, 2.0]                               # right; the rest never updated
+    q[0, 0, 0, 0] = [1.0, 0.0]  # left
+    q[0, 0, 1, 1] = [0.0, 2.0]  # right; the rest never updated
     fig = plot_policy_heatmap(q, xaxis=2, yaxis=3)
     assert len(fig.axes) == 1, "a colorbar would be a second axes"
     ax = fig.axes[0]
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["left", "right",
-                                                                   "never updated"]
-    shown = np.ma.filled(ax.images[0].get_array().astype(float), np.nan)   # (theta_dot, theta)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "left",
+        "right",
+        "never updated",
+    ]
+    shown = np.ma.filled(ax.images[0].get_array().astype(float), np.nan)  # (theta_dot, theta)
     assert shown[0, 0] == 0 and shown[1, 1] == 1, shown
-    assert np.isnan(shown[0, 1]) and np.isnan(shown[1, 2]), shown          # left blank
+    assert np.isnan(shown[0, 1]) and np.isnan(shown[1, 2]), shown  # left blank
 
 
-@pytest.mark.parametrize("path, fragment", [("/etc/passwd/x.png", "/etc/passwd is a file"),
-                                            ("curves.jpg", "must end in .png")])
+@pytest.mark.parametrize(
+    "path, fragment",
+    [("/etc/passwd/x.png", "/etc/passwd is a file"), ("curves.jpg", "must end in .png")],
+)
 def test_unwritable_outputs_are_refused_before_any_work(path, fragment):
     with pytest.raises(ValueError, match=fragment):
         check_output_path(path, ".png", "--out")
 
 
-@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
-                    reason="root may write in a read-only folder")
+@pytest.mark.skipif(
+    not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root may write in a read-only folder"
+)
 def test_a_read_only_folder_is_refused(tmp_path):
     folder = tmp_path / "read_only"
     folder.mkdir()

@@ -27,17 +27,21 @@ def test_sum_tree_totals_and_prefix_search_match_brute_force(capacity):
 def test_sum_tree_leaves_are_the_capacity_rounded_up_to_a_power_of_two():
     for capacity, n in ((1, 1), (2, 2), (3, 4), (4, 4), (5, 8), (8, 8), (9, 16), (1000, 1024)):
         tree = SumTree(capacity)
-        assert (tree.n, tree.tree.shape, tree.depth) == (n, (2 * n,), n.bit_length() - 1), \
-            (capacity, tree.n, tree.tree.shape)
+        assert (tree.n, tree.tree.shape, tree.depth) == (n, (2 * n,), n.bit_length() - 1), (
+            capacity,
+            tree.n,
+            tree.tree.shape,
+        )
 
 
 def test_sum_tree_finds_integer_prefix_masses_too():
     tree = SumTree(4)
     tree.update(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]))
     u = [0, 1, 3, 6, 9]
-    assert tree.find(u).tolist() == [brute_force_find([1, 2, 3, 4], x) for x in u] == \
-        [0, 1, 2, 3, 3]
-    assert u == [0, 1, 3, 6, 9]                                  # the caller's list untouched
+    assert (
+        tree.find(u).tolist() == [brute_force_find([1, 2, 3, 4], x) for x in u] == [0, 1, 2, 3, 3]
+    )
+    assert u == [0, 1, 3, 6, 9]  # the caller's list untouched
 
 
 def test_sum_tree_single_set_matches_batched_update():
@@ -58,11 +62,12 @@ def test_sum_tree_updates_keep_every_inner_node_a_sum():
         idx = rng.integers(10, size=3)
         new = rng.uniform(0, 3, 3)
         tree.update(idx, new)
-        values[idx] = new                 # with duplicates the last write wins in both
+        values[idx] = new  # with duplicates the last write wins in both
         assert tree.total == pytest.approx(values.sum())
         inner = np.arange(1, tree.n)
-        np.testing.assert_allclose(tree.tree[inner],
-                                   tree.tree[2 * inner] + tree.tree[2 * inner + 1])
+        np.testing.assert_allclose(
+            tree.tree[inner], tree.tree[2 * inner] + tree.tree[2 * inner + 1]
+        )
 
 
 def filled(capacity=6, alpha=0.6, seed=0):
@@ -74,10 +79,10 @@ def filled(capacity=6, alpha=0.6, seed=0):
 
 def test_new_transitions_get_the_maximum_priority():
     buf = filled(4)
-    np.testing.assert_array_equal(buf.tree.values(np.arange(4)), 1.0)    # p = 1 at first
+    np.testing.assert_array_equal(buf.tree.values(np.arange(4)), 1.0)  # p = 1 at first
     assert buf.max_priority == 1.0
     buf.update_priorities(np.array([0, 1]), np.array([3.0, 0.5]))
-    i = buf.add([9], 1, 9.0, [10], False)           # overwrites slot 0
+    i = buf.add([9], 1, 9.0, [10], False)  # overwrites slot 0
     assert i == 0
     assert buf.tree.values([0])[0] == pytest.approx((3.0 + 1e-6) ** 0.6)
 
@@ -107,7 +112,7 @@ def test_importance_weights_equal_the_formula():
     w = (5 * prob[batch.indices]) ** -0.5
     np.testing.assert_allclose(batch.weights, w / w.max(), rtol=1e-5)
     assert batch.weights.max() == pytest.approx(1.0) and batch.weights.dtype == np.float32
-    default = buf.sample(16)                                   # beta defaults to 0.4
+    default = buf.sample(16)  # beta defaults to 0.4
     w = (5 * prob[default.indices]) ** -0.4
     np.testing.assert_allclose(default.weights, w / w.max(), rtol=1e-5)
 
@@ -136,8 +141,9 @@ def test_priorities_are_computed_in_float64_from_float32_td_errors():
     # zero error gets exactly eps (float32 would round 1e-6 to 9.99999997e-07).
     buf = filled(3, alpha=1.0)
     buf.update_priorities(np.array([0, 1]), np.array([0.0, -0.3], np.float32))
-    np.testing.assert_allclose(buf.tree.values([0, 1]),
-                               [1e-6, float(np.float32(0.3)) + 1e-6], rtol=1e-13, atol=0)
+    np.testing.assert_allclose(
+        buf.tree.values([0, 1]), [1e-6, float(np.float32(0.3)) + 1e-6], rtol=1e-13, atol=0
+    )
 
 
 def test_a_single_transition_can_be_sampled_and_an_empty_buffer_cannot():
@@ -175,21 +181,24 @@ def test_the_loss_uses_the_importance_weights_and_returns_the_td_errors():
     # loss is mean_i w_i huber(d_i); d_i = y_i - Q(s_i, a_i) with y_i from the target net.
     rng = np.random.default_rng(4)
     agent = DQNAgent(1, 2, DQNConfig(hidden=[8], prioritized=True, loss="huber"), rng)
-    for p in agent.target.params:               # a target net unlike the online one
+    for p in agent.target.params:  # a target net unlike the online one
         p += rng.normal(scale=1.0, size=p.shape).astype(p.dtype)
     buf = filled(6)
     buf.update_priorities(np.arange(6), np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0]))
     batch = buf.sample(8, beta=0.4)
     rows = np.arange(8)
     y = batch.reward + 0.99 * (1 - batch.terminated) * manual_q(
-        agent.target.params, batch.next_obs).max(axis=1)
+        agent.target.params, batch.next_obs
+    ).max(axis=1)
     d = y - manual_q(agent.online.params, batch.obs)[rows, batch.action]
-    huber = np.where(np.abs(d) <= 1, 0.5 * d ** 2, np.abs(d) - 0.5)
-    assert np.any(np.abs(d) > 1) and np.any(np.abs(d) <= 1), d     # both branches
+    huber = np.where(np.abs(d) <= 1, 0.5 * d**2, np.abs(d) - 0.5)
+    assert np.any(np.abs(d) > 1) and np.any(np.abs(d) <= 1), d  # both branches
     assert not np.allclose(batch.weights, 1.0)
     loss, td_errors = agent.update(batch)
-    assert loss == pytest.approx(np.mean(batch.weights * huber), rel=1e-5), \
-        (loss, np.mean(batch.weights * huber))
+    assert loss == pytest.approx(np.mean(batch.weights * huber), rel=1e-5), (
+        loss,
+        np.mean(batch.weights * huber),
+    )
     np.testing.assert_allclose(td_errors, d, rtol=1e-5, atol=1e-6)
 
 
@@ -200,7 +209,7 @@ def test_state_round_trip_restores_the_tree_and_max_priority():
     b.load_state({k: v.copy() for k, v in a.state().items()})
     np.testing.assert_array_equal(b.tree.tree, a.tree.tree)
     assert b.max_priority == a.max_priority == pytest.approx(7.5 + 1e-6)
-    b.add([9], 0, 9.0, [9], False)                      # a new transition: max priority
+    b.add([9], 0, 9.0, [9], False)  # a new transition: max priority
     assert b.tree.values([0])[0] == pytest.approx((7.5 + 1e-6) ** 0.7)
     np.testing.assert_array_equal(b.reward, [9.0, 1.0, 2.0, 3.0, 4.0])
 

@@ -28,20 +28,22 @@ def test_cartpole_recipe_is_the_defaults():
 
 @pytest.mark.parametrize("env_id", sorted(RECIPES))
 def test_env_id_alone_picks_its_recipe(env_id):
-    gym.spec(env_id)                                       # a real gymnasium id
+    gym.spec(env_id)  # a real gymnasium id
     config = experiment.resolve_config("dqn", None, {"env": env_id})
     defaults = DQNConfig()
     for f in dataclasses.fields(DQNConfig):
-        want = RECIPES[env_id].get(f.name, env_id if f.name == "env" else
-                                   getattr(defaults, f.name))
+        want = RECIPES[env_id].get(
+            f.name, env_id if f.name == "env" else getattr(defaults, f.name)
+        )
         assert getattr(config, f.name) == want, (env_id, f.name, getattr(config, f.name), want)
 
 
 def test_flags_and_a_config_file_override_the_recipe():
     recipe = RECIPES["Acrobot-v1"]
     assert recipe, "Acrobot-v1 has a recipe"
-    config = experiment.resolve_config("dqn", {"gamma": 0.9}, {"env": "Acrobot-v1",
-                                                               "lr": "1e-3", "steps": 500})
+    config = experiment.resolve_config(
+        "dqn", {"gamma": 0.9}, {"env": "Acrobot-v1", "lr": "1e-3", "steps": 500}
+    )
     assert (config.lr, config.steps, config.gamma) == ("1e-3", 500, 0.9)
     for name, value in recipe.items():
         if name not in ("lr", "steps", "gamma"):
@@ -54,11 +56,34 @@ def test_an_env_without_a_recipe_gets_the_defaults():
 
 def test_cli_run_folder_records_the_recipe_and_the_flag(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "qlearn", "train", "dqn", "--env", "MountainCar-v0", "--steps",
-         "300", "--learning-starts", "100", "--eval-episodes", "1", "--out", "run"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=300,
-        env={"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1",
-             "PATH": "/usr/bin:/bin"})
+        [
+            sys.executable,
+            "-m",
+            "qlearn",
+            "train",
+            "dqn",
+            "--env",
+            "MountainCar-v0",
+            "--steps",
+            "300",
+            "--learning-starts",
+            "100",
+            "--eval-episodes",
+            "1",
+            "--out",
+            "run",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={
+            "PYTHONPATH": str(ROOT),
+            "MPLBACKEND": "Agg",
+            "OPENBLAS_NUM_THREADS": "1",
+            "PATH": "/usr/bin:/bin",
+        },
+    )
     assert result.returncode == 0, result.stderr
     saved = json.loads((tmp_path / "run" / "config.json").read_text())
     for name, value in RECIPES["MountainCar-v0"].items():
@@ -68,22 +93,29 @@ def test_cli_run_folder_records_the_recipe_and_the_flag(tmp_path):
 
 
 def test_missing_box2d_is_one_line_naming_the_install_command():
-    code = ("import sys; sys.modules['Box2D'] = None\n"      # as if it were not installed
-            "from qlearn.envs import make\n"
-            "try:\n    make('LunarLander-v3')\n"
-            "except ValueError as e:\n    print(e)\n")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            timeout=120, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
-    assert result.stdout.strip() == ('LunarLander-v3 needs Box2D, an optional extra: '
-                                     'pip install -e ".[box2d]"'), (result.stdout, result.stderr)
+    code = (
+        "import sys; sys.modules['Box2D'] = None\n"  # as if it were not installed
+        "from qlearn.envs import make\n"
+        "try:\n    make('LunarLander-v3')\n"
+        "except ValueError as e:\n    print(e)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+    )
+    assert result.stdout.strip() == (
+        'LunarLander-v3 needs Box2D, an optional extra: pip install -e ".[box2d]"'
+    ), (result.stdout, result.stderr)
 
 
 @pytest.mark.skipif(not HAS_BOX2D, reason=NO_BOX2D)
 def test_lunar_lander_trains_with_its_recipe():
     env = make("LunarLander-v3")
     assert env.observation_space.shape == (8,) and env.action_space.n == 4
-    config = dataclasses.replace(default_config("LunarLander-v3"), steps=400,
-                                 learning_starts=100)
+    config = dataclasses.replace(default_config("LunarLander-v3"), steps=400, learning_starts=100)
     result = train(env, config, seed=0)
     assert result.env_steps == 400 and np.isfinite(result.losses).all()
     assert len(result.losses) > 0

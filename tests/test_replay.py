@@ -8,8 +8,13 @@ from qlearn.replay import ReplayBuffer
 
 def fill(buf, n, start=0):
     for t in range(start, start + n):
-        buf.add(obs=[t, -t], action=t % 3, reward=float(t), next_obs=[t + 1, -t - 1],
-                terminated=t % 5 == 4)
+        buf.add(
+            obs=[t, -t],
+            action=t % 3,
+            reward=float(t),
+            next_obs=[t + 1, -t - 1],
+            terminated=t % 5 == 4,
+        )
 
 
 def test_shapes_and_dtypes():
@@ -28,7 +33,7 @@ def test_shapes_and_dtypes():
 
 def test_wrap_around_overwrites_the_oldest():
     buf = ReplayBuffer(4, (2,), rng=np.random.default_rng(0))
-    fill(buf, 6)                                    # t = 0..5 into 4 slots
+    fill(buf, 6)  # t = 0..5 into 4 slots
     assert len(buf) == 4 and buf.pos == 2
     np.testing.assert_array_equal(buf.reward, [4.0, 5.0, 2.0, 3.0])
     fill(buf, 2, start=6)
@@ -57,6 +62,7 @@ def test_seeded_sampling_is_reproducible():
         buf = ReplayBuffer(50, (2,), rng=np.random.default_rng(seed))
         fill(buf, 50)
         return buf.sample(16).indices
+
     np.testing.assert_array_equal(draw(3), draw(3))
     assert not np.array_equal(draw(3), draw(4))
 
@@ -66,25 +72,40 @@ def test_state_round_trip_restores_every_column_and_counter():
     # array of state() and every later draw must be the original's.
     a = ReplayBuffer(5, (2,), rng=np.random.default_rng(0), store_discount=True)
     for t in range(7):
-        a.add(obs=[t, -t], action=t % 3 + 1, reward=t + 0.5, next_obs=[t + 1, 2 * t],
-              terminated=t % 2 == 0, discount=0.9 ** (t % 3 + 1))
+        a.add(
+            obs=[t, -t],
+            action=t % 3 + 1,
+            reward=t + 0.5,
+            next_obs=[t + 1, 2 * t],
+            terminated=t % 2 == 0,
+            discount=0.9 ** (t % 3 + 1),
+        )
     b = ReplayBuffer(5, (2,), rng=np.random.default_rng(0), store_discount=True)
     b.load_state({k: v.copy() for k, v in a.state().items()})
-    assert sorted(a.state()) == ["action", "discount", "next_obs", "obs", "pos", "reward",
-                                 "size", "terminated"]
+    assert sorted(a.state()) == [
+        "action",
+        "discount",
+        "next_obs",
+        "obs",
+        "pos",
+        "reward",
+        "size",
+        "terminated",
+    ]
     for name, value in a.state().items():
         assert np.any(value != 0), f"{name} is all zeros: the round trip would prove nothing"
         np.testing.assert_array_equal(b.state()[name], value, err_msg=name)
     assert (b.pos, b.size) == (a.pos, a.size) == (2, 5)
     for x, y in zip(a.sample(6), b.sample(6)):
         np.testing.assert_array_equal(x, y)
-    b.add([9, 9], 0, 9.0, [9, 9], False, discount=0.5)          # continues at the same slot
+    b.add([9, 9], 0, 9.0, [9, 9], False, discount=0.5)  # continues at the same slot
     assert b.reward[2] == 9.0
 
 
 def test_obs_dtype_applies_to_obs_and_next_obs_and_discounts_are_float32():
-    buf = ReplayBuffer(3, (2,), rng=np.random.default_rng(0), obs_dtype=np.uint8,
-                       store_discount=True)
+    buf = ReplayBuffer(
+        3, (2,), rng=np.random.default_rng(0), obs_dtype=np.uint8, store_discount=True
+    )
     buf.add([200, 3], 1, 0.5, [255, 4], False, discount=0.99)
     assert buf.obs.dtype == buf.next_obs.dtype == np.uint8
     assert buf.discount.dtype == np.float32

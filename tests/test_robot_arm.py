@@ -14,29 +14,29 @@ from qlearn.envs import RobotArmEnv
 def test_actions_move_as_documented_and_walls_block():
     env = RobotArmEnv(width=3, height=3, target=(2, 2), start=(0, 0))
     env.reset(seed=0)
-    moves = {0: [0, 1], 1: [1, 1], 2: [1, 0], 3: [0, 0]}        # up, right, down, left
+    moves = {0: [0, 1], 1: [1, 1], 2: [1, 0], 3: [0, 0]}  # up, right, down, left
     for action, expected in moves.items():
         obs, *_ = env.step(action)
         np.testing.assert_array_equal(obs, expected)
-    obs, *_ = env.step(3)                                      # into the left wall
+    obs, *_ = env.step(3)  # into the left wall
     np.testing.assert_array_equal(obs, [0, 0])
-    obs, *_ = env.step(2)                                      # into the bottom wall
+    obs, *_ = env.step(2)  # into the bottom wall
     np.testing.assert_array_equal(obs, [0, 0])
 
 
 def test_reward_is_minus_distance_and_target_terminates():
     env = RobotArmEnv(width=3, height=3, target=(2, 2), start=(0, 2))
     env.reset(seed=0)
-    obs, reward, terminated, truncated, _ = env.step(1)          # to (1, 2)
+    obs, reward, terminated, truncated, _ = env.step(1)  # to (1, 2)
     assert reward == pytest.approx(-1.0) and not terminated and not truncated
-    obs, reward, terminated, truncated, _ = env.step(1)          # to (2, 2) = target
+    obs, reward, terminated, truncated, _ = env.step(1)  # to (2, 2) = target
     assert reward == 0.0 and terminated and not truncated
 
 
 def test_time_limit_truncates_and_does_not_terminate():
     env = RobotArmEnv(width=4, height=4, target=(3, 3), start=(0, 0), max_steps=5)
     env.reset(seed=0)
-    flags = [env.step(3)[2:4] for _ in range(5)]                 # bump the wall 5 times
+    flags = [env.step(3)[2:4] for _ in range(5)]  # bump the wall 5 times
     assert flags[:4] == [(False, False)] * 4
     assert flags[4] == (False, True)
 
@@ -47,11 +47,11 @@ def test_reset_restarts_the_time_limit():
     env = RobotArmEnv(width=4, height=4, target=(3, 3), start=(0, 0), max_steps=3)
     for episode in range(3):
         env.reset(seed=episode)
-        flags = [env.step(3)[3] for _ in range(3)]             # bump the left wall
+        flags = [env.step(3)[3] for _ in range(3)]  # bump the left wall
         assert flags == [False, False, True], (episode, flags)
     env.reset()
     env.step(1)
-    env.reset()                                                # reset mid-episode too
+    env.reset()  # reset mid-episode too
     assert [env.step(3)[3] for _ in range(3)] == [False, False, True]
 
 
@@ -107,13 +107,14 @@ def test_model_matches_step():
 @pytest.mark.parametrize("render_mode", [None, "ansi", "rgb_array"])
 def test_passes_gymnasium_env_checker(render_mode):
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)   # "no spec" note for a bare instance
+        warnings.simplefilter("ignore", UserWarning)  # "no spec" note for a bare instance
         check_env(RobotArmEnv(start=None, render_mode=render_mode))
 
 
 def test_registered_with_gymnasium_make():
-    env = gymnasium.make("qlearn/RobotArm-v0", width=5, height=4, target=(4, 3),
-                         render_mode="rgb_array")
+    env = gymnasium.make(
+        "qlearn/RobotArm-v0", width=5, height=4, target=(4, 3), render_mode="rgb_array"
+    )
     check_env(env.unwrapped)
     obs, _ = env.reset(seed=0)
     assert env.observation_space == gymnasium.spaces.MultiDiscrete([5, 4])
@@ -126,24 +127,36 @@ def test_ansi_render_draws_arm_and_target():
     assert env.render() == ". . T\nA . ."
 
 
-@pytest.mark.parametrize("kwargs, fragment", [
-    ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid"),
-    ({"target": (-1, 3)}, "target=(-1, 3) is off"),
-    ({"width": 0}, "width=0 must be a positive integer"),
-    ({"start": (5, 5)}, "start=(5, 5) is the target"),
-    ({"width": 1, "height": 1, "target": (0, 0)}, "no room"),
-    ({"render_mode": "human"}, "render_mode='human'"),
-    ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid; x must be in [0, 9] and y in "
-                          "[0, 9]$"),
-    ({"width": 4, "height": 3, "target": (0, 3)}, "target=(0, 3) is off the 4x3 grid; x must "
-                                                  "be in [0, 3] and y in [0, 2]$"),
-    ({"start": (1.5, 2)}, "^start=(1.5, 2) must be a pair of integers (x, y)$"),
-    ({"start": (1, 2, 3)}, "^start=(1, 2, 3) must be a pair of integers"),
-    ({"start": (5, 5)}, "^start=(5, 5) is the target; the arm must start somewhere else$"),
-])
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid"),
+        ({"target": (-1, 3)}, "target=(-1, 3) is off"),
+        ({"width": 0}, "width=0 must be a positive integer"),
+        ({"start": (5, 5)}, "start=(5, 5) is the target"),
+        ({"width": 1, "height": 1, "target": (0, 0)}, "no room"),
+        ({"render_mode": "human"}, "render_mode='human'"),
+        (
+            {"target": (10, 0)},
+            "target=(10, 0) is off the 10x10 grid; x must be in [0, 9] and y in [0, 9]$",
+        ),
+        (
+            {"width": 4, "height": 3, "target": (0, 3)},
+            "target=(0, 3) is off the 4x3 grid; x must be in [0, 3] and y in [0, 2]$",
+        ),
+        ({"start": (1.5, 2)}, "^start=(1.5, 2) must be a pair of integers (x, y)$"),
+        ({"start": (1, 2, 3)}, "^start=(1, 2, 3) must be a pair of integers"),
+        ({"start": (5, 5)}, "^start=(5, 5) is the target; the arm must start somewhere else$"),
+    ],
+)
 def test_bad_arguments_name_the_value(kwargs, fragment):
-    pattern = fragment.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[") \
-        .replace("]", r"\]").replace(".", r"\.")
+    pattern = (
+        fragment.replace("(", r"\(")
+        .replace(")", r"\)")
+        .replace("[", r"\[")
+        .replace("]", r"\]")
+        .replace(".", r"\.")
+    )
     with pytest.raises(ValueError, match=pattern):
         RobotArmEnv(**kwargs)
 
@@ -159,8 +172,11 @@ def test_a_bad_start_in_reset_options_is_named_as_the_start():
 def test_bad_action_names_valid_actions():
     env = RobotArmEnv()
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"^action=4; valid actions are 0 \(up\), 1 \(right\), "
-                                         r"2 \(down\), 3 \(left\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^action=4; valid actions are 0 \(up\), 1 \(right\), "
+        r"2 \(down\), 3 \(left\)$",
+    ):
         env.step(4)
 
 
@@ -173,11 +189,11 @@ def test_rgb_render_paints_the_documented_picture():
     expected = np.full((72, 72, 3), 245, np.uint8)
     expected[::24, :] = 200
     expected[:, ::24] = 200
-    expected[24 + 2:48 - 2, 48 + 2:72 - 2] = (60, 170, 75)        # target: image row 1
-    expected[48 + 6:72 - 6, 0 + 6:24 - 6] = (215, 50, 40)         # arm: image row 2
+    expected[24 + 2 : 48 - 2, 48 + 2 : 72 - 2] = (60, 170, 75)  # target: image row 1
+    expected[48 + 6 : 72 - 6, 0 + 6 : 24 - 6] = (215, 50, 40)  # arm: image row 2
     image = env.render()
     assert image.dtype == np.uint8
     np.testing.assert_array_equal(image, expected)
-    env.step(0)                                                     # up to (0, 1)
+    env.step(0)  # up to (0, 1)
     moved = env.render()
     np.testing.assert_array_equal(moved[30:42, 6:18], np.full((12, 12, 3), (215, 50, 40)))

@@ -22,14 +22,18 @@ def stop_after(k):
     def stop():
         polls.append(None)
         return len(polls) == k
+
     return stop
 
 
 def assert_same_arrays(mine, reference, what):
     assert sorted(mine) == sorted(reference), f"{what}: {sorted(mine)} vs {sorted(reference)}"
     for name in reference:
-        np.testing.assert_array_equal(np.asarray(mine[name]), np.asarray(reference[name]),
-                                      err_msg=f"{what}: {name} (resumed vs uncut)")
+        np.testing.assert_array_equal(
+            np.asarray(mine[name]),
+            np.asarray(reference[name]),
+            err_msg=f"{what}: {name} (resumed vs uncut)",
+        )
 
 
 def assert_same_snapshot(mine, reference):
@@ -38,10 +42,20 @@ def assert_same_snapshot(mine, reference):
 
 
 # -- DQN --------------------------------------------------------------------------------------
-DQN_SETTINGS = dict(steps=400, learning_starts=100, train_every=25, gradient_steps=4,
-                    batch_size=16, n_step=5, hidden=[16], target_update_every=50,
-                    buffer_size=1000, epsilon="linear(1.0, 0.1, 300)", eval_episodes=1)
-CUT, LATER = 237, 331          # a mid-episode step after learning started, and a later one
+DQN_SETTINGS = dict(
+    steps=400,
+    learning_starts=100,
+    train_every=25,
+    gradient_steps=4,
+    batch_size=16,
+    n_step=5,
+    hidden=[16],
+    target_update_every=50,
+    buffer_size=1000,
+    epsilon="linear(1.0, 0.1, 300)",
+    eval_episodes=1,
+)
+CUT, LATER = 237, 331  # a mid-episode step after learning started, and a later one
 
 
 def cartpole():
@@ -49,9 +63,16 @@ def cartpole():
 
 
 def dqn_final_arrays(result):
-    return (result.agent.state() | {f"buffer.{k}": v for k, v in result.buffer.state().items()}
-            | {"returns": np.array(result.returns), "lengths": np.array(result.lengths),
-               "losses": np.array(result.losses), "env_steps": np.array(result.env_steps)})
+    return (
+        result.agent.state()
+        | {f"buffer.{k}": v for k, v in result.buffer.state().items()}
+        | {
+            "returns": np.array(result.returns),
+            "lengths": np.array(result.lengths),
+            "losses": np.array(result.losses),
+            "env_steps": np.array(result.env_steps),
+        }
+    )
 
 
 @pytest.mark.parametrize("prioritized", [False, True], ids=["uniform", "prioritized"])
@@ -70,8 +91,9 @@ def test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly(prioritized):
     if prioritized:
         assert float(arrays["buffer.max_priority"]) > 1.0, "max_priority still at its start"
 
-    resumed_later = dqn.train(cartpole(), config, seed=3, resume=cut.snapshot,
-                              stop=stop_after(LATER - CUT)).snapshot
+    resumed_later = dqn.train(
+        cartpole(), config, seed=3, resume=cut.snapshot, stop=stop_after(LATER - CUT)
+    ).snapshot
     assert_same_snapshot(resumed_later, uncut_later)
     resumed = dqn.train(cartpole(), config, seed=3, resume=resumed_later)
     assert resumed.snapshot is None and resumed.env_steps == config.steps
@@ -79,9 +101,13 @@ def test_dqn_cut_mid_episode_with_n_step_pending_resumes_exactly(prioritized):
 
 
 # -- tabular ------------------------------------------------------------------------------------
-TABULAR_SETTINGS = dict(env_kwargs={"width": 5, "height": 4, "target": [4, 3],
-                                    "start": None, "max_steps": 25},
-                        episodes=30, alpha="log(0.1, 5)", epsilon="log(0.05, 5)", gamma=0.9)
+TABULAR_SETTINGS = dict(
+    env_kwargs={"width": 5, "height": 4, "target": [4, 3], "start": None, "max_steps": 25},
+    episodes=30,
+    alpha="log(0.1, 5)",
+    epsilon="log(0.05, 5)",
+    gamma=0.9,
+)
 
 
 def robot_arm():
@@ -89,8 +115,13 @@ def robot_arm():
 
 
 def tabular_final_arrays(result):
-    return {"q": result.q, "visits": result.visits, "returns": np.array(result.returns),
-            "lengths": np.array(result.lengths), "env_steps": np.array(result.env_steps)}
+    return {
+        "q": result.q,
+        "visits": result.visits,
+        "returns": np.array(result.returns),
+        "lengths": np.array(result.lengths),
+        "env_steps": np.array(result.env_steps),
+    }
 
 
 @pytest.mark.parametrize("cut", [3, 151], ids=["first episode", "later episode"])
@@ -105,20 +136,24 @@ def test_tabular_cut_mid_episode_resumes_exactly(cut):
     arrays, meta = first.snapshot
     assert meta["env_steps"] == cut and len(arrays["episode_actions"]) > 0
     assert (len(arrays["returns"]) == 0) == (cut == 3)
-    resumed_later = tabular.train(robot_arm(), config, seed=5, resume=first.snapshot,
-                                  stop=stop_after(later - cut)).snapshot
+    resumed_later = tabular.train(
+        robot_arm(), config, seed=5, resume=first.snapshot, stop=stop_after(later - cut)
+    ).snapshot
     assert_same_snapshot(resumed_later, uncut_later)
     resumed = tabular.train(robot_arm(), config, seed=5, resume=resumed_later)
-    assert_same_arrays(tabular_final_arrays(resumed), tabular_final_arrays(uncut),
-                       "final result")
+    assert_same_arrays(tabular_final_arrays(resumed), tabular_final_arrays(uncut), "final result")
 
 
 # -- the hooks ----------------------------------------------------------------------------------
 def test_stop_and_callback_are_called_once_per_env_step():
     polls, seen = [], []
-    result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
-                           stop=lambda: polls.append(None) or False,
-                           callback=lambda step, q: seen.append(step))
+    result = tabular.train(
+        robot_arm(),
+        tabular.TabularConfig(**TABULAR_SETTINGS),
+        seed=0,
+        stop=lambda: polls.append(None) or False,
+        callback=lambda step, q: seen.append(step),
+    )
     assert result.env_steps == sum(result.lengths) and result.snapshot is None
     assert len(polls) == result.env_steps
     assert seen == list(range(1, result.env_steps + 1))
@@ -126,8 +161,9 @@ def test_stop_and_callback_are_called_once_per_env_step():
 
 def test_progress_reports_every_episode_end():
     infos = []
-    result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=1,
-                           progress=infos.append)
+    result = tabular.train(
+        robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=1, progress=infos.append
+    )
     assert [i["episode"] for i in infos] == list(range(1, 31))
     assert [i["return"] for i in infos] == result.returns
     assert [i["length"] for i in infos] == result.lengths
@@ -141,10 +177,16 @@ def test_snapshots_keep_the_history_dtypes_even_when_empty():
     # episode no action of the next one has been taken.
     config = tabular.TabularConfig(**TABULAR_SETTINGS)
     first_length = tabular.train(robot_arm(), config, seed=0).lengths[0]
-    dtypes = {"returns": np.float64, "lengths": np.int64, "losses": np.float64,
-              "episode_actions": np.int64}
-    for k, empty in ((1, ("returns", "lengths", "losses")),
-                     (first_length, ("losses", "episode_actions"))):
+    dtypes = {
+        "returns": np.float64,
+        "lengths": np.int64,
+        "losses": np.float64,
+        "episode_actions": np.int64,
+    }
+    for k, empty in (
+        (1, ("returns", "lengths", "losses")),
+        (first_length, ("losses", "episode_actions")),
+    ):
         arrays, _ = tabular.train(robot_arm(), config, seed=0, stop=stop_after(k)).snapshot
         assert {name: arrays[name].dtype for name in dtypes} == dtypes, (k, arrays)
         assert all(arrays[name].size == 0 for name in empty), (k, arrays)
@@ -160,8 +202,9 @@ def test_a_resumed_run_cut_again_in_the_same_episode_keeps_its_actions():
 
 
 def test_the_snapshot_is_a_copy_not_a_view_of_the_live_arrays():
-    result = tabular.train(robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0,
-                           stop=stop_after(60))
+    result = tabular.train(
+        robot_arm(), tabular.TabularConfig(**TABULAR_SETTINGS), seed=0, stop=stop_after(60)
+    )
     arrays, _ = result.snapshot
     np.testing.assert_array_equal(arrays["q"], result.q)
     result.q[...] = 123.0
@@ -170,8 +213,9 @@ def test_the_snapshot_is_a_copy_not_a_view_of_the_live_arrays():
 
 def test_snapshot_holds_history_step_count_and_the_episode_so_far():
     env = robot_arm()
-    result = tabular.train(env, tabular.TabularConfig(**TABULAR_SETTINGS), seed=2,
-                           stop=stop_after(80))
+    result = tabular.train(
+        env, tabular.TabularConfig(**TABULAR_SETTINGS), seed=2, stop=stop_after(80)
+    )
     arrays, meta = result.snapshot
     np.testing.assert_array_equal(arrays["returns"], result.returns)
     np.testing.assert_array_equal(arrays["lengths"], result.lengths)
@@ -204,8 +248,11 @@ def test_arrays_of_and_load_arrays_round_trip_arrays_and_objects():
 
 
 def test_load_arrays_refuses_a_missing_or_misshapen_array():
-    with pytest.raises(ValueError, match=r"saved q does not fit: it has shape \(2, 3\), "
-                                         r"needs \(3, 3\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"saved q does not fit: it has shape \(2, 3\), "
+        r"needs \(3, 3\)",
+    ):
         load_arrays({"q": np.zeros((3, 3))}, {"q": np.zeros((2, 3))})
     with pytest.raises(ValueError, match=r"saved q does not fit: it has shape None"):
         load_arrays({"q": np.zeros((3, 3))}, {"visits": np.zeros((3, 3))})
@@ -217,13 +264,16 @@ def test_a_non_finite_loss_raises_with_the_step_and_keeps_the_run(bad):
     run.record(0, 1.0)
     run.record(1, 1.0)
     run.record_loss(0.5)
-    with pytest.raises(TrainingDiverged, match=f"the loss became {bad} at env step 2 "
-                                               r"\(gradient step 2\); hint") as e:
+    with pytest.raises(
+        TrainingDiverged,
+        match=f"the loss became {bad} at env step 2 "
+        r"\(gradient step 2\); hint",
+    ) as e:
         run.record_loss(bad, "; hint")
     assert e.value.result is run and run.losses == [0.5]
     with pytest.raises(TrainingDiverged, match=r"became nan at env step 2 \(gradient step 2\)$"):
-        run.record_loss(float("nan"))                        # no hint: nothing appended
-    run.check_finite(1e300)                     # large but finite is fine
+        run.record_loss(float("nan"))  # no hint: nothing appended
+    run.check_finite(1e300)  # large but finite is fine
     with pytest.raises(TrainingDiverged, match="^the TD error became nan at env step 2$"):
         run.check_finite(float("nan"), what="TD error")
 

@@ -5,12 +5,20 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from qlearn.envs import RobotArmEnv, make
 from qlearn.dynamic_programming import value_iteration
-from qlearn.rollout import evaluate, rollout
+from qlearn.envs import RobotArmEnv, make
 from qlearn.plots import moving_mean
-from qlearn.tabular import (TabularConfig, default_config, epsilon_greedy, greedy_action,
-                            greedy_policy, q_table_shape, state_index, train)
+from qlearn.rollout import evaluate, rollout
+from qlearn.tabular import (
+    TabularConfig,
+    default_config,
+    epsilon_greedy,
+    greedy_action,
+    greedy_policy,
+    q_table_shape,
+    state_index,
+    train,
+)
 
 
 def discounted_return_from(env, policy, start, gamma):
@@ -35,7 +43,7 @@ def test_value_iteration_hand_worked_2x2():
     assert q[0, 0, 0] == pytest.approx(-1.0)
     assert q[0, 0, 1] == pytest.approx(-1.0)
     assert q[0, 0, 3] == pytest.approx(-np.sqrt(2) - 0.5)
-    assert q[0, 0].max() == pytest.approx(-1.0)                    # V*(0, 0)
+    assert q[0, 0].max() == pytest.approx(-1.0)  # V*(0, 0)
 
 
 def test_value_iteration_satisfies_bellman_optimality_equation():
@@ -47,7 +55,7 @@ def test_value_iteration_satisfies_bellman_optimality_equation():
 
 
 def test_greedy_policy_is_optimal_from_every_start_state():
-    env = RobotArmEnv(start=None)                                  # 10x10, random starts
+    env = RobotArmEnv(start=None)  # 10x10, random starts
     gamma = 0.9
     q_star = value_iteration(env, gamma)
     result = train(env, episodes=2000, alpha=0.5, gamma=gamma, epsilon=0.3, seed=0)
@@ -56,8 +64,9 @@ def test_greedy_policy_is_optimal_from_every_start_state():
         if (x, y) == (5, 5):
             continue
         mine = discounted_return_from(env, policy, (x, y), gamma)
-        assert mine == pytest.approx(q_star[x, y].max(), abs=1e-9), \
+        assert mine == pytest.approx(q_star[x, y].max(), abs=1e-9), (
             f"start {(x, y)}: greedy return {mine:.6f} vs V* {q_star[x, y].max():.6f}"
+        )
 
 
 def test_q_converges_to_q_star_on_visited_state_actions():
@@ -120,11 +129,20 @@ def test_an_exploding_td_error_stops_with_the_step_and_a_hint():
             obs, reward, terminated, truncated, info = super().step(action)
             return obs, reward * 1e308, terminated, truncated, info
 
-    with pytest.raises(TrainingDiverged, match=r"^the TD error became -?inf at env step \d+; "
-                                               r"rewards this large need gamma < 1 or a "
-                                               r"smaller alpha$"):
-        train(Huge(width=5, height=1, target=(4, 0)), episodes=5, alpha=1.0, gamma=1.0,
-              epsilon=0.5, seed=0)
+    with pytest.raises(
+        TrainingDiverged,
+        match=r"^the TD error became -?inf at env step \d+; "
+        r"rewards this large need gamma < 1 or a "
+        r"smaller alpha$",
+    ):
+        train(
+            Huge(width=5, height=1, target=(4, 0)),
+            episodes=5,
+            alpha=1.0,
+            gamma=1.0,
+            epsilon=0.5,
+            seed=0,
+        )
 
 
 def test_schedules_are_checked_over_the_episodes_that_will_run():
@@ -138,12 +156,13 @@ def test_schedules_are_checked_over_the_episodes_that_will_run():
 def test_schedules_are_called_with_the_episode_index():
     seen = []
     env = RobotArmEnv(width=3, height=1, target=(2, 0))
-    r = train(env, episodes=4, alpha=0.5, gamma=0.9, epsilon=lambda ep: seen.append(ep) or 0.1,
-              seed=0)
+    r = train(
+        env, episodes=4, alpha=0.5, gamma=0.9, epsilon=lambda ep: seen.append(ep) or 0.1, seed=0
+    )
     # Once per step, with the index of the episode that step is in (earlier calls: the
     # up-front range check).
     expected = np.repeat(np.arange(4), r.lengths).tolist()
-    assert seen[-r.env_steps:] == expected, (seen[-r.env_steps:], expected)
+    assert seen[-r.env_steps :] == expected, (seen[-r.env_steps :], expected)
 
 
 def test_terminal_penalty_applies_to_terminated_steps_only():
@@ -165,7 +184,7 @@ def test_greedy_action_breaks_ties_at_random():
     picks = [greedy_action(np.zeros(4), rng) for _ in range(400)]
     assert set(picks) == {0, 1, 2, 3}
     picks = [greedy_action(np.array([0.0, 2.0, -1.0, 2.0]), rng) for _ in range(200)]
-    assert set(picks) == {1, 3}                                  # a two-way tie
+    assert set(picks) == {1, 3}  # a two-way tie
     before = rng.bit_generator.state
     assert greedy_action(np.array([0.0, 1.0, 1.0 - 1e-9]), rng) == 1
     assert rng.bit_generator.state == before, "a unique maximum must not draw from rng"
@@ -174,15 +193,19 @@ def test_greedy_action_breaks_ties_at_random():
 class Spaces:
     """Just the two spaces q_table_shape looks at."""
 
-    def __init__(self, observation_space, action_space=spaces.Discrete(3)):
-        self.observation_space, self.action_space = observation_space, action_space
+    def __init__(self, observation_space, action_space=None):
+        self.observation_space = observation_space
+        self.action_space = spaces.Discrete(3) if action_space is None else action_space
 
 
-@pytest.mark.parametrize("obs_space, shape", [
-    (spaces.Discrete(5), (5, 3)),
-    (spaces.MultiDiscrete([4, 2]), (4, 2, 3)),
-    (spaces.Tuple((spaces.Discrete(2), spaces.Discrete(6))), (2, 6, 3)),
-])
+@pytest.mark.parametrize(
+    "obs_space, shape",
+    [
+        (spaces.Discrete(5), (5, 3)),
+        (spaces.MultiDiscrete([4, 2]), (4, 2, 3)),
+        (spaces.Tuple((spaces.Discrete(2), spaces.Discrete(6))), (2, 6, 3)),
+    ],
+)
 def test_q_table_shape_is_states_per_axis_then_actions(obs_space, shape):
     assert q_table_shape(Spaces(obs_space)) == shape
 
@@ -190,25 +213,44 @@ def test_q_table_shape_is_states_per_axis_then_actions(obs_space, shape):
 def test_a_table_of_exactly_the_memory_limit_is_allowed():
     # 8192 x 2048 x 4 entries x 16 bytes (Q float64 + visits int64) = 2^30 bytes: the limit
     from qlearn.tabular import MAX_TABLE_BYTES
-    assert MAX_TABLE_BYTES == 2 ** 30
-    assert q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))) == \
-        (8192, 2048, 4)
+
+    assert MAX_TABLE_BYTES == 2**30
+    assert q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))) == (
+        8192,
+        2048,
+        4,
+    )
     with pytest.raises(ValueError, match="would need 1.3 GB"):
         q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(5)))
 
 
-@pytest.mark.parametrize("obs_space, action_space, fragment", [
-    (spaces.Discrete(5), spaces.Box(-1, 1, (2,)),
-     r"^tabular Q-learning needs a Discrete action space; got Box"),
-    (spaces.Discrete(5, start=1), spaces.Discrete(2), "starting at 0"),
-    (spaces.MultiDiscrete([3, 3], start=[1, 0]), spaces.Discrete(2), "starting at 0"),
-    (spaces.Tuple((spaces.Discrete(2), spaces.Box(0, 1, (1,)))), spaces.Discrete(2),
-     r"Wrap a Box observation with qlearn.envs.DiscretizeObservation \(--bins\)$"),
-    (spaces.MultiDiscrete([1000, 1000, 1000]), spaces.Discrete(2),
-     r"would need 32.0 GB of memory; use fewer bins"),
-    (spaces.MultiDiscrete([10 ** 7] * 3), spaces.Discrete(2),      # past int64: no overflow
-     r"would need 32000000000000.0 GB"),
-])
+@pytest.mark.parametrize(
+    "obs_space, action_space, fragment",
+    [
+        (
+            spaces.Discrete(5),
+            spaces.Box(-1, 1, (2,)),
+            r"^tabular Q-learning needs a Discrete action space; got Box",
+        ),
+        (spaces.Discrete(5, start=1), spaces.Discrete(2), "starting at 0"),
+        (spaces.MultiDiscrete([3, 3], start=[1, 0]), spaces.Discrete(2), "starting at 0"),
+        (
+            spaces.Tuple((spaces.Discrete(2), spaces.Box(0, 1, (1,)))),
+            spaces.Discrete(2),
+            r"Wrap a Box observation with qlearn.envs.DiscretizeObservation \(--bins\)$",
+        ),
+        (
+            spaces.MultiDiscrete([1000, 1000, 1000]),
+            spaces.Discrete(2),
+            r"would need 32.0 GB of memory; use fewer bins",
+        ),
+        (
+            spaces.MultiDiscrete([10**7] * 3),
+            spaces.Discrete(2),  # past int64: no overflow
+            r"would need 32000000000000.0 GB",
+        ),
+    ],
+)
 def test_q_table_shape_refuses_what_a_table_cannot_index(obs_space, action_space, fragment):
     with pytest.raises(ValueError, match=fragment):
         q_table_shape(Spaces(obs_space, action_space))
@@ -216,19 +258,26 @@ def test_q_table_shape_refuses_what_a_table_cannot_index(obs_space, action_space
 
 def test_state_index_of_every_observation_kind():
     assert state_index(3) == (3,) and state_index(np.int64(2)) == (2,)
-    assert state_index(np.array(4)) == (4,)                        # a 0-d array
+    assert state_index(np.array(4)) == (4,)  # a 0-d array
     assert state_index((1, 2)) == (1, 2) and state_index(np.array([5, 0, 1])) == (5, 0, 1)
     assert all(type(i) is int for i in state_index(np.array([5, 0])))
 
 
 def test_default_config_is_the_recipe_for_cartpole_and_the_defaults_elsewhere():
     config = default_config("CartPole-v1")
-    assert (config.env, config.episodes, config.gamma, config.bins) == \
-        ("CartPole-v1", 400, 1.0, [1, 1, 6, 3])
+    assert (config.env, config.episodes, config.gamma, config.bins) == (
+        "CartPole-v1",
+        400,
+        1.0,
+        [1, 1, 6, 3],
+    )
     assert (config.alpha, config.epsilon) == ("log(0.1, 25)", "log(0.01, 25)")
     arm = default_config("qlearn/RobotArm-v0")
-    assert arm.env == "qlearn/RobotArm-v0" and (arm.episodes, arm.alpha, arm.bins) == \
-        (500, "0.5", [])
+    assert arm.env == "qlearn/RobotArm-v0" and (arm.episodes, arm.alpha, arm.bins) == (
+        500,
+        "0.5",
+        [],
+    )
 
 
 def test_epsilon_greedy_explores_at_rate_epsilon():
@@ -246,19 +295,24 @@ def test_evaluate_runs_the_policy_it_is_given():
     np.testing.assert_array_equal(evaluate(lambda obs: 1, env, 3, seed=0), [-1.0] * 3)
     np.testing.assert_array_equal(evaluate(lambda obs: 3, env, 2, seed=0), [-10.0] * 2)
     # From x=1 "right" is one step to the target.
-    np.testing.assert_array_equal(evaluate(greedy_policy(value_iteration(env, 0.9)), env, 2,
-                                           seed=0), [-1.0] * 2)
+    np.testing.assert_array_equal(
+        evaluate(greedy_policy(value_iteration(env, 0.9)), env, 2, seed=0), [-1.0] * 2
+    )
 
 
 def test_rollout_returns_the_undiscounted_return_and_length_and_shows_every_step():
     env = RobotArmEnv(width=4, height=1, target=(3, 0), start=(0, 0), max_steps=10)
     steps = []
-    ret, length = rollout(lambda obs: 1, env, seed=0,
-                          on_step=lambda t, obs, a, r: steps.append((t, int(obs[0]), a, r)))
+    ret, length = rollout(
+        lambda obs: 1,
+        env,
+        seed=0,
+        on_step=lambda t, obs, a, r: steps.append((t, int(obs[0]), a, r)),
+    )
     # right x3: distances 2, 1, 0 after each step
     assert (ret, length) == (-3.0, 3)
     assert steps == [(0, 0, 1, -2.0), (1, 1, 1, -1.0), (2, 2, 1, 0.0)]
-    assert rollout(lambda obs: 3, env, seed=0) == (-30.0, 10)       # truncated at 10 steps
+    assert rollout(lambda obs: 3, env, seed=0) == (-30.0, 10)  # truncated at 10 steps
 
 
 def test_evaluate_seeds_the_first_reset_and_continues_the_stream():
@@ -284,7 +338,7 @@ def test_the_alpha_schedule_sets_each_episodes_step_size():
     # 0; up, down and left bump a wall at distance 1 (-1). After the updates of a at
     # episodes e_1, e_2, ..., Q(0, a) = -(1 - prod_k (1 - alpha(e_k))).
     env = RobotArmEnv(width=2, height=1, target=(1, 0), start=(0, 0), max_steps=1)
-    alpha = lambda episode: 0.9 if episode % 2 == 0 else 0.2          # noqa: E731
+    alpha = lambda episode: 0.9 if episode % 2 == 0 else 0.2  # noqa: E731
     episodes = 12
     actions = []
 
@@ -305,14 +359,17 @@ def test_the_alpha_schedule_sets_each_episodes_step_size():
     assert len(set(actions[::2])) > 1 and len(set(actions[1::2])) > 1
 
 
-@pytest.mark.parametrize("kwargs, fragment", [
-    ({"gamma": 1.5}, "gamma=1.5 must be in \\[0, 1\\]"),
-    ({"alpha": 0.0}, "alpha=0.0 gives 0.0"),
-    ({"alpha": -0.1}, "alpha="),
-    ({"epsilon": 1.2}, "epsilon=1.2"),
-    ({"epsilon": "bogus(1)"}, "schedule 'bogus\\(1\\)' is not valid"),
-    ({"episodes": 0}, "episodes=0 must be a positive integer"),
-])
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"gamma": 1.5}, "gamma=1.5 must be in \\[0, 1\\]"),
+        ({"alpha": 0.0}, "alpha=0.0 gives 0.0"),
+        ({"alpha": -0.1}, "alpha="),
+        ({"epsilon": 1.2}, "epsilon=1.2"),
+        ({"epsilon": "bogus(1)"}, "schedule 'bogus\\(1\\)' is not valid"),
+        ({"episodes": 0}, "episodes=0 must be a positive integer"),
+    ],
+)
 def test_bad_hyperparameters_raise_value_error_naming_them(kwargs, fragment):
     args = dict(episodes=5, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0) | kwargs
     with pytest.raises(ValueError, match=fragment):
@@ -321,6 +378,7 @@ def test_bad_hyperparameters_raise_value_error_naming_them(kwargs, fragment):
 
 def test_box_observation_is_refused_with_a_hint():
     import gymnasium
+
     with pytest.raises(ValueError, match="DiscretizeObservation"):
         train(gymnasium.make("CartPole-v1"), episodes=1, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)
 
@@ -354,8 +412,11 @@ def test_coarse_bins_learn_faster_than_bins_on_the_cart_too():
     coarse = default_config("CartPole-v1")
     coarse.bins = [1, 1, 6, 6]
     fine = default_config("CartPole-v1")
-    fine.bins, fine.low, fine.high = ([3, 3, 6, 6], [-2.4, -1.0, -0.2095, -0.8727],
-                                      [2.4, 1.0, 0.2095, 0.8727])
+    fine.bins, fine.low, fine.high = (
+        [3, 3, 6, 6],
+        [-2.4, -1.0, -0.2095, -0.8727],
+        [2.4, 1.0, 0.2095, 0.8727],
+    )
     for seed in (0, 1):
         fast = episodes_to_reach(cartpole_run(coarse, seed, episodes=250)[1].returns, 150)
         slow = episodes_to_reach(cartpole_run(fine, seed, episodes=250)[1].returns, 150)
@@ -374,7 +435,7 @@ def test_moving_mean_hand_worked():
 import gymnasium  # noqa: E402
 
 A, B = 0, 1
-R_A = (0.0, -0.5)          # from A, either action leads to B with this reward
+R_A = (0.0, -0.5)  # from A, either action leads to B with this reward
 
 
 class TwoStates(gymnasium.Env):
@@ -385,7 +446,7 @@ class TwoStates(gymnasium.Env):
     action_space = gymnasium.spaces.Discrete(2)
 
     def __init__(self):
-        self.log, self.s = [], A                # (s, a, r, s_next, terminated, truncated)
+        self.log, self.s = [], A  # (s, a, r, s_next, terminated, truncated)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -417,9 +478,9 @@ def by_hand(algorithm, log, snapshots):
         elif algorithm == "q_learning":
             v_next = max(q[s_next])
         elif algorithm == "sarsa":
-            if not truncated:                   # the action actually taken next
+            if not truncated:  # the action actually taken next
                 v_next = q[s_next][log[t + 1][1]]
-            else:                               # a' was drawn but the episode ended: either
+            else:  # a' was drawn but the episode ended: either
                 candidates = [r + GAMMA * q[s_next][b] for b in (0, 1)]
                 done = snapshots[t][s][a]
                 target = min(candidates, key=lambda y: abs(q[s][a] + ALPHA * (y - q[s][a]) - done))
@@ -438,15 +499,25 @@ def by_hand(algorithm, log, snapshots):
     return np.array(q), np.array(q2)
 
 
-@pytest.mark.parametrize("algorithm", ["q_learning", "sarsa", "expected_sarsa",
-                                       "double_q_learning"])
+@pytest.mark.parametrize(
+    "algorithm", ["q_learning", "sarsa", "expected_sarsa", "double_q_learning"]
+)
 def test_each_algorithm_step_matches_the_hand_worked_update(algorithm):
     env, snapshots = TwoStates(), []
-    result = train(env, episodes=8, algorithm=algorithm, alpha=ALPHA, gamma=GAMMA,
-                   epsilon=EPS, seed=2, callback=lambda n, q: snapshots.append(q.tolist()))
+    result = train(
+        env,
+        episodes=8,
+        algorithm=algorithm,
+        alpha=ALPHA,
+        gamma=GAMMA,
+        epsilon=EPS,
+        seed=2,
+        callback=lambda n, q: snapshots.append(q.tolist()),
+    )
     kinds = {(s, term, trunc) for s, _, _, _, term, trunc in env.log}
-    assert kinds == {(A, False, False), (B, True, False), (B, False, True)}, \
+    assert kinds == {(A, False, False), (B, True, False), (B, False, True)}, (
         f"seed 2 must cover a plain, a terminated and a truncated step; got {kinds}"
+    )
     q, q2 = by_hand(algorithm, env.log, snapshots)
     if algorithm == "double_q_learning":
         q1_mine, q2_mine = result.tables
@@ -456,4 +527,3 @@ def test_each_algorithm_step_matches_the_hand_worked_update(algorithm):
         assert q.any() and q2.any(), "both tables must have learned in this run"
     else:
         np.testing.assert_allclose(result.q, q, err_msg=f"{algorithm}: mine vs by hand")
-

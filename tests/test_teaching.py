@@ -19,46 +19,105 @@ ROOT = Path(__file__).resolve().parent.parent
 
 MISTAKES = {
     # exercise: [(correct text in the library, a learner's mistake, what the message says)]
-    "td_target": [("y = reward + gamma * not_done * np.max(next_q, axis=-1)",
-                   "y = reward + gamma * np.max(next_q, axis=-1)", "(1 - terminated)")],
-    "q_update": [('"next_state")], terminated, gamma)', '"next_state")], False, gamma)',
-                  "(1 - terminated)")],
-    "double_td_target": [("a_star = np.argmax(next_q_online, axis=-1)",
-                          "a_star = np.argmax(next_q_target, axis=-1)",
-                          "argmax of next_q_online")],
-    "value_iteration": [("td_target(reward, q[next_state], terminated, gamma)",
-                         "td_target(reward, q[next_state], False, gamma)", "(1 - terminated)")],
-    "epsilon_greedy": [("return int(best[0]) if best.size == 1 else int(rng.choice(best))",
-                        "return int(best[0])", "break ties with rng.choice"),
-                       ("return int(rng.integers(q_s.shape[-1]))",
-                        "return int(rng.choice(np.flatnonzero(q_s < q_s.max())))",
-                        "over ALL actions")],
-    "discretize": [("return np.clip(index, 0, self.bins - 1).astype(np.int64)",
-                    "return index.astype(np.int64)", "edge bins (clip)"),
-                   ("index = np.floor(", "index = np.round(", "floor, not round")],
-    "dense_backward": [("np.matmul(self.x.T, dy, out=self.dW)",
-                        "np.matmul(self.x.T, dy, out=self.dW); self.dW *= 0.5", "grads for W"),
-                       ("np.matmul(self.x.T, dy, out=self.dW)", "self.dW = self.x.T @ dy",
-                        "write into the existing array"),
-                       ("np.matmul(self._ones(dy), dy, out=self.db)", "self.db += dy.sum(0)",
-                        "must not add to them")],
+    "td_target": [
+        (
+            "y = reward + gamma * not_done * np.max(next_q, axis=-1)",
+            "y = reward + gamma * np.max(next_q, axis=-1)",
+            "(1 - terminated)",
+        )
+    ],
+    "q_update": [
+        ('"next_state")], terminated, gamma)', '"next_state")], False, gamma)', "(1 - terminated)")
+    ],
+    "double_td_target": [
+        (
+            "a_star = np.argmax(next_q_online, axis=-1)",
+            "a_star = np.argmax(next_q_target, axis=-1)",
+            "argmax of next_q_online",
+        )
+    ],
+    "value_iteration": [
+        (
+            "td_target(reward, q[next_state], terminated, gamma)",
+            "td_target(reward, q[next_state], False, gamma)",
+            "(1 - terminated)",
+        )
+    ],
+    "epsilon_greedy": [
+        (
+            "return int(best[0]) if best.size == 1 else int(rng.choice(best))",
+            "return int(best[0])",
+            "break ties with rng.choice",
+        ),
+        (
+            "return int(rng.integers(q_s.shape[-1]))",
+            "return int(rng.choice(np.flatnonzero(q_s < q_s.max())))",
+            "over ALL actions",
+        ),
+    ],
+    "discretize": [
+        (
+            "return np.clip(index, 0, self.bins - 1).astype(np.int64)",
+            "return index.astype(np.int64)",
+            "edge bins (clip)",
+        ),
+        ("index = np.floor(", "index = np.round(", "floor, not round"),
+    ],
+    "dense_backward": [
+        (
+            "np.matmul(self.x.T, dy, out=self.dW)",
+            "np.matmul(self.x.T, dy, out=self.dW); self.dW *= 0.5",
+            "grads for W",
+        ),
+        (
+            "np.matmul(self.x.T, dy, out=self.dW)",
+            "self.dW = self.x.T @ dy",
+            "write into the existing array",
+        ),
+        (
+            "np.matmul(self._ones(dy), dy, out=self.db)",
+            "self.db += dy.sum(0)",
+            "must not add to them",
+        ),
+    ],
     "relu_backward": [("return dy * (self.y > 0)", "return dy", "dx = dy * (x > 0)")],
-    "adam": [("c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t", "c1, c2 = 1.0, 1.0",
-              "bias-correct m_hat")],
+    "adam": [
+        (
+            "c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t",
+            "c1, c2 = 1.0, 1.0",
+            "bias-correct m_hat",
+        )
+    ],
     "huber_loss": [("grad = np.clip(d, -delta, delta)", "grad = d", "0.5 d^2 in")],
-    "dqn_targets": [("gamma = self.config.gamma if batch.discount is None else batch.discount",
-                     "gamma = self.config.gamma", "batch.discount = gamma^m"),
-                    ("next_q_target = self.target.predict(batch.next_obs)",
-                     "next_q_target = self.online.predict(batch.next_obs)",
-                     "with the target network")],
+    "dqn_targets": [
+        (
+            "gamma = self.config.gamma if batch.discount is None else batch.discount",
+            "gamma = self.config.gamma",
+            "batch.discount = gamma^m",
+        ),
+        (
+            "next_q_target = self.target.predict(batch.next_obs)",
+            "next_q_target = self.online.predict(batch.next_obs)",
+            "with the target network",
+        ),
+    ],
     "n_step": [("self.gamma ** m))", "self.gamma ** self.n))", "gamma^m with m the steps")],
-    "dueling_head": [("return self.v + self.a - self.a.mean(axis=-1, keepdims=True)",
-                      "return self.v + self.a - self.a.mean()", "mean over actions")],
+    "dueling_head": [
+        (
+            "return self.v + self.a - self.a.mean(axis=-1, keepdims=True)",
+            "return self.v + self.a - self.a.mean()",
+            "mean over actions",
+        )
+    ],
     "sum_tree": [("go_right = u >= left", "go_right = u > left", "go right when u >= left")],
-    "importance_weights": [("weights = (self.size * prob) ** (-beta)",
-                            "weights = (self.size * prob) ** beta", "(N P(i))^(-beta)"),
-                           ("(weights / weights.max()).astype", "weights.astype",
-                            "divided by the largest w")],
+    "importance_weights": [
+        (
+            "weights = (self.size * prob) ** (-beta)",
+            "weights = (self.size * prob) ** beta",
+            "(N P(i))^(-beta)",
+        ),
+        ("(weights / weights.max()).astype", "weights.astype", "divided by the largest w"),
+    ],
 }
 
 
@@ -70,9 +129,11 @@ def library_source_as_answer(exercise):
         obj = teaching.library_answers(exercise)[name]
         text.append(inspect.getsource(obj))
     module = inspect.getmodule(teaching.library_answers(exercise)[names[0]]).__name__
-    return (f"import numpy as np\nimport {module} as _library\n"
-            "globals().update({k: v for k, v in vars(_library).items() if k[:2] != '__'})\n\n"
-            + "\n\n".join(text))
+    return (
+        f"import numpy as np\nimport {module} as _library\n"
+        "globals().update({k: v for k, v in vars(_library).items() if k[:2] != '__'})\n\n"
+        + "\n\n".join(text)
+    )
 
 
 def run(exercise, file=None):
@@ -104,10 +165,12 @@ def test_the_template_fails_as_not_written_yet(exercise, tmp_path):
     assert "not written yet" in out and f"{exercise}: FAIL" in out
 
 
-@pytest.mark.parametrize("exercise, right, wrong, message",
-                         [(e, *m) for e, ms in sorted(MISTAKES.items()) for m in ms])
-def test_a_planted_mistake_fails_with_a_message_that_names_it(exercise, right, wrong, message,
-                                                              tmp_path):
+@pytest.mark.parametrize(
+    "exercise, right, wrong, message", [(e, *m) for e, ms in sorted(MISTAKES.items()) for m in ms]
+)
+def test_a_planted_mistake_fails_with_a_message_that_names_it(
+    exercise, right, wrong, message, tmp_path
+):
     source = library_source_as_answer(exercise)
     assert right in source, f"the library no longer contains {right!r}; update MISTAKES"
     answer = tmp_path / "answer.py"
@@ -154,7 +217,7 @@ def test_an_adam_that_rebinds_params_instead_of_updating_them_fails(tmp_path):
     assert code == 1 and "update the caller's arrays in place" in out, out
 
 
-SCRATCH_DENSE = '''
+SCRATCH_DENSE = """
 import numpy as np
 
 class Dense:
@@ -170,7 +233,7 @@ class Dense:
         self.grads[0][...] = self.x.T @ dy
         self.grads[1][...] = dy.sum(axis=0)
         return dy @ self.params[0].T
-'''
+"""
 
 
 def test_a_dense_written_from_scratch_passes(tmp_path):
@@ -193,8 +256,10 @@ def test_template_names_the_signature_and_refuses_to_overwrite(tmp_path):
 
 def test_a_file_that_does_not_run_fails_naming_its_line(tmp_path):
     answer = tmp_path / "broken.py"
-    answer.write_text("import numpy as np\n\ndef td_target(reward, next_q, terminated, gamma):\n"
-                      "    return reward + gamma * next_q.max(-1) * undefined_name\n")
+    answer.write_text(
+        "import numpy as np\n\ndef td_target(reward, next_q, terminated, gamma):\n"
+        "    return reward + gamma * next_q.max(-1) * undefined_name\n"
+    )
     code, out = run("td_target", answer)
     assert code == 1 and "NameError" in out and "broken.py line 4" in out, out
 
@@ -207,10 +272,18 @@ def test_a_file_without_the_definition_is_refused_naming_it(tmp_path):
 
 
 def test_check_runs_from_any_folder_through_the_command_line(tmp_path):
-    env = os.environ | {"PYTHONPATH": str(ROOT)}       # importable; the cwd is elsewhere
+    env = os.environ | {"PYTHONPATH": str(ROOT)}  # importable; the cwd is elsewhere
+
     def qlearn(*args):
-        return subprocess.run([sys.executable, "-m", "qlearn", "check", *args], cwd=tmp_path,
-                              env=env, capture_output=True, text=True, timeout=120)
+        return subprocess.run(
+            [sys.executable, "-m", "qlearn", "check", *args],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
     made = qlearn("huber_loss", "--template")
     assert made.returncode == 0 and (tmp_path / "my_huber_loss.py").exists(), made.stderr
     again = qlearn("huber_loss", "--template")
@@ -223,5 +296,7 @@ def test_check_runs_from_any_folder_through_the_command_line(tmp_path):
 
 
 def test_value_iteration_exercise_checks_the_function_qlearn_exports():
-    assert teaching.library_answers("value_iteration")["value_iteration"] is \
-        importlib.import_module("qlearn").value_iteration
+    assert (
+        teaching.library_answers("value_iteration")["value_iteration"]
+        is importlib.import_module("qlearn").value_iteration
+    )

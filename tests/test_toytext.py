@@ -21,8 +21,14 @@ ENV = os.environ | {"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "OPENBLAS_NUM_
 
 
 def qlearn(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "qlearn", *map(str, args)], cwd=cwd, env=ENV,
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "qlearn", *map(str, args)],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 class StopAfter:
@@ -40,10 +46,9 @@ class StopAfter:
 def test_resume_is_bit_for_bit(algorithm):
     # Slippery FrozenLake: the env draws randomness every step, so the replayed episode, the
     # generator and (for SARSA) the pending next action all have to come back exactly.
-    settings = dict(episodes=60, algorithm=algorithm, alpha=0.3, gamma=0.95, epsilon=0.3,
-                    seed=4)
+    settings = dict(episodes=60, algorithm=algorithm, alpha=0.3, gamma=0.95, epsilon=0.3, seed=4)
     whole = train(gymnasium.make("FrozenLake-v1"), **settings)
-    for k in (1, 37, 201):                       # mid-episode stops, SARSA's a' pending
+    for k in (1, 37, 201):  # mid-episode stops, SARSA's a' pending
         part = train(gymnasium.make("FrozenLake-v1"), stop=StopAfter(k), **settings)
         assert part.snapshot is not None and part.env_steps == k
         rest = train(gymnasium.make("FrozenLake-v1"), resume=part.snapshot, **settings)
@@ -57,25 +62,54 @@ def test_resume_is_bit_for_bit(algorithm):
         np.testing.assert_array_equal(whole.q, (q1 + q2) / 2)
 
 
-@pytest.mark.parametrize("env_id, kwargs", [
-    ("FrozenLake-v1", {}), ("FrozenLake-v1", {"is_slippery": False}),
-    ("FrozenLake8x8-v1", {}), ("FrozenLake8x8-v1", {"is_slippery": False}),
-    ("CliffWalking-v1", {}), ("Taxi-v4", {}), ("Blackjack-v1", {}),
-    ("qlearn/RobotArm-v0", {})])
+@pytest.mark.parametrize(
+    "env_id, kwargs",
+    [
+        ("FrozenLake-v1", {}),
+        ("FrozenLake-v1", {"is_slippery": False}),
+        ("FrozenLake8x8-v1", {}),
+        ("FrozenLake8x8-v1", {"is_slippery": False}),
+        ("CliffWalking-v1", {}),
+        ("Taxi-v4", {}),
+        ("Blackjack-v1", {}),
+        ("qlearn/RobotArm-v0", {}),
+    ],
+)
 def test_every_toy_text_world_trains_through_the_api(env_id, kwargs):
-    env = make(env_id, kwargs | ({"max_episode_steps": 500} if env_id == "CliffWalking-v1"
-                                 else {}))                 # a greedy loop must end
+    env = make(
+        env_id, kwargs | ({"max_episode_steps": 500} if env_id == "CliffWalking-v1" else {})
+    )  # a greedy loop must end
     result = train(env, default_config(env_id), episodes=30, seed=0)
     assert len(result.returns) == 30 and result.visits.sum() == result.env_steps
     assert len(evaluate(greedy_policy(result.q), env, 2, seed=1)) == 2
 
 
-@pytest.mark.parametrize("env_id, algorithm", [
-    ("Taxi-v4", "sarsa"), ("Blackjack-v1", "expected_sarsa"), ("CliffWalking-v1", "q_learning"),
-    ("FrozenLake8x8-v1", "double_q_learning"), ("qlearn/RobotArm-v0", "sarsa")])
+@pytest.mark.parametrize(
+    "env_id, algorithm",
+    [
+        ("Taxi-v4", "sarsa"),
+        ("Blackjack-v1", "expected_sarsa"),
+        ("CliffWalking-v1", "q_learning"),
+        ("FrozenLake8x8-v1", "double_q_learning"),
+        ("qlearn/RobotArm-v0", "sarsa"),
+    ],
+)
 def test_every_toy_text_world_trains_through_the_cli(tmp_path, env_id, algorithm):
-    result = qlearn("train", "tabular", "--env", env_id, "--algorithm", algorithm,
-                    "--episodes", "20", "--eval-episodes", "5", "--out", "run", cwd=tmp_path)
+    result = qlearn(
+        "train",
+        "tabular",
+        "--env",
+        env_id,
+        "--algorithm",
+        algorithm,
+        "--episodes",
+        "20",
+        "--eval-episodes",
+        "5",
+        "--out",
+        "run",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["episodes"] == 20 and "eval_optimal_mean_return" in metrics, metrics
@@ -85,8 +119,11 @@ def test_optimal_policy_scores_the_known_optima():
     # FrozenLake 4x4: P(goal within 100 steps) = 0.7402 (tests/test_dynamic_programming.py);
     # CliffWalking: the 13-step path along the cliff; deterministic FrozenLake: 6 steps to
     # the goal, which first-argmax at gamma = 1 misses (it walks into a wall forever).
-    cases = [("CliffWalking-v1", {}, 1, -13.0, 0.0), ("FrozenLake-v1", {"is_slippery": False},
-             1, 1.0, 0.0), ("FrozenLake-v1", {}, 4000, 0.7402, 0.02)]
+    cases = [
+        ("CliffWalking-v1", {}, 1, -13.0, 0.0),
+        ("FrozenLake-v1", {"is_slippery": False}, 1, 1.0, 0.0),
+        ("FrozenLake-v1", {}, 4000, 0.7402, 0.02),
+    ]
     for env_id, kwargs, episodes, reference, tol in cases:
         env = make(env_id, kwargs)
         mine = evaluate(optimal_policy(env), env, episodes, seed=0).mean()
@@ -95,26 +132,54 @@ def test_optimal_policy_scores_the_known_optima():
 
 
 def test_cli_trains_frozen_lake_and_prints_the_optimum_beside_the_greedy_figure(tmp_path):
-    result = qlearn("train", "tabular", "--env", "FrozenLake-v1", "--env-kwargs",
-                    '{"is_slippery": false}', "--algorithm", "double_q_learning",
-                    "--episodes", "300", "--epsilon", "0.5", "--eval-episodes", "50",
-                    "--out", "run", cwd=tmp_path)
+    result = qlearn(
+        "train",
+        "tabular",
+        "--env",
+        "FrozenLake-v1",
+        "--env-kwargs",
+        '{"is_slippery": false}',
+        "--algorithm",
+        "double_q_learning",
+        "--episodes",
+        "300",
+        "--epsilon",
+        "0.5",
+        "--eval-episodes",
+        "50",
+        "--out",
+        "run",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["eval_optimal_mean_return"] == 1.0, metrics
     assert "; optimal 1.00" in result.stdout, result.stdout
     config = json.loads((tmp_path / "run" / "config.json").read_text())
     assert config["algorithm"] == "double_q_learning" and config["episodes"] == 300
-    assert config["gamma"] == 0.99 and config["alpha"].startswith("linear"), \
+    assert config["gamma"] == 0.99 and config["alpha"].startswith("linear"), (
         "the FrozenLake recipe should apply"
+    )
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["--algorithm", "monte_carlo"], "algorithm='monte_carlo'; valid: 'q_learning'"),
-    (["--env", "FrozenLake-v1", "--algorithm", "double_q_learning", "--env-kwargs",
-      '{"map_name": "5x5"}'], "cannot be built with env_kwargs"),
-    (["--env", "FrozenLake-v1", "--env-kwargs", '{"natural": true}'], "does not take"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["--algorithm", "monte_carlo"], "algorithm='monte_carlo'; valid: 'q_learning'"),
+        (
+            [
+                "--env",
+                "FrozenLake-v1",
+                "--algorithm",
+                "double_q_learning",
+                "--env-kwargs",
+                '{"map_name": "5x5"}',
+            ],
+            "cannot be built with env_kwargs",
+        ),
+        (["--env", "FrozenLake-v1", "--env-kwargs", '{"natural": true}'], "does not take"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
     result = qlearn("train", "tabular", "--episodes", "2", *args, "--out", "run", cwd=tmp_path)
     assert result.returncode == 2, (result.returncode, result.stdout, result.stderr)
@@ -125,9 +190,11 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
 
 def test_tuple_holding_a_box_names_the_space_and_the_wrapper():
     class Mixed(gymnasium.Env):
-        observation_space = gymnasium.spaces.Tuple((gymnasium.spaces.Discrete(3),
-                                                    gymnasium.spaces.Box(0, 1, (2,))))
+        observation_space = gymnasium.spaces.Tuple(
+            (gymnasium.spaces.Discrete(3), gymnasium.spaces.Box(0, 1, (2,)))
+        )
         action_space = gymnasium.spaces.Discrete(2)
+
     with pytest.raises(ValueError, match=r"Tuple\(Discrete\(3\), Box.*DiscretizeObservation"):
         train(Mixed(), episodes=1)
 
@@ -141,16 +208,29 @@ def test_tuple_holding_a_box_names_the_space_and_the_wrapper():
 # Q-learning -51.0 (from -60.8 to -39.4), SARSA -30.8 (-43.8 to -24.0), Expected SARSA
 # -22.3 (-25.6 to -19.6); Q-learning below SARSA by 5.2 to 31, below Expected SARSA by
 # 19 to 38. The bounds below are those ranges widened by about a third.
-MEASURED = {"q_learning": (-67.0, -33.0), "sarsa": (-49.0, -19.0),
-            "expected_sarsa": (-28.0, -16.0)}
+MEASURED = {
+    "q_learning": (-67.0, -33.0),
+    "sarsa": (-49.0, -19.0),
+    "expected_sarsa": (-28.0, -16.0),
+}
 
 
 def test_cliff_walking_reproduces_sutton_and_barto_figure_6_4():
     env = gymnasium.make("CliffWalking-v1")
     plateau = {}
     for algorithm in ("q_learning", "sarsa", "expected_sarsa"):
-        runs = [train(env, episodes=150, algorithm=algorithm, alpha=0.5, epsilon=0.1,
-                      gamma=1.0, seed=seed).returns[50:] for seed in (0, 1)]
+        runs = [
+            train(
+                env,
+                episodes=150,
+                algorithm=algorithm,
+                alpha=0.5,
+                epsilon=0.1,
+                gamma=1.0,
+                seed=seed,
+            ).returns[50:]
+            for seed in (0, 1)
+        ]
         plateau[algorithm] = float(np.mean(runs))
     for algorithm, (low, high) in MEASURED.items():
         assert low <= plateau[algorithm] <= high, f"{algorithm}: {plateau} vs {MEASURED}"

@@ -15,8 +15,12 @@ def cartpole(bins=(1, 1, 6, 3), low=(0, 0, -0.2, -1.0), high=(0, 0, 0.2, 1.0)):
 def test_equal_width_bins_worked_by_hand():
     env = cartpole(bins=(2, 1, 4, 3), low=(-1, 0, -0.2, -1.0), high=(1, 0, 0.2, 1.0))
     # theta bins of width 0.1: [-0.2,-0.1) [-0.1,0) [0,0.1) [0.1,0.2]; theta_dot width 2/3
-    cases = {(-0.5, 9, -0.15, -0.9): [0, 0, 0, 0], (0.5, -9, -0.05, 0.0): [1, 0, 1, 1],
-             (0.0, 0, 0.0, 0.34): [1, 0, 2, 2], (0.99, 0, 0.19, 0.9): [1, 0, 3, 2]}
+    cases = {
+        (-0.5, 9, -0.15, -0.9): [0, 0, 0, 0],
+        (0.5, -9, -0.05, 0.0): [1, 0, 1, 1],
+        (0.0, 0, 0.0, 0.34): [1, 0, 2, 2],
+        (0.99, 0, 0.19, 0.9): [1, 0, 3, 2],
+    }
     for obs, expected in cases.items():
         np.testing.assert_array_equal(env.observation(np.array(obs)), expected)
 
@@ -39,16 +43,23 @@ def test_space_is_multidiscrete_bins_and_obs_belong_to_it():
 
 
 def test_one_bin_dimension_is_ignored_even_with_infinite_bounds():
-    env = DiscretizeObservation(gym.make("CartPole-v1"), (1, 1, 2, 2),
-                                (-np.inf, -np.inf, -0.2, -1), (np.inf, np.inf, 0.2, 1))
+    env = DiscretizeObservation(
+        gym.make("CartPole-v1"),
+        (1, 1, 2, 2),
+        (-np.inf, -np.inf, -0.2, -1),
+        (np.inf, np.inf, 0.2, 1),
+    )
     for x in (1e9, -1e9, 0.0, 1.0, -1.0):
         assert env.observation(np.array([x, x, 0.1, -0.5])).tolist() == [0, 0, 1, 0], x
 
 
 def test_only_a_flat_box_can_be_discretized():
     grid = RobotArmEnv()
-    with pytest.raises(ValueError, match=r"^DiscretizeObservation needs a 1-D Box observation; "
-                                         r"got MultiDiscrete"):
+    with pytest.raises(
+        ValueError,
+        match=r"^DiscretizeObservation needs a 1-D Box observation; "
+        r"got MultiDiscrete",
+    ):
         DiscretizeObservation(grid, [2, 2], [0, 0], [1, 1])
 
     class Image(gym.Env):
@@ -59,15 +70,27 @@ def test_only_a_flat_box_can_be_discretized():
         DiscretizeObservation(Image(), [2, 2], [0, 0], [1, 1])
 
 
-@pytest.mark.parametrize("bins, low, high, fragment", [
-    ((1, 6, 3), (0, 0, 0), (1, 1, 1), "bins=\\[1, 6, 3\\] has 3 entries; the observation has 4"),
-    ((1, 1, 0, 3), (0,) * 4, (1,) * 4, "must be positive whole numbers"),
-    ((1, 1, 6, 3), (0, 0, 0.2, -1), (0, 0, 0.2, 1), "dimension 2: low=0.2 and high=0.2"),
-    ((1, 1, 6, 3), (0, 0, 0.3, -1), (0, 0, 0.2, 1), "low < high"),
-    ((1, 1, 6, 3), (0, 0, -0.2), (0, 0, 0.2, 1),
-     r"^low=\[0.0, 0.0, -0.2\] has 3 entries; the observation has 4 dimensions$"),
-    ((1, 1, 6, 3), (0, 0, -0.2, -1), (0, 0.2, 1), r"^high=\[0.0, 0.2, 1.0\] has 3 entries"),
-])
+@pytest.mark.parametrize(
+    "bins, low, high, fragment",
+    [
+        (
+            (1, 6, 3),
+            (0, 0, 0),
+            (1, 1, 1),
+            "bins=\\[1, 6, 3\\] has 3 entries; the observation has 4",
+        ),
+        ((1, 1, 0, 3), (0,) * 4, (1,) * 4, "must be positive whole numbers"),
+        ((1, 1, 6, 3), (0, 0, 0.2, -1), (0, 0, 0.2, 1), "dimension 2: low=0.2 and high=0.2"),
+        ((1, 1, 6, 3), (0, 0, 0.3, -1), (0, 0, 0.2, 1), "low < high"),
+        (
+            (1, 1, 6, 3),
+            (0, 0, -0.2),
+            (0, 0, 0.2, 1),
+            r"^low=\[0.0, 0.0, -0.2\] has 3 entries; the observation has 4 dimensions$",
+        ),
+        ((1, 1, 6, 3), (0, 0, -0.2, -1), (0, 0.2, 1), r"^high=\[0.0, 0.2, 1.0\] has 3 entries"),
+    ],
+)
 def test_bad_bins_or_bounds_name_the_value(bins, low, high, fragment):
     with pytest.raises(ValueError, match=fragment):
         DiscretizeObservation(gym.make("CartPole-v1"), bins, low, high)
@@ -94,8 +117,10 @@ def test_one_hot_of_a_discrete_observation():
 # -- qlearn/envs/make.py: gymnasium.make with errors a learner can act on ----------------------
 def test_make_passes_kwargs_and_render_mode_and_wraps_with_bins():
     from qlearn.envs import make
-    env = make("qlearn/RobotArm-v0", {"width": 3, "height": 2, "target": [2, 1]},
-               render_mode="ansi")
+
+    env = make(
+        "qlearn/RobotArm-v0", {"width": 3, "height": 2, "target": [2, 1]}, render_mode="ansi"
+    )
     assert env.unwrapped.width == 3 and env.render_mode == "ansi"
     assert env.observation_space == spaces.MultiDiscrete([3, 2])
     plain = make("CartPole-v1")
@@ -107,10 +132,17 @@ def test_make_passes_kwargs_and_render_mode_and_wraps_with_bins():
 
 def test_make_names_an_unknown_id_or_a_bad_keyword():
     from qlearn.envs import make
-    with pytest.raises(ValueError, match=r"^unknown env id 'NoSuchEnv-v0': .*NoSuchEnv.*[^.]\. "
-                                         r"Examples: "
-                                         r"CartPole-v1, Acrobot-v1, qlearn/RobotArm-v0$"):
+
+    with pytest.raises(
+        ValueError,
+        match=r"^unknown env id 'NoSuchEnv-v0': .*NoSuchEnv.*[^.]\. "
+        r"Examples: "
+        r"CartPole-v1, Acrobot-v1, qlearn/RobotArm-v0$",
+    ):
         make("NoSuchEnv-v0")
-    with pytest.raises(ValueError, match=r"^env 'qlearn/RobotArm-v0' does not take "
-                                         r"env_kwargs=\{'colour': 'red'\}: "):
+    with pytest.raises(
+        ValueError,
+        match=r"^env 'qlearn/RobotArm-v0' does not take "
+        r"env_kwargs=\{'colour': 'red'\}: ",
+    ):
         make("qlearn/RobotArm-v0", {"colour": "red"})

@@ -9,6 +9,7 @@ def make(env_id, env_kwargs=None, *, render_mode=None, bins=(), low=(), high=())
     """Create ``env_id``; with ``bins`` wrap it in :class:`DiscretizeObservation`.
     Unknown ids and bad keyword arguments raise ``ValueError`` naming them."""
     import qlearn  # noqa: F401  registers qlearn/RobotArm-v0 even if only qlearn.envs was imported
+
     kwargs = dict(env_kwargs or {})
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
@@ -16,12 +17,15 @@ def make(env_id, env_kwargs=None, *, render_mode=None, bins=(), low=(), high=())
         env = gym.make(env_id, **kwargs)
     except gym.error.DependencyNotInstalled as e:
         if "box2d" in str(e).lower():
-            raise ValueError(f"{env_id} needs Box2D, an optional extra: "
-                             'pip install -e ".[box2d]"') from None
+            raise ValueError(
+                f'{env_id} needs Box2D, an optional extra: pip install -e ".[box2d]"'
+            ) from None
         raise ValueError(f"{env_id} needs a package that is not installed: {e}") from None
     except gym.error.Error as e:
-        raise ValueError(f"unknown env id {env_id!r}: {str(e).rstrip('.')}. Examples: CartPole-v1, "
-                         "Acrobot-v1, qlearn/RobotArm-v0") from None
+        raise ValueError(
+            f"unknown env id {env_id!r}: {str(e).rstrip('.')}. Examples: CartPole-v1, "
+            "Acrobot-v1, qlearn/RobotArm-v0"
+        ) from None
     except TypeError as e:
         raise ValueError(f"env {env_id!r} does not take env_kwargs={kwargs}: {e}") from None
     if len(bins):

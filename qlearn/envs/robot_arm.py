@@ -47,15 +47,16 @@ import numpy as np
 from gymnasium import spaces
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
-MOVES = np.array([[0, 1], [1, 0], [0, -1], [-1, 0]])          # (4, 2): action -> (dx, dy)
+MOVES = np.array([[0, 1], [1, 0], [0, -1], [-1, 0]])  # (4, 2): action -> (dx, dy)
 ACTION_ARROWS = "^>v<"
 
 
 class RobotArmEnv(gym.Env):
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
-    def __init__(self, width=10, height=10, target=(5, 5), start=(0, 0), max_steps=100,
-                 render_mode=None):
+    def __init__(
+        self, width=10, height=10, target=(5, 5), start=(0, 0), max_steps=100, render_mode=None
+    ):
         for name, v in (("width", width), ("height", height), ("max_steps", max_steps)):
             if not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name}={v!r} must be a positive integer")
@@ -78,12 +79,16 @@ class RobotArmEnv(gym.Env):
         if c.shape != (2,) or not np.issubdtype(c.dtype, np.integer):
             raise ValueError(f"{name}={cell!r} must be a pair of integers (x, y)")
         if not (0 <= c[0] < self.width and 0 <= c[1] < self.height):
-            raise ValueError(f"{name}={tuple(int(i) for i in c)} is off the "
-                             f"{self.width}x{self.height} grid; x must be in "
-                             f"[0, {self.width - 1}] and y in [0, {self.height - 1}]")
+            raise ValueError(
+                f"{name}={tuple(int(i) for i in c)} is off the "
+                f"{self.width}x{self.height} grid; x must be in "
+                f"[0, {self.width - 1}] and y in [0, {self.height - 1}]"
+            )
         if name != "target" and np.array_equal(c, self.target):
-            raise ValueError(f"{name}={tuple(int(i) for i in c)} is the target; "
-                             "the arm must start somewhere else")
+            raise ValueError(
+                f"{name}={tuple(int(i) for i in c)} is the target; "
+                "the arm must start somewhere else"
+            )
         return c.astype(np.int64)
 
     def reset(self, *, seed=None, options=None):
@@ -95,15 +100,16 @@ class RobotArmEnv(gym.Env):
             self._pos = self.start.copy()
         else:  # uniform over the width*height - 1 non-target cells
             k = self.np_random.integers(self.width * self.height - 1)
-            k += k >= self.target[0] * self.height + self.target[1]   # skip the target
+            k += k >= self.target[0] * self.height + self.target[1]  # skip the target
             self._pos = np.array(divmod(int(k), self.height), dtype=np.int64)
         self._steps = 0
         return self._pos.copy(), {}
 
     def step(self, action):
         if not self.action_space.contains(action):
-            raise ValueError(f"action={action!r}; valid actions are 0 (up), 1 (right), "
-                             "2 (down), 3 (left)")
+            raise ValueError(
+                f"action={action!r}; valid actions are 0 (up), 1 (right), 2 (down), 3 (left)"
+            )
         self._pos = self._move(self._pos, int(action))
         self._steps += 1
         reward = -float(np.linalg.norm(self._pos - self.target))
@@ -123,11 +129,11 @@ class RobotArmEnv(gym.Env):
         - ``terminated``: ``(width, height, 4)`` bool, whether that step ends the MDP.
         """
         x, y = np.meshgrid(np.arange(self.width), np.arange(self.height), indexing="ij")
-        cells = np.stack([x, y], axis=-1)                                  # (W, H, 2)
+        cells = np.stack([x, y], axis=-1)  # (W, H, 2)
         limit = np.array([self.width - 1, self.height - 1])
-        next_state = np.clip(cells[:, :, None, :] + MOVES, 0, limit)      # (W, H, 4, 2)
-        reward = -np.linalg.norm(next_state - self.target, axis=-1)        # (W, H, 4)
-        terminated = np.all(next_state == self.target, axis=-1)            # (W, H, 4)
+        next_state = np.clip(cells[:, :, None, :] + MOVES, 0, limit)  # (W, H, 4, 2)
+        reward = -np.linalg.norm(next_state - self.target, axis=-1)  # (W, H, 4)
+        terminated = np.all(next_state == self.target, axis=-1)  # (W, H, 4)
         return next_state, reward, terminated
 
     def render(self):
@@ -139,23 +145,24 @@ class RobotArmEnv(gym.Env):
 
     def _render_text(self):
         rows = []
-        for y in reversed(range(self.height)):          # y grows upward, as in the tutorial
+        for y in reversed(range(self.height)):  # y grows upward, as in the tutorial
             row = []
             for x in range(self.width):
                 cell = (x, y)
-                row.append("A" if cell == tuple(self._pos) else
-                           "T" if cell == tuple(self.target) else ".")
+                row.append(
+                    "A" if cell == tuple(self._pos) else "T" if cell == tuple(self.target) else "."
+                )
             rows.append(" ".join(row))
         return "\n".join(rows)
 
     def _render_image(self, cell=24):
         img = np.full((self.height * cell, self.width * cell, 3), 245, dtype=np.uint8)
-        img[::cell, :] = img[:, ::cell] = 200                                # grid lines
+        img[::cell, :] = img[:, ::cell] = 200  # grid lines
 
         def paint(pos, color, margin):
-            row = (self.height - 1 - pos[1]) * cell          # image rows run downward
+            row = (self.height - 1 - pos[1]) * cell  # image rows run downward
             col = pos[0] * cell
-            img[row + margin:row + cell - margin, col + margin:col + cell - margin] = color
+            img[row + margin : row + cell - margin, col + margin : col + cell - margin] = color
 
         paint(self.target, (60, 170, 75), 2)
         paint(self._pos, (215, 50, 40), 6)

@@ -34,18 +34,22 @@ class DiscretizeObservation(gym.ObservationWrapper):
         n = box.shape[0]
         self.bins = self._vector("bins", bins, n)
         if not np.all(self.bins == np.round(self.bins)) or np.any(self.bins < 1):
-            raise ValueError(f"bins={list(bins)} must be positive whole numbers, "
-                             f"one per observation dimension ({n})")
+            raise ValueError(
+                f"bins={list(bins)} must be positive whole numbers, "
+                f"one per observation dimension ({n})"
+            )
         self.bins = self.bins.astype(np.int64)
         self.low, self.high = self._vector("low", low, n), self._vector("high", high, n)
         used = self.bins > 1
         bad = used & ~(np.isfinite(self.low) & np.isfinite(self.high) & (self.low < self.high))
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"dimension {i}: low={self.low[i]} and high={self.high[i]} must be "
-                             f"finite with low < high (it has {self.bins[i]} bins)")
+            raise ValueError(
+                f"dimension {i}: low={self.low[i]} and high={self.high[i]} must be "
+                f"finite with low < high (it has {self.bins[i]} bins)"
+            )
         self.low, self.high = np.where(used, self.low, 0.0), np.where(used, self.high, 1.0)
-        self._scale = self.bins / (self.high - self.low)         # bins per unit, (n,)
+        self._scale = self.bins / (self.high - self.low)  # bins per unit, (n,)
         self.observation_space = spaces.MultiDiscrete(self.bins)
 
     @staticmethod
@@ -53,8 +57,9 @@ class DiscretizeObservation(gym.ObservationWrapper):
         v = np.asarray(value, dtype=np.float64)
         if v.shape != (n,):
             shown = [float(x) if name != "bins" else int(x) for x in np.atleast_1d(value)]
-            raise ValueError(f"{name}={shown} has {v.size} entries; the "
-                             f"observation has {n} dimensions")
+            raise ValueError(
+                f"{name}={shown} has {v.size} entries; the observation has {n} dimensions"
+            )
         return v
 
     def observation(self, observation):

@@ -15,8 +15,9 @@ def expect_close(mine, reference, what, hint="", rtol=1e-6, atol=1e-9):
     """Raise ``AssertionError("what: mine ... vs reference ...; hint")`` unless close."""
     mine_a, ref_a = np.asarray(mine, dtype=np.float64), np.asarray(reference, np.float64)
     if mine_a.shape != ref_a.shape:
-        raise AssertionError(f"{what}: mine has shape {mine_a.shape}, the reference "
-                             f"{ref_a.shape}")
+        raise AssertionError(f"{what}: mine has shape {mine_a.shape}, the reference {ref_a.shape}")
     if not np.allclose(mine_a, ref_a, rtol=rtol, atol=atol):
-        raise AssertionError(f"{what}: mine {np.round(mine_a, 6).tolist()} vs reference "
-                             f"{np.round(ref_a, 6).tolist()}" + (f"; {hint}" if hint else ""))
+        raise AssertionError(
+            f"{what}: mine {np.round(mine_a, 6).tolist()} vs reference "
+            f"{np.round(ref_a, 6).tolist()}" + (f"; {hint}" if hint else "")
+        )

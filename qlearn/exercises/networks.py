@@ -13,7 +13,7 @@ GRAD_HINT = "dL/d{} from backward vs centred finite differences of L = sum(forwa
 def gradients_match_finite_differences(layer, x, rng, names):
     """``backward`` of ``layer`` at ``x`` against finite differences, and ``grads`` set
     into the arrays the layer exposes (an optimizer holds that list)."""
-    held = list(layer.grads)                         # the arrays an optimizer would hold
+    held = list(layer.grads)  # the arrays an optimizer would hold
     before = [g.copy() for g in held]
     dy = rng.normal(size=np.shape(layer.forward(x)))
     dx = layer.backward(dy)
@@ -26,15 +26,21 @@ def gradients_match_finite_differences(layer, x, rng, names):
         assert not np.array_equal(g, before[i]), (
             f"grads[{i}] ({name}) did not change in backward: write into the existing array "
             f"(self.d{name.split('.')[-1]}[...] = ... or out=), since optimizers hold the "
-            "list made at construction; a new array is never seen")
-        expect_close(g, numerical_gradient(loss, p), f"grads for {name}",
-                     GRAD_HINT.format(name), 1e-5, 1e-7)
+            "list made at construction; a new array is never seen"
+        )
+        expect_close(
+            g, numerical_gradient(loss, p), f"grads for {name}", GRAD_HINT.format(name), 1e-5, 1e-7
+        )
     first = [g.copy() for g in layer.grads]
     layer.forward(x)
     layer.backward(dy)
     for name, g, g0 in zip(names, layer.grads, first):
-        expect_close(g, g0, f"grads for {name} after a second backward(dy)",
-                     "backward sets the gradients, it must not add to them (=, not +=)")
+        expect_close(
+            g,
+            g0,
+            f"grads for {name} after a second backward(dy)",
+            "backward sets the gradients, it must not add to them (=, not +=)",
+        )
 
 
 def dense_backward_matches_finite_differences(Dense):
@@ -51,23 +57,36 @@ def relu_backward_masks_negative_inputs(ReLU):
     y = relu.forward(x)
     expect_close(y, np.maximum(x, 0), "forward", "max(x, 0)")
     dx = relu.backward(np.array([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]]))
-    expect_close(dx, [[0.0, 0.0, 3.0, 4.0], [5.0, 0.0, 7.0, 0.0]], "dx for x = "
-                 f"{x.tolist()}", "no gradient flows where x <= 0: dx = dy * (x > 0)")
+    expect_close(
+        dx,
+        [[0.0, 0.0, 3.0, 4.0], [5.0, 0.0, 7.0, 0.0]],
+        f"dx for x = {x.tolist()}",
+        "no gradient flows where x <= 0: dx = dy * (x > 0)",
+    )
 
 
 def dueling_head_mean_over_actions_per_state(DuelingHead):
     """Q = V + A - mean_a A, the mean per state (over actions, not the batch)"""
     rng = np.random.default_rng(0)
     head = DuelingHead(4, 3, rng=rng, dtype=np.float64)
-    wv, bv, wa, ba = head.params                     # documented order: value.W, .b, adv.W, .b
+    wv, bv, wa, ba = head.params  # documented order: value.W, .b, adv.W, .b
     h = rng.normal(size=(5, 4))
-    v, a = h @ wv + bv, h @ wa + ba                  # (5, 1), (5, 3)
-    expect_close(head.forward(h), v + a - a.mean(1, keepdims=True), "Q of a batch of 5",
-                 "Q(s, a) = V(s) + A(s, a) - mean over actions (axis 1, keepdims) of A(s, .)")
-    expect_close(head.forward(h[:1]), (v + a - a.mean(1, keepdims=True))[:1],
-                 "Q of state 0 alone", "a state's Q must not depend on the rest of its batch")
-    gradients_match_finite_differences(head, h, rng, ["value.W", "value.b", "advantage.W",
-                                                      "advantage.b"])
+    v, a = h @ wv + bv, h @ wa + ba  # (5, 1), (5, 3)
+    expect_close(
+        head.forward(h),
+        v + a - a.mean(1, keepdims=True),
+        "Q of a batch of 5",
+        "Q(s, a) = V(s) + A(s, a) - mean over actions (axis 1, keepdims) of A(s, .)",
+    )
+    expect_close(
+        head.forward(h[:1]),
+        (v + a - a.mean(1, keepdims=True))[:1],
+        "Q of state 0 alone",
+        "a state's Q must not depend on the rest of its batch",
+    )
+    gradients_match_finite_differences(
+        head, h, rng, ["value.W", "value.b", "advantage.W", "advantage.b"]
+    )
 
 
 def huber_reference(pred, target, delta, weights):
@@ -88,8 +107,12 @@ def huber_loss_matches_its_formula(huber_loss):
         ref_loss, ref_grad = huber_reference(pred, target, delta, weights)
         case = f"pred {pred.tolist()}, target 0, delta {delta}, weights {weights}"
         expect_close(loss, ref_loss, f"loss of {case}", "mean of w_i l_i")
-        expect_close(dpred, ref_grad, f"dpred of {case}", "w_i clip(d_i, -delta, delta) / N: "
-                     "beyond delta the slope is +-delta, not d")
+        expect_close(
+            dpred,
+            ref_grad,
+            f"dpred of {case}",
+            "w_i clip(d_i, -delta, delta) / N: beyond delta the slope is +-delta, not d",
+        )
 
 
 def reference_adam(params, grads_per_step, lr, beta1, beta2, eps):
@@ -100,7 +123,7 @@ def reference_adam(params, grads_per_step, lr, beta1, beta2, eps):
         for i, g in enumerate(grads):
             m[i] = beta1 * m[i] + (1 - beta1) * g
             v[i] = beta2 * v[i] + (1 - beta2) * g * g
-            m_hat, v_hat = m[i] / (1 - beta1 ** t), v[i] / (1 - beta2 ** t)
+            m_hat, v_hat = m[i] / (1 - beta1**t), v[i] / (1 - beta2**t)
             params[i] = params[i] - lr * m_hat / (np.sqrt(v_hat) + eps)
         trace.append([p.copy() for p in params])
     return trace
@@ -120,13 +143,20 @@ def adam_matches_algorithm_1(Adam):
         if t == 1:
             assert not np.array_equal(params[0], before[0]), (
                 "params[0] did not change after step(): update the caller's arrays in place "
-                "(p -= ...), the network holds them")
+                "(p -= ...), the network holds them"
+            )
         for i, (p, r) in enumerate(zip(params, ref)):
-            expect_close(p, r, f"params[{i}] after step {t} (lr 0.01, beta1 0.8, beta2 0.95)",
-                         "on step 1 each entry moves by ~lr whatever the gradient's scale: "
-                         "bias-correct m_hat = m / (1 - beta1^t), v_hat = v / (1 - beta2^t)"
-                         if t == 1 else "m and v keep running averages across steps",
-                         rtol=1e-7, atol=1e-10)
+            expect_close(
+                p,
+                r,
+                f"params[{i}] after step {t} (lr 0.01, beta1 0.8, beta2 0.95)",
+                "on step 1 each entry moves by ~lr whatever the gradient's scale: "
+                "bias-correct m_hat = m / (1 - beta1^t), v_hat = v / (1 - beta2^t)"
+                if t == 1
+                else "m and v keep running averages across steps",
+                rtol=1e-7,
+                atol=1e-10,
+            )
 
 
 CHECKS = {

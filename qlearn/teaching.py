@@ -84,6 +84,14 @@ EXERCISES = {
     "dueling_head": ("qlearn.nn", ("DuelingHead",), ("forward", "backward"), 10),
     "sum_tree": ("qlearn.prioritized", ("SumTree",), ("update", "find"), 11),
     "importance_weights": ("qlearn.prioritized", ("PrioritizedReplayBuffer",), ("sample",), 11),
+    "policy_evaluation": ("qlearn.dynamic_programming", ("policy_evaluation",), (), 14),
+    "sarsa_target": ("qlearn.bellman", ("sarsa_target",), (), 15),
+    "expected_sarsa_target": (
+        "qlearn.bellman",
+        ("expected_sarsa_target", "epsilon_greedy_probs"),
+        (),
+        15,
+    ),
 }
 CHECKS = tables.CHECKS | networks.CHECKS | memory.CHECKS  # exercise: [check functions]
 TEMPLATE_IMPORTS = {

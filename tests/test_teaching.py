@@ -18,6 +18,24 @@ from qlearn import teaching
 ROOT = Path(__file__).resolve().parent.parent
 
 MISTAKES = {
+    "sarsa_target": [
+        (
+            '_take(next_q, next_action, "next_action")',
+            "np.max(next_q, axis=-1)",
+            "the action actually taken",
+        ),
+    ],
+    "expected_sarsa_target": [
+        ("(1.0 - epsilon) * greedy / n_best", "(1.0 - epsilon) * greedy", "split evenly"),
+        (
+            "pi = epsilon_greedy_probs(next_q, epsilon)",
+            "pi = epsilon_greedy_probs(next_q, 0.0)",
+            "under the epsilon-greedy pi",
+        ),
+    ],
+    "policy_evaluation": [
+        ("_solve(p_pi, r_pi, gamma,", "_solve(p_pi, r_pi, 1.0,", "(I - gamma P_pi) V = r_pi"),
+    ],
     # exercise: [(correct text in the library, a learner's mistake, what the message says)]
     "td_target": [
         (
@@ -83,7 +101,7 @@ MISTAKES = {
     "relu_backward": [("return dy * (self.y > 0)", "return dy", "dx = dy * (x > 0)")],
     "adam": [
         (
-            "c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t",
+            "c1, c2 = 1.0 - b1**self.t, 1.0 - b2**self.t",
             "c1, c2 = 1.0, 1.0",
             "bias-correct m_hat",
         )
@@ -101,7 +119,7 @@ MISTAKES = {
             "with the target network",
         ),
     ],
-    "n_step": [("self.gamma ** m))", "self.gamma ** self.n))", "gamma^m with m the steps")],
+    "n_step": [("self.gamma**m))", "self.gamma**self.n))", "gamma^m with m the steps")],
     "dueling_head": [
         (
             "return self.v + self.a - self.a.mean(axis=-1, keepdims=True)",

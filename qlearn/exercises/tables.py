@@ -209,7 +209,82 @@ def discretize_matches_floor_and_clip(DiscretizeObservation):
         assert np.issubdtype(mine.dtype, np.integer), f"the bins are {mine.dtype}, not integers"
 
 
+def sarsa_target_hand_worked(sarsa_target):
+    """r + gamma * Q(s', a') with a' the action actually taken next; no bootstrap past a
+    terminal state"""
+    next_q = np.array([-5.0, -2.0, -2.0, -9.0])
+    expect_close(
+        sarsa_target(-1.0, next_q, 3, False, 1.0),
+        -10.0,
+        "sarsa_target(-1, [-5, -2, -2, -9], next_action=3, False, 1)",
+        "-1 + Q(s', 3) = -1 - 9: the action actually taken, not the max",
+    )
+    expect_close(
+        sarsa_target(-1.0, next_q, 3, True, 1.0), -1.0, "the same, terminated", BOOTSTRAP_HINT
+    )
+    expect_close(
+        sarsa_target(
+            np.array([0.0, 1.0]),
+            np.array([[1.0, 2.0], [3.0, 4.0]]),
+            np.array([1, 0]),
+            np.array([False, True]),
+            0.5,
+        ),
+        [1.0, 1.0],
+        "a batch: actions [1, 0], the second row terminated",
+        "row 0: 0 + 0.5 * Q(s', 1) = 0.5 * 2; row 1: just r",
+    )
+
+
+def expected_sarsa_target_hand_worked(expected_sarsa_target, epsilon_greedy_probs):
+    """pi epsilon-greedy with ties split evenly; r + gamma * sum_a pi(a|s') Q(s', a)"""
+    next_q = np.array([-5.0, -2.0, -2.0, -9.0])
+    expect_close(
+        epsilon_greedy_probs(next_q, 0.1),
+        [0.025, 0.475, 0.475, 0.025],
+        "epsilon_greedy_probs([-5, -2, -2, -9], 0.1)",
+        "0.1 / 4 to every action, and 1 - 0.1 split evenly between the two tied maxima",
+    )
+    # -1 + (0.025 * -5 + 0.475 * -2 + 0.475 * -2 + 0.025 * -9) = -1 - 2.25
+    expect_close(
+        expected_sarsa_target(-1.0, next_q, False, 1.0, 0.1),
+        -3.25,
+        "expected_sarsa_target(-1, [-5, -2, -2, -9], False, 1, epsilon=0.1)",
+        "the expectation of Q(s', .) under the epsilon-greedy pi",
+    )
+    expect_close(
+        expected_sarsa_target(-1.0, next_q, True, 1.0, 0.1),
+        -1.0,
+        "the same, terminated",
+        BOOTSTRAP_HINT,
+    )
+
+
+def policy_evaluation_hand_worked(policy_evaluation):
+    """V^pi and Q^pi of 'always right' on the 4-state corridor, worked by hand"""
+    g = 0.9
+    # Right from 2 lands on 3: V(2) = 1, then V(1) = g, V(0) = g^2; from 3 right ends: 1.
+    # Q(s, left) = 0 + g V(left of s): Q(0, L) = g V(0) = g^3, Q(1, L) = g^3, Q(2, L) = g^2,
+    # Q(3, L) = g V(2) = g.
+    v, q = policy_evaluation(Corridor(), np.array([1, 1, 1, 1]), g)
+    expect_close(
+        v,
+        [g**2, g, 1.0, 1.0],
+        "V of 'always right' (gamma 0.9)",
+        "V(s) = r + gamma V(next) under the policy: solve (I - gamma P_pi) V = r_pi",
+    )
+    expect_close(
+        q,
+        [[g**3, g**2], [g**3, g], [g**2, 1.0], [g, 1.0]],
+        "Q of 'always right' (rows: states 0-3; columns: left, right)",
+        "Q(s, a) = r(s, a) + gamma V(next(s, a))",
+    )
+
+
 CHECKS = {
+    "sarsa_target": [sarsa_target_hand_worked],
+    "expected_sarsa_target": [expected_sarsa_target_hand_worked],
+    "policy_evaluation": [policy_evaluation_hand_worked],
     "td_target": [
         td_target_hand_worked,
         td_target_does_not_bootstrap_terminal,

@@ -79,7 +79,7 @@ show(fig, "05_cartpole_tabular.png")
 # %% [markdown]
 # ## Coarse vs fine: which dimensions you bin is what matters
 # Adding 3 bins each for the cart position and velocity multiplies the table by 9; each
-# cell is visited 9x less often and learning slows (tests/test_tabular_cartpole.py checks
+# cell is visited 9x less often and learning slows (tests/test_tabular.py checks
 # this on two seeds). Splitting the *pole* finer, 12 x 12, did not slow learning here.
 
 

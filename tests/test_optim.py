@@ -16,6 +16,10 @@ def test_sgd_step():
 
 def test_adam_three_steps_against_algorithm_1_by_hand():
     lr, b1, b2, eps = 0.01, 0.9, 0.999, 1e-8
+    # The first step by hand: m_hat = g, v_hat = g^2, so theta = 0.5 - 0.01 * 2 / (2 + 1e-8).
+    first = [np.array([0.5])]
+    Adam(first, lr=lr, beta1=b1, beta2=b2, eps=eps).step([np.array([2.0])])
+    assert first[0][0] == pytest.approx(0.5 - 0.01 * 2 / (2 + 1e-8), rel=1e-12)
     p = [np.array([0.5])]
     opt = Adam(p, lr=lr, beta1=b1, beta2=b2, eps=eps)
     grads = [2.0, -1.0, 4.0]
@@ -28,8 +32,6 @@ def test_adam_three_steps_against_algorithm_1_by_hand():
         theta -= lr * m_hat / (np.sqrt(v_hat) + eps)
         opt.step([np.array([g])])
         assert p[0][0] == pytest.approx(theta, rel=1e-12, abs=1e-12), f"step {t}"
-    # and the first step, by hand: m_hat = g, v_hat = g^2 -> 0.5 - 0.01 * 2 / 2
-    assert theta < 0.5
 
 
 def test_adam_first_step_moves_by_lr_whatever_the_gradient_scale():

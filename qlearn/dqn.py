@@ -41,6 +41,7 @@ from qlearn.losses import huber_loss, mse_loss
 from qlearn.nn import MLP, hard_update, load_state_dict, soft_update, state_dict
 from qlearn.optim import Adam, clip_grad_norm
 from qlearn.prioritized import PrioritizedReplayBuffer
+from qlearn.recipes import DQN as RECIPES
 from qlearn.replay import NStep, ReplayBuffer
 from qlearn.rollout import evaluate
 from qlearn.run import Run
@@ -327,72 +328,6 @@ def make_buffer(config, obs_dim, rng):
 def greedy_evaluate(agent, env, episodes, seed):
     """Returns of ``episodes`` greedy episodes (no exploration), first reset at ``seed``."""
     return evaluate(lambda obs: agent.act(obs, 0.0), env, episodes, seed)
-
-
-# Measured settings per env; `python -m qlearn train dqn --env ID` starts from these, and
-# any flag overrides them. CartPole-v1 is the defaults of DQNConfig. Each recipe starts from
-# RL-Zoo's tuned DQN settings for the env (rl-baselines3-zoo, hyperparams/dqn.yml) and says
-# what was changed and what it scored: the greedy mean return over 100 episodes from reset
-# seed 10000 + seed (never a training seed), median and worst of seeds 0-4 (December 2026;
-# benchmarks/README.md, "DQN suite").
-RECIPES = {
-    "CartPole-v1": {},
-    # RL-Zoo's Acrobot-v1 settings (lr 6.3e-4, batch 128, buffer 50k, one gradient step per
-    # env step in bursts of 4, target sync every 250 steps, epsilon 1 -> 0.1 over 12% of
-    # 100k steps, Huber) on a 64-64 network instead of 256-256, one-step targets. Median
-    # -79.0, worst -84.9 (RL-Zoo: -76.6). Tried on 1-3 seeds and dropped: 3-step targets
-    # (-83 on seed 0), an lr decaying to a tenth (-85 median of 3).
-    "Acrobot-v1": dict(
-        steps=100_000,
-        lr="6.3e-4",
-        batch_size=128,
-        buffer_size=50_000,
-        train_every=4,
-        gradient_steps=4,
-        target_update_every=250,
-        epsilon="linear(1.0, 0.1, 12000)",
-        loss="huber",
-        n_step=1,
-    ),
-    # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
-    # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
-    # of 120k steps, Huber, 256-256) with 3-step returns and the lr decaying to a tenth.
-    # Median -100.0, worst -101.5 (RL-Zoo: -100.8). 256 units, not 64: with 64 the seeds
-    # ranged from -106 to -200 (one-step: -149 on seed 0; constant lr: -134 and -200 on
-    # seeds 1 and 2).
-    "MountainCar-v0": dict(
-        steps=120_000,
-        lr="linear(4e-3, 4e-4, 120000)",
-        batch_size=128,
-        buffer_size=10_000,
-        gamma=0.98,
-        learning_starts=1000,
-        train_every=16,
-        gradient_steps=8,
-        target_update_every=600,
-        epsilon="linear(1.0, 0.07, 24000)",
-        loss="huber",
-        n_step=3,
-        hidden=[256, 256],
-    ),
-    # RL-Zoo's LunarLander-v2 settings, run on v3 (lr 6.3e-4, batch 128, buffer 50k, one
-    # gradient step per env step in bursts of 4, target sync every 250, epsilon 1 -> 0.1
-    # over 12% of 100k steps, Huber) on a 64-64 network instead of 256-256, one-step
-    # targets (3-step: 51 on seed 0 against 119), the lr decaying to a tenth. At 100k steps
-    # median 131, worst 53: short of RL-Zoo's 154. `--steps 300000`: 224 on seed 0.
-    "LunarLander-v3": dict(
-        steps=100_000,
-        lr="linear(6.3e-4, 6.3e-5, 100000)",
-        batch_size=128,
-        buffer_size=50_000,
-        train_every=4,
-        gradient_steps=4,
-        target_update_every=250,
-        epsilon="linear(1.0, 0.1, 12000)",
-        loss="huber",
-        n_step=1,
-    ),
-}
 
 
 def default_config(env_id):

@@ -46,6 +46,7 @@ from qlearn.bellman import (
 )
 from qlearn.config import check_fields, configure, doc
 from qlearn.dynamic_programming import value_iteration
+from qlearn.recipes import TABULAR as RECIPES
 from qlearn.run import Run
 from qlearn.schedules import parse
 
@@ -286,65 +287,6 @@ def optimal_policy(env):
     best = q >= q.max(axis=-1, keepdims=True) - 1e-9  # (*S, A)
     actions = np.where(best, q_soon, -np.inf).argmax(axis=-1)  # (*S,)
     return lambda obs: int(actions[state_index(obs)])
-
-
-# Known-good settings per env; `python -m qlearn train tabular --env ID` starts from these.
-# The toy-text recipes were measured with benchmarks/tabular_toytext.py (seeds 0-9 all meet
-# the bar of issue 14; greedy evaluation on seeds + 10000 against value iteration's policy
-# on the same episodes; the table, and settings that fell short: benchmarks/README.md).
-# epsilon = 1 is a uniformly random behaviour policy: Q-learning is off-policy, so it still
-# learns Q*, and random play covers every state the greedy policy could meet; a falling
-# alpha lets Q settle on Q* instead of jittering around it (Robbins-Monro).
-RECIPES = {
-    # Only the pole matters: x and x_dot get 1 bin (ignored); theta gets 6 bins over the
-    # +-12 degree failure range and theta_dot 3 bins over +-50 degrees/s. alpha and epsilon
-    # both follow max(min, min(1, 1 - log10((episode + 1) / 25))); epsilon falls to 0.01
-    # (not 0.1) so the training mean itself can reach 475. gamma = 1: an episode's worth
-    # is how long the pole stays up. Measured in benchmarks/tabular_cartpole.py: all of
-    # seeds 0-9 end with a greedy 500, the median reaching a 475 training mean in ~290
-    # episodes.
-    "CartPole-v1": dict(
-        episodes=400,
-        alpha="log(0.1, 25)",
-        epsilon="log(0.01, 25)",
-        gamma=1.0,
-        bins=[1, 1, 6, 3],
-        low=[-2.4, -0.5, -0.2095, -0.8727],
-        high=[2.4, 0.5, 0.2095, 0.8727],
-    ),
-    # Slippery 4x4, ~230k env steps: median 0.737 against the optimum's 0.730 (1,000
-    # episodes). gamma 0.99 has the same greedy policy as gamma 1.
-    "FrozenLake-v1": dict(
-        episodes=30_000,
-        alpha="linear(0.1, 0.001, 30000)",
-        epsilon="1.0",
-        gamma=0.99,
-        eval_episodes=1000,
-    ),
-    # Slippery 8x8, ~640k env steps: median 0.911 against 0.913. gamma 0.999, because 0.99
-    # already prefers a worse policy (0.863 vs 0.886 within the 200-step limit).
-    "FrozenLake8x8-v1": dict(
-        episodes=20_000,
-        alpha="linear(0.2, 0.005, 20000)",
-        epsilon="1.0",
-        gamma=0.999,
-        eval_episodes=1000,
-    ),
-    # Sutton & Barto's Example 6.6 settings: the optimal 13-step path (-13) on every seed.
-    "CliffWalking-v1": dict(episodes=500, alpha="0.5", epsilon="0.1", gamma=1.0, eval_episodes=1),
-    # ~85k env steps: median 7.873 against 7.907. Taxi-v4 is deterministic unless is_rainy,
-    # so alpha = 1 copies each target exactly.
-    "Taxi-v4": dict(episodes=4000, alpha="1.0", epsilon="0.2", gamma=0.99, eval_episodes=1000),
-    # 100,000 hands, evaluated on 100,000: median -0.048 (optimum -0.041 on the same hands,
-    # -0.043 exactly). Gymnasium's tutorial keeps alpha at 0.01 and lets epsilon fall.
-    "Blackjack-v1": dict(
-        episodes=100_000,
-        alpha="linear(0.05, 0.002, 100000)",
-        epsilon="1.0",
-        gamma=1.0,
-        eval_episodes=100_000,
-    ),
-}
 
 
 def default_config(env_id):

@@ -237,7 +237,13 @@ def test_a_table_of_exactly_the_memory_limit_is_allowed():
         (
             spaces.Tuple((spaces.Discrete(2), spaces.Box(0, 1, (1,)))),
             spaces.Discrete(2),
-            r"Wrap a Box observation with qlearn.envs.DiscretizeObservation \(--bins\)$",
+            r"flatten it with gymnasium.wrappers.FlattenObservation, then bin it with "
+            r"qlearn.envs.DiscretizeObservation$",
+        ),
+        (
+            spaces.Box(0, 1, (2,)),
+            spaces.Discrete(2),
+            r"wrap a Box observation with qlearn.envs.DiscretizeObservation \(--bins\)$",
         ),
         (
             spaces.MultiDiscrete([1000, 1000, 1000]),

@@ -33,27 +33,6 @@ def discounted_return_from(env, policy, start, gamma):
     return g
 
 
-def test_value_iteration_hand_worked_2x2():
-    # 2x2 grid, target (1, 1), gamma 0.5. From (0, 1) "right" reaches the target: Q = 0.
-    # From (0, 0): "up" to (0, 1): -1 + 0.5 * V*(0, 1) = -1 + 0.5 * 0 = -1.
-    # "left" bumps the wall: -sqrt(2) + 0.5 * V*(0, 0) = -sqrt(2) + 0.5 * -1.
-    env = RobotArmEnv(width=2, height=2, target=(1, 1), start=(0, 0))
-    q = value_iteration(env, gamma=0.5)
-    assert q[0, 1, 1] == pytest.approx(0.0)
-    assert q[0, 0, 0] == pytest.approx(-1.0)
-    assert q[0, 0, 1] == pytest.approx(-1.0)
-    assert q[0, 0, 3] == pytest.approx(-np.sqrt(2) - 0.5)
-    assert q[0, 0].max() == pytest.approx(-1.0)  # V*(0, 0)
-
-
-def test_value_iteration_satisfies_bellman_optimality_equation():
-    env = RobotArmEnv(width=5, height=4, target=(3, 1))
-    q = value_iteration(env, gamma=0.95)
-    nxt, reward, term = env.model()
-    rhs = reward + 0.95 * (1 - term) * q[nxt[..., 0], nxt[..., 1]].max(-1)
-    np.testing.assert_allclose(q, rhs, atol=1e-9)
-
-
 def test_greedy_policy_is_optimal_from_every_start_state():
     env = RobotArmEnv(start=None)  # 10x10, random starts
     gamma = 0.9

@@ -6,6 +6,8 @@ et al. 2016): a positive gap between predicted Q and the realised return.
 
 import numpy as np
 
+from qlearn.rollout import rollout
+
 
 def q_estimate_vs_return(agent, env, episodes, seed, horizon=100):
     """How far the agent's value estimates are from what its greedy policy really earns.
@@ -18,15 +20,7 @@ def q_estimate_vs_return(agent, env, episodes, seed, horizon=100):
     """
     gamma, predicted, realised = agent.config.gamma, [], []
     for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        qs, rewards, done = [], [], False
-        while not done:
-            q = agent.q_values(obs[None])[0]
-            action = int(q.argmax())
-            qs.append(float(q[action]))
-            obs, reward, terminated, truncated, _ = env.step(action)
-            rewards.append(reward)
-            done = terminated or truncated
+        qs, rewards = greedy_episode(agent, env, seed + i)
         g, returns_to_go = 0.0, []
         for r in reversed(rewards):
             g = r + gamma * g
@@ -35,3 +29,16 @@ def q_estimate_vs_return(agent, env, episodes, seed, horizon=100):
         predicted += qs[:horizon]
         realised += returns_to_go[:horizon]
     return float(np.mean(predicted)), float(np.mean(realised))
+
+
+def greedy_episode(agent, env, seed):
+    """One greedy episode: ``Q(s_t, a_t)`` of each action taken, and each reward."""
+    qs, rewards = [], []
+
+    def act(obs):
+        q = agent.q_values(obs[None])[0]
+        qs.append(float(q.max()))  # Q(s_t, a_t) of the greedy action taken
+        return int(q.argmax())
+
+    rollout(act, env, seed=seed, on_step=lambda t, obs, action, reward: rewards.append(reward))
+    return qs, rewards

@@ -24,6 +24,7 @@ import numpy as np
 from qlearn import checkpoint, experiment, play, plots, runs, sweep, teaching
 from qlearn.envs import make
 from qlearn.experiment import ALGORITHMS, load_agent
+from qlearn.rollout import rollout
 
 
 class Parser(argparse.ArgumentParser):
@@ -385,21 +386,29 @@ def cmd_play(args):
             else:
                 print(f"wrote {args.gif}: the whole episode, {len(frames)} steps")
         else:
-            obs, _ = env.reset(seed=seed)
-            ret, done, t = 0.0, False, 0
-            while not done:
-                action = policy(obs)
-                if args.episodes == 1 and t < 20:
-                    if env.render_mode == "ansi":
-                        print(env.render(), "\n")
-                    print(
-                        f"  step {t:3d}  Q = {np.round(q_values(obs), 3)}  "
-                        f"action {action} ({names[action]})"
-                    )
-                obs, reward, terminated, truncated, _ = env.step(action)
-                ret, done, t = ret + reward, terminated or truncated, t + 1
+            shown = 20 if args.episodes == 1 else 0
+            ret, _ = rollout(_printing(policy, q_values, env, names, shown), env, seed=seed)
         print(f"episode {episode + 1}: return {ret:.2f}")
     return 0
+
+
+def _printing(policy, q_values, env, names, shown):
+    """``policy`` that also prints its first ``shown`` steps: the env, Q(s, .), the action."""
+    steps = []
+
+    def act(obs):
+        action = policy(obs)
+        if len(steps) < shown:
+            if env.render_mode == "ansi":
+                print(env.render(), "\n")
+            print(
+                f"  step {len(steps):3d}  Q = {np.round(q_values(obs), 3)}  "
+                f"action {action} ({names[action]})"
+            )
+        steps.append(action)
+        return action
+
+    return act
 
 
 def cmd_sweep(args):

@@ -16,6 +16,7 @@ from matplotlib.patches import Patch, Rectangle
 from PIL import Image
 
 from qlearn import checkpoint
+from qlearn.rollout import rollout
 
 ACTION_NAMES = {  # env id without its version: the names of its Discrete actions, in order
     "CartPole": ("left", "right"),  # push the cart
@@ -68,15 +69,15 @@ def record_episode(policy, q_values, env, seed, max_frames=None):
     ``len(qs)`` is the episode's length even when the frames stop early), and the return."""
     if max_frames is not None and max_frames < 1:
         raise ValueError(f"max_frames={max_frames} must be a positive integer (or None: all)")
-    obs, _ = env.reset(seed=seed)
-    frames, qs, ret, done = [], [], 0.0, False
-    while not done:
+    frames, qs = [], []
+
+    def act(obs):  # sees each state before its step: the frame and Q-values it acts on
         if max_frames is None or len(frames) < max_frames:
             frames.append(frame(env))
         qs.append(np.asarray(q_values(obs), dtype=np.float64))
-        obs, reward, terminated, truncated, _ = env.step(policy(obs))
-        ret += reward
-        done = terminated or truncated
+        return policy(obs)
+
+    ret, _ = rollout(act, env, seed=seed)
     return frames, np.array(qs), ret
 
 

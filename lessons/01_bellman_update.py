@@ -110,5 +110,7 @@ show(fig, "01_q_toward_target.png")
 # 2. What does `alpha = 0` do? `alpha = 1`? Predict, then run `q_update` to see.
 # 3. **Write it yourself.** Replace the body of `td_target` in `qlearn/bellman.py` with
 #    your own (keep a copy of the original first), then run
-#    `python -m qlearn check td_target`. It runs `pytest tests/test_bellman.py -k td_target`
-#    and prints PASS or the first case where yours and the reference differ.
+#    `python -m qlearn check td_target`; or write it in a file of your own
+#    (`python -m qlearn check td_target --template` starts one) and run
+#    `python -m qlearn check td_target --file my_td_target.py`. It prints PASS, or each
+#    case where yours and the hand-worked reference differ.

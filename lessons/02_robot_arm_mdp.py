@@ -100,5 +100,6 @@ show(fig, "02_value_iteration.png")
 #    gamma make the arm care mostly about its next step?
 # 2. Put the target in a corner (`target=(9, 9)`). Predict V*(0, 0) by hand for
 #    `gamma=0`, then check.
-# 3. **Write it yourself.** Re-write `value_iteration` in `qlearn/tabular.py` (keep the
-#    original), then run `python -m qlearn check value_iteration`.
+# 3. **Write it yourself.** Re-write `value_iteration` (in `qlearn/dynamic_programming.py`,
+#    or in a file of your own: `python -m qlearn check value_iteration --template`), then
+#    run `python -m qlearn check value_iteration` (add `--file my_value_iteration.py`).

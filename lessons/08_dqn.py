@@ -76,7 +76,7 @@ batch = Batch(
     rows,
 )
 
-next_q = agent.target.forward(batch.next_obs)  # (B, A) from the target net
+next_q = agent.target.predict(batch.next_obs)  # (B, A) from the target net; caches nothing
 y = batch.reward + config.gamma * (1 - batch.terminated) * next_q.max(axis=1)
 print(" r   terminated   max_a' Q_target(s', a')   y = r + 0.99 (1 - terminated) max")
 for r, done, best, target in zip(batch.reward, batch.terminated, next_q.max(axis=1), y):

@@ -117,7 +117,7 @@ METHOD_DOCS = {  # what a method must do, where the library's own docstring is s
     "``self._batch(idx, weights)`` with float32 weights w_i.",
     "DQNAgent.targets": "``y`` (B,) for each row of ``batch`` (a ``qlearn.replay.Batch``):\n"
     "``r + gamma (1 - terminated) max_a' Q_target(s', a')`` with "
-    "``self.target.forward``;\nwith ``self.config.double`` the online net "
+    "``self.target.predict``;\nwith ``self.config.double`` the online net "
     "(``self.online``) picks a'; ``batch.discount``\n(gamma^m of n-step "
     "rows) replaces ``self.config.gamma`` when it is not None.",
     "DiscretizeObservation.observation": "The bin index of each dimension of ``observation``, "

@@ -182,7 +182,7 @@ class DQNAgent:
         rows = np.arange(len(y))
         q_sa = q[rows, batch.action]  # (B,)
         loss, dq_sa = self.loss_fn(q_sa, y, weights=batch.weights)
-        dq = np.zeros_like(q)
+        dq = np.zeros(q.shape, q.dtype)  # np.zeros_like is a Python wrapper around this
         dq[rows, batch.action] = dq_sa  # only the taken actions get a gradient
         self.online.backward(dq)
         if self.config.grad_clip > 0:

@@ -97,16 +97,18 @@ class Dense:
         return self.predict(x)
 
     def predict(self, x):
-        y = x @ self.W  # (B, out)
+        # np.dot is x @ W (the same BLAS call, the same bits) with less overhead per call:
+        # ~0.8 against ~1.3 us for one observation, which every acting step pays 3 times.
+        y = np.dot(x, self.W)  # (B, out)
         y += self.b  # in place: no second (B, out)
         return y
 
     def backward(self, dy):
         if self.x is None:
             raise _not_yet(self)
-        np.matmul(self.x.T, dy, out=self.dW)  # (in, out)
+        np.matmul(self.x.T, dy, out=self.dW)  # (in, out); matmul casts into out, dot won't
         np.matmul(self._ones(dy), dy, out=self.db)  # (out,) = dy.sum(0)
-        return dy @ self.W.T  # (B, in)
+        return np.dot(dy, self.W.T)  # (B, in)
 
     def _ones(self, dy):
         """A (B,) vector of ones, kept between calls: ``ones @ dy`` is ``dy.sum(0)`` as one
@@ -123,7 +125,7 @@ class ReLU:
 
     def __init__(self):
         self.params, self.grads = [], []
-        self.y = None
+        self.y, self._0 = None, np.zeros(0, np.float32)
 
     def bind(self, params, grads):
         pass  # nothing to learn
@@ -133,12 +135,20 @@ class ReLU:
         return self.y
 
     def predict(self, x):
-        return np.maximum(x, 0)  # (B, H)
+        return np.maximum(x, self._zeros(x))  # (B, H): max(x, 0)
 
     def backward(self, dy):
         if self.y is None:
             raise _not_yet(self)
         return dy * (self.y > 0)
+
+    def _zeros(self, x):
+        """An array of zeros shaped like ``x``, kept between calls: NumPy 2 takes a
+        slower loop for ``np.maximum(x, 0)`` against the scalar 0 than against an array,
+        ~3.5 against ~1.3 us at (64, 64), for the same result."""
+        if self._0.shape != x.shape or self._0.dtype != x.dtype:
+            self._0 = np.zeros(x.shape, x.dtype)
+        return self._0
 
 
 class DuelingHead:

@@ -112,6 +112,13 @@ assert max(errs.values()) < 1e-6
 # `forward` caches its inputs for `backward`; `predict` returns the same numbers and
 # caches nothing, so acting or evaluating a target network in between cannot change what
 # `backward` differentiates.
+#
+# Two more lines in `qlearn/nn.py` look odd until you time them. `Dense` writes
+# `np.dot(x, W)` where the maths says `x @ W`: the same BLAS product and the same bits,
+# with less overhead per call (~0.8 against ~1.3 us for one observation, and DQN acts
+# once per env step). `ReLU` computes `np.maximum(x, zeros)` against an array of zeros it
+# keeps, not against the scalar `0`: NumPy 2 runs a slower loop for the scalar, ~3.5
+# against ~1.3 us at (64, 64). Neither changes a number; the cell below checks it.
 
 # %%
 W2 = big.params[2]  # (16, 16), layer 2's W
@@ -121,6 +128,8 @@ big.flat_params[big.params[0].size + big.params[1].size] += 1.0  # W2 starts aft
 assert W2[0, 0] == before + 1.0  # the view saw the change
 x_big = rng.normal(size=(3, 4))
 assert np.array_equal(big.predict(x_big), big.forward(x_big))  # bit for bit
+h = x_big @ big.layers[0].W + big.layers[0].b  # the textbook line, for comparison
+assert np.array_equal(np.maximum(h, 0), big.layers[1].predict(big.layers[0].predict(x_big)))
 print(f"{len(big.params)} parameter arrays, {big.flat_params.size} numbers in one vector")
 
 # %% [markdown]

@@ -144,7 +144,7 @@ def check_number(name, value, low=None, high=None, *, low_open=False):
         ok = value > low if low_open else value >= low
     if ok and high is not None:
         ok = value <= high
-    if ok and (high is None or math.isinf(high)) and math.isinf(value):
+    if ok and math.isinf(value):  # finite, whatever the bounds (-inf with only a high too)
         ok = False
     if not ok:
         if high is None and isinstance(value, int) and low in (0, 1) and not low_open:

@@ -151,6 +151,8 @@ def check_number(name, value, low=None, high=None, *, low_open=False):
             valid = "a positive integer" if low == 1 else "an integer >= 0"
         elif high is None:
             valid = f"> {low}" if low_open else f">= {low}"
+        elif low is None:
+            valid = f"a finite number <= {high}"
         else:
             valid = f"in {'(' if low_open else '['}{low}, {high}]"
         raise ValueError(f"{name}={value!r} must be {valid}")

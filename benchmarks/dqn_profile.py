@@ -29,6 +29,7 @@ PARTS = {  # file -> part of the algorithm
     "replay.py": "replay: store, n-step, sample",
     "prioritized.py": "replay: store, n-step, sample",
     "dqn.py": "DQN loop, act, update (glue)",
+    "params.py": "DQN loop, act, update (glue)",
     "run.py": "run hooks (history, stop checks)",
     "schedules.py": "epsilon and lr schedules",
 }

@@ -34,8 +34,9 @@ from qlearn.bellman import double_td_target, td_target
 from qlearn.config import configure
 from qlearn.dqn_config import DQNConfig
 from qlearn.losses import huber_loss, mse_loss
-from qlearn.nn import MLP, hard_update, load_state_dict, soft_update, state_dict
+from qlearn.nn import MLP
 from qlearn.optim import Adam, clip_grad_norm
+from qlearn.params import hard_update, load_state_dict, soft_update, state_dict
 from qlearn.prioritized import PrioritizedReplayBuffer
 from qlearn.recipes import DQN as RECIPES
 from qlearn.replay import NStep, ReplayBuffer

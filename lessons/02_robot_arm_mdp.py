@@ -23,7 +23,7 @@ import numpy as np
 
 import qlearn
 from qlearn.envs import ACTION_ARROWS, RobotArmEnv
-from qlearn.plots import plot_policy_grid
+from qlearn.policy_maps import plot_policy_grid
 from qlearn.teaching import show
 
 # %% [markdown]

@@ -25,7 +25,8 @@ import numpy as np
 import qlearn
 import qlearn.plots
 from qlearn.envs import make
-from qlearn.plots import plot_learning_curve, plot_policy_heatmap
+from qlearn.plots import plot_learning_curve
+from qlearn.policy_maps import plot_policy_heatmap
 from qlearn.tabular import default_config
 from qlearn.teaching import fast_mode, show
 

@@ -25,7 +25,7 @@ import qlearn
 from qlearn.dqn import DQNConfig, train
 from qlearn.envs import ACTION_ARROWS, RobotArmEnv
 from qlearn.play import record_episode, write_gif
-from qlearn.plots import plot_policy_grid
+from qlearn.policy_maps import plot_policy_grid
 from qlearn.teaching import fast_mode, figure_dir, show
 
 # %% [markdown]

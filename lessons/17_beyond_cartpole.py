@@ -34,7 +34,7 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-from qlearn import sweep
+from qlearn import flags, runs, sweep, sweep_summary
 from qlearn.dqn import RECIPES, DQNConfig
 from qlearn.teaching import fast_mode, show
 
@@ -133,16 +133,16 @@ fixed = (
         "eval_episodes": 20,
     }
 )
-grid = sweep.parse_grid(DQNConfig, ["n_step=1,3"])
+grid = flags.parse_grid(DQNConfig, ["n_step=1,3"])
 out = Path(tempfile.mkdtemp(prefix="sweep-"))
 cells = sweep.plan("dqn", fixed, grid, SEEDS, out)
 errors, _ = sweep.run(cells, jobs=2, log_dir=out / "logs")
 assert not errors, errors
-table = sweep.summarize(cells)
-print(sweep.write_summary(out, table))
+table = sweep_summary.summarize(cells)
+print(sweep_summary.write_summary(out, table))
 
 fig, ax = plt.subplots(figsize=(7, 4))
-sweep.plot_sweep(cells, window=5 if fast_mode() else 10, ax=ax)
+sweep_summary.plot_sweep(cells, window=5 if fast_mode() else 10, ax=ax)
 ax.set_title("Acrobot-v1: median of 3 seeds, band from lowest to highest")
 show(fig, "17_sweep.png")
 
@@ -163,9 +163,7 @@ show(fig, "17_sweep.png")
 # %%
 scores = {row["setting"]: [] for row in table}
 for cell in cells:
-    scores[cell.setting].append(
-        sweep.runs.read_json(cell.out / "metrics.json")["eval_mean_return"]
-    )
+    scores[cell.setting].append(runs.read_json(cell.out / "metrics.json")["eval_mean_return"])
 (name_a, a), (name_b, b) = scores.items()
 observed = abs(np.mean(a) - np.mean(b))
 pooled = np.array(a + b)
@@ -192,6 +190,6 @@ assert len(diffs) == 20 and p_value >= 2 / 20
 #    lr=3e-4,6.3e-4,1.3e-3` and read `summary.md`: which differences survive the two
 #    questions above? Add `--print-commands` to see the command of every cell, ready for GNU
 #    parallel or a Slurm job array.
-# 4. **Write it yourself.** Re-write the quartiles in `qlearn/sweep.py::summarize` with
+# 4. **Write it yourself.** Re-write the quartiles in `qlearn/sweep_summary.py::summarize` with
 #    `np.sort` and the interpolation rule `position = (n - 1) * q`, and check them with
-#    `python -m pytest tests/test_sweep.py -k summary`.
+#    `python -m pytest tests/test_sweep_summary.py -k summary`.

@@ -10,7 +10,8 @@ README says one line about each, and tests/test_layout.py holds the two lists to
   running a fixed policy
 - ``dynamic_programming``: value iteration for the exact Q* and exact policy evaluation,
   from RobotArm's ``model()``, Gymnasium's toy-text ``P`` or Blackjack's exact model
-- ``run``: the hooks both training loops call (history, progress, exact stop/resume)
+- ``run``, ``hooks``: the hooks both training loops call (history, progress, exact
+  stop/resume), and the command line's (Ctrl-C saves, progress lines)
 - ``tabular``: Q-learning on a table
 - ``checkpoint``: versioned .npz files, never pickle
 - ``nn``, ``losses``, ``optim``, ``gradcheck``: a network with hand-written backprop,
@@ -18,9 +19,13 @@ README says one line about each, and tests/test_layout.py holds the two lists to
 - ``replay``, ``prioritized``, ``dqn``: replay memory, the sum tree, and DQN with its
   Double, dueling and prioritized variants as flags
 - ``analysis``: value estimates against realised returns (overestimation)
-- ``runs``, ``plots``, ``experiment``, ``play``, ``teaching``, ``cli``: run folders,
-  pictures, one experiment layer for every algorithm, animations, the lessons' helpers and
-  ``python -m qlearn``
+- ``runs``, ``plots``, ``policy_maps``, ``compare``: run folders, learning curves, pictures
+  of a Q-table, several runs on one figure
+- ``algorithms``, ``experiment``, ``flags``, ``sweep_summary``, ``sweep``, ``play``: what each
+  algorithm plugs in, one experiment layer for all of them, config fields as command-line
+  text, sweeps over settings x seeds and their summary, animations
+- ``teaching``, ``templates``, ``cli``: the lessons' helpers and exercise checks, starter
+  files, and ``python -m qlearn``
 
 >>> import qlearn
 >>> qlearn.td_target(1.0, [0.0, 2.0], terminated=False, gamma=0.5)

@@ -13,18 +13,10 @@ file holds the parser and one ``cmd_*`` function per command; the work is done i
 """
 
 import argparse
-import dataclasses
-import json
-import os
 import sys
-from pathlib import Path
 
-import numpy as np
-
-from qlearn import checkpoint, experiment, play, plots, runs, sweep, teaching
-from qlearn.envs import make
-from qlearn.experiment import ALGORITHMS, load_agent
-from qlearn.rollout import rollout
+from qlearn import compare, experiment, flags, play, runs, sweep, teaching, templates
+from qlearn.algorithms import ALGORITHMS
 
 
 class Parser(argparse.ArgumentParser):
@@ -34,58 +26,23 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"qlearn: error: {message} (see: {self.prog} --help)\n")
 
 
-def _parse_field(f):
-    """An argparse ``type`` for a config field."""
-    if f.type is bool:
-        return lambda text: {"true": True, "1": True, "false": False, "0": False}[text.lower()]
-    if f.type in (int, float):
-
-        def number(text):
-            try:
-                return f.type(text)
-            except ValueError:
-                raise argparse.ArgumentTypeError(
-                    f"{text!r} is not {'an integer' if f.type is int else 'a number'}"
-                ) from None
-
-        return number
-    if f.type in (list, dict):
-
-        def parse(text):
-            try:
-                value = json.loads(text if f.type is dict or text.startswith("[") else f"[{text}]")
-            except (json.JSONDecodeError, RecursionError) as e:
-                raise argparse.ArgumentTypeError(
-                    f"{text[:40]!r} is not valid JSON: "
-                    f"{e if isinstance(e, ValueError) else 'nested too deeply'}"
-                ) from None
-            return value
-
-        return parse
-    return str
-
-
-def _add_config_flags(parser, cls):
-    for f in dataclasses.fields(cls):
-        hint = {list: " (comma-separated, e.g. 64,64)", dict: " (JSON)"}.get(f.type, "")
-        if f.type is bool:  # --double, --no-double
-            parser.add_argument(
-                f"--{f.name.replace('_', '-')}",
-                dest=f.name,
-                action=argparse.BooleanOptionalAction,
-                default=argparse.SUPPRESS,
-                help=f"{f.metadata['help']} [default: {f.default}]",
-            )
-            continue
-        parser.add_argument(
-            f"--{f.name.replace('_', '-')}",
-            dest=f.name,
-            type=_parse_field(f),
-            default=argparse.SUPPRESS,
-            help=f"{f.metadata['help']}{hint} [default: {f.default!s}]"
-            if f.default is not dataclasses.MISSING
-            else f"{f.metadata['help']}{hint}",
-        )
+def _add_run_flags(parser, log_every):
+    """``--log-every`` and ``--save-every``, on ``train`` and on each ``train ALGO``. A flag
+    not given is absent (SUPPRESS), so ``train ALGO`` keeps what ``train`` got."""
+    parser.add_argument(
+        "--log-every",
+        type=int,
+        default=argparse.SUPPRESS,
+        help=f"episodes between progress lines [default: {log_every}]",
+    )
+    parser.add_argument(
+        "--save-every",
+        type=float,
+        default=argparse.SUPPRESS,
+        metavar="SECONDS",
+        help="seconds of training between periodic checkpoints, which --resume continues "
+        "from after a crash [default: 60]",
+    )
 
 
 def build_parser():
@@ -107,21 +64,8 @@ def build_parser():
         metavar="RUN_DIR",
         help="continue an interrupted run in its folder, exactly where it stopped",
     )
-    train.add_argument(
-        "--log-every",
-        type=int,
-        default=None,
-        help="episodes between progress lines [default: 100 for tabular, 20 for dqn]",
-    )
-    train.add_argument(
-        "--save-every",
-        type=float,
-        default=60.0,
-        metavar="SECONDS",
-        help="seconds of training between periodic checkpoints, which "
-        "--resume continues from after a crash [default: 60]",
-    )
-    train.set_defaults(func=cmd_train, algo=None)
+    _add_run_flags(train, "100 for tabular, 20 for dqn")  # for --resume
+    train.set_defaults(func=cmd_train, algo=None, log_every=None, save_every=60.0)
     train_algos = train.add_subparsers(dest="algo", metavar="ALGO", parser_class=Parser)
     for name, spec in ALGORITHMS.items():
         cls = spec.config
@@ -131,45 +75,30 @@ def build_parser():
         p.add_argument(
             "--overwrite", action="store_true", help="allow --out to replace an existing run"
         )
-        p.add_argument(
-            "--log-every",
-            type=int,
-            default=argparse.SUPPRESS,
-            help=f"episodes between progress lines [default: {spec.log_every}]",
-        )
-        p.add_argument(
-            "--save-every",
-            type=float,
-            default=argparse.SUPPRESS,
-            metavar="SECONDS",
-            help="seconds between periodic checkpoints [default: 60]",
-        )
-        _add_config_flags(p, cls)
+        _add_run_flags(p, spec.log_every)
+        flags.add_config_flags(p, cls)
         p.set_defaults(func=cmd_train)
 
     ev = sub.add_parser(
         "evaluate",
         help="greedy episodes of a trained agent",
-        description="Load a run folder or checkpoint.npz and run greedy "
-        "episodes (no exploration); prints mean, std, min, max.",
+        description="Load a run folder or checkpoint.npz and run greedy episodes (no "
+        "exploration); prints mean, std, min, max.",
     )
     ev.add_argument("run", help="a run folder or its checkpoint.npz")
     ev.add_argument("--episodes", type=int, default=100, help="episodes to run [default: 100]")
     ev.add_argument(
-        "--seed",
-        type=int,
-        default=None,
-        help="seed of the first reset [default: the run's seed + 10000]",
+        "--seed", type=int, help="seed of the first reset [default: the run's seed + 10000]"
     )
     ev.set_defaults(func=cmd_evaluate)
 
     pl = sub.add_parser(
         "plot",
         help="learning curves of several runs on one figure",
-        description="Learning curves (moving mean of the return) of run "
-        "folders, each labelled by the setting that sets it apart (or its "
-        "folder); runs that differ only in the seed are averaged, with their "
-        "spread; the env's reference returns are drawn as lines.",
+        description="Learning curves (moving mean of the return) of run folders, each "
+        "labelled by the setting that sets it apart (or its folder); runs that differ only "
+        "in the seed are averaged, with their spread; the env's reference returns are "
+        "drawn as lines.",
     )
     pl.add_argument("runs", nargs="+", help="run folders")
     pl.add_argument("--out", required=True, help="the .png to write")
@@ -179,9 +108,9 @@ def build_parser():
     py = sub.add_parser(
         "play",
         help="watch a trained agent; optionally save a GIF",
-        description="Run greedy episodes of a trained agent, printing each "
-        "step's Q-values; with --gif, save the first episode's frames beside "
-        "its Q-values as an animation (the whole episode unless --max-frames).",
+        description="Run greedy episodes of a trained agent, printing each step's "
+        "Q-values; with --gif, save the first episode's frames beside its Q-values as an "
+        "animation (the whole episode unless --max-frames).",
     )
     py.add_argument("run", help="a run folder or its checkpoint.npz")
     py.add_argument("--episodes", type=int, default=1, help="episodes to run [default: 1]")
@@ -190,7 +119,6 @@ def build_parser():
     py.add_argument(
         "--max-frames",
         type=int,
-        default=None,
         help="stop the GIF after this many steps [default: the whole episode]",
     )
     py.set_defaults(func=cmd_play)
@@ -198,10 +126,9 @@ def build_parser():
     sw = sub.add_parser(
         "sweep",
         help="a grid of settings x seeds, in parallel processes",
-        description="Run every setting of --grid on every seed of --seeds, "
-        "--jobs at a time; each cell is a run folder under --out. Give the same "
-        "command again to continue a stopped sweep. Writes summary.csv, "
-        "summary.md and curves.png in --out.",
+        description="Run every setting of --grid on every seed of --seeds, --jobs at a "
+        "time; each cell is a run folder under --out. Give the same command again to "
+        "continue a stopped sweep. Writes summary.csv, summary.md and curves.png in --out.",
     )
     sweep_algos = sw.add_subparsers(
         dest="algo", metavar="ALGO", required=True, parser_class=Parser
@@ -218,19 +145,14 @@ def build_parser():
             nargs="*",
             default=[],
             metavar="NAME=V1,V2",
-            help="settings to vary, e.g. lr=1e-3,2.3e-3 n_step=1,20 (lists in "
-            "brackets: hidden=[64],[64,64])",
+            help="settings to vary, e.g. lr=1e-3,2.3e-3 n_step=1,20 (lists in brackets: "
+            "hidden=[64],[64,64])",
         )
-        p.add_argument(
-            "--jobs", type=int, default=None, help="runs at a time [default: the number of cores]"
-        )
-        p.add_argument(
-            "--out", default=None, help=f"sweep folder [default: runs/sweep-{name}-ENV]"
-        )
+        p.add_argument("--jobs", type=int, help="runs at a time [default: the number of cores]")
+        p.add_argument("--out", help=f"sweep folder [default: runs/sweep-{name}-ENV]")
         p.add_argument(
             "--save-every",
             type=float,
-            default=None,
             metavar="SECONDS",
             help="seconds between each run's periodic checkpoints [default: 60]",
         )
@@ -245,24 +167,23 @@ def build_parser():
             action="store_true",
             help="print each unfinished cell's command line instead of running it",
         )
-        _add_config_flags(p, spec.config)
+        flags.add_config_flags(p, spec.config)
         p.set_defaults(func=cmd_sweep)
 
     ck = sub.add_parser(
         "check",
         help="check an exercise you wrote yourself",
-        description="Check a lesson exercise and say PASS or FAIL: the "
-        "functions in your own file (--file), or the library's code if you "
-        "edited it in place. --template writes a starter file. Exercises: "
-        + ", ".join(sorted(teaching.EXERCISES)),
+        description="Check a lesson exercise and say PASS or FAIL: the functions in your "
+        "own file (--file), or the library's code if you edited it in place. --template "
+        "writes a starter file. Exercises: " + ", ".join(sorted(teaching.EXERCISES)),
     )
     ck.add_argument("exercise", nargs="?", help="the exercise; omit it to list them all")
     ck.add_argument("--file", help="your answer, e.g. my_adam.py (the library is not touched)")
     ck.add_argument(
         "--template",
         action="store_true",
-        help="write a starter file (to --file "
-        "or my_EXERCISE.py) with the signatures and docstrings; never overwrites",
+        help="write a starter file (to --file or my_EXERCISE.py) with the signatures and "
+        "docstrings; never overwrites",
     )
     ck.set_defaults(func=cmd_check)
     return parser
@@ -282,22 +203,9 @@ def cmd_train(args):
         return experiment.resume(args.resume, args.log_every, args.save_every)
     if args.algo is None:
         raise ValueError("train needs an algorithm (tabular or dqn), or --resume RUN_DIR")
-    file_values = {}
-    if args.config:
-        try:
-            file_values = runs.read_json(args.config)
-        except (OSError, ValueError) as e:
-            raise ValueError(f"--config {args.config}: {e}") from None
-        if not isinstance(file_values, dict):
-            raise ValueError(f"--config {args.config}: expected a JSON object of settings")
-        file_algo = file_values.pop("algo", args.algo)  # a run's config.json names its algo
-        if file_algo != args.algo:
-            raise ValueError(
-                f"--config {args.config} is for algo={file_algo!r}, not {args.algo!r}"
-            )
-    names = [f.name for f in dataclasses.fields(ALGORITHMS[args.algo].config)]
-    flags = {n: getattr(args, n) for n in names if hasattr(args, n)}
-    config = experiment.resolve_config(args.algo, file_values, flags)
+    file_values = runs.read_config(args.config, args.algo) if args.config else {}
+    values = flags.given(args, ALGORITHMS[args.algo].config)
+    config = experiment.resolve_config(args.algo, file_values, values)
     return experiment.start(
         args.algo, config, args.out, args.overwrite, args.log_every, args.save_every
     )
@@ -314,150 +222,27 @@ def cmd_evaluate(args):
 
 
 def cmd_plot(args):
-    if args.window < 1:
-        raise ValueError(f"--window {args.window} must be a positive integer")
-    out = plots.check_output_path(args.out, ".png", "--out")
-    configs, curves = [], []
-    for run in map(Path, args.runs):
-        try:
-            configs.append(runs.read_json(run / "config.json"))
-            curves.append(runs.read_returns_csv(run / "returns.csv"))
-        except (OSError, KeyError, ValueError) as e:
-            raise ValueError(f"{run} is not a readable run folder ({e})") from None
-    labels, title = plots.describe_runs(configs, [Path(r).name or r for r in args.runs])
-    grouped = {}
-    for label, returns in zip(labels, curves):
-        grouped.setdefault(label, []).append(returns)
-    reference = None
-    if len({c.get("env") for c in configs}) == 1:  # draw what good is
-        c = configs[0]
-        gammas = {x.get("gamma") for x in configs}
-        env = make(c["env"], c.get("env_kwargs") or {})
-        reference = plots.reference_lines(
-            c["env"], env, gammas.pop() if len(gammas) == 1 else None
-        )
-    fig = plots.plot_runs(grouped, window=args.window, title=title, reference=reference)
-    try:
-        checkpoint.atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))
-    except OSError as e:
-        raise ValueError(f"--out {out}: cannot write it ({e.strerror})") from None
-    print(f"wrote {out} ({len(configs)} runs, {len(grouped)} curves)")
-    return 0
+    return compare.main(args.runs, args.out, args.window)
 
 
 def cmd_play(args):
-    if args.episodes < 1:
-        raise ValueError(f"--episodes {args.episodes} must be a positive integer")
-    if args.max_frames is not None and args.max_frames < 1:
-        raise ValueError(
-            f"--max-frames {args.max_frames} must be a positive integer "
-            "(omit it to record the whole episode)"
-        )
-    if args.gif:
-        plots.check_output_path(args.gif, ".gif", "--gif")
-    policy, env, header, q_values = load_agent(
-        args.run, render_mode="rgb_array" if args.gif else None
-    )
-    if not args.gif and "ansi" in env.unwrapped.metadata.get("render_modes", []):
-        spec = ALGORITHMS[header["algo"]]
-        env = spec.make_env(spec.config(**header["config"]), "ansi")  # RobotArm: text frames
-    names = play.action_names(env)
-    for episode in range(args.episodes):
-        seed = args.seed + episode
-        if args.gif and episode == 0:
-            frames, qs, ret = play.record_episode(policy, q_values, env, seed, args.max_frames)
-            flags = [f for f in ("double", "dueling", "prioritized") if header["config"].get(f)]
-            title = (
-                f"{plots.curve_title(header['env'], header['algo'], flags)}: greedy episode "
-                f"(reset seed {seed}), return {ret:.2f}"
-            )
-            try:
-                play.write_gif(
-                    args.gif, frames, qs, names, title=title, legend=play.frame_legend(env)
-                )
-            except OSError as e:
-                raise ValueError(f"--gif {args.gif}: cannot write it ({e.strerror})") from None
-            if len(frames) < len(qs):
-                print(
-                    f"wrote {args.gif}: the first {len(frames)} of the episode's {len(qs)} "
-                    f"steps (stopped early by --max-frames {args.max_frames}; omit it for "
-                    "the whole episode)"
-                )
-            else:
-                print(f"wrote {args.gif}: the whole episode, {len(frames)} steps")
-        else:
-            shown = 20 if args.episodes == 1 else 0
-            ret, _ = rollout(_printing(policy, q_values, env, names, shown), env, seed=seed)
-        print(f"episode {episode + 1}: return {ret:.2f}")
-    return 0
-
-
-def _printing(policy, q_values, env, names, shown):
-    """``policy`` that also prints its first ``shown`` steps: the env, Q(s, .), the action."""
-    steps = []
-
-    def act(obs):
-        action = policy(obs)
-        if len(steps) < shown:
-            if env.render_mode == "ansi":
-                print(env.render(), "\n")
-            print(
-                f"  step {len(steps):3d}  Q = {np.round(q_values(obs), 3)}  "
-                f"action {action} ({names[action]})"
-            )
-        steps.append(action)
-        return action
-
-    return act
+    return play.play(args.run, args.episodes, args.seed, args.gif, args.max_frames)
 
 
 def cmd_sweep(args):
-    names = [f.name for f in dataclasses.fields(ALGORITHMS[args.algo].config)]
-    flags = {n: getattr(args, n) for n in names if hasattr(args, n)}
-    if "seed" in flags:
-        raise ValueError("sweep takes --seeds (e.g. 0-4), not --seed")
-    jobs = len(os.sched_getaffinity(0)) if args.jobs is None else args.jobs
-    if jobs < 1 or args.window < 1:
-        raise ValueError(f"--jobs {jobs} and --window {args.window} must be positive integers")
-    env_id = experiment.resolve_config(args.algo, None, flags).env
-    out = Path(args.out or f"runs/sweep-{args.algo}-{env_id.replace('/', '_')}")
-    grid = sweep.parse_grid(ALGORITHMS[args.algo].config, args.grid)
-    cells = sweep.plan(args.algo, flags, grid, sweep.parse_seeds(args.seeds), out, args.save_every)
-    ALGORITHMS[args.algo].make_env(cells[0].config)  # a bad env id: one line, now
-    if args.print_commands:
-        sweep.print_commands(cells)
-        return 0
-    n_settings = len(cells) // len({c.seed for c in cells})
-    print(
-        f"sweep: {n_settings} setting(s) x {len(cells) // n_settings} seed(s) = "
-        f"{len(cells)} runs, {jobs} at a time -> {out}/",
-        flush=True,
-    )
-    errors, stopped = sweep.run(cells, jobs, out / "logs")
-    text = sweep.write_summary(out, sweep.summarize(cells, errors))
-    fig = sweep.plot_sweep(cells, window=args.window)
-    fig.axes[0].set_title(f"{args.algo} on {env_id}")
-    checkpoint.atomic_write(out / "curves.png", lambda f: fig.savefig(f, format="png", dpi=100))
-    print(text + f"wrote {out}/summary.csv, summary.md, curves.png")
-    if stopped:
-        print("stopped; give the same command again to continue")
-        return 130
-    return 1 if errors else 0
+    settings = flags.given(args, ALGORITHMS[args.algo].config)
+    run = dict(out=args.out, jobs=args.jobs, save_every=args.save_every, window=args.window)
+    return sweep.main(args.algo, settings, args.grid, args.seeds, args.print_commands, **run)
 
 
 def cmd_check(args):
     if args.exercise is None:
         if args.file or args.template:
             raise ValueError("name the exercise, e.g. python -m qlearn check adam --template")
-        for name, (_, _, _, lesson) in teaching.EXERCISES.items():
-            print(f"{name:20s} lesson {lesson:2d}  write {teaching.what_to_write(name)}")
-        print(
-            "\npython -m qlearn check NAME --template   writes my_NAME.py to fill in\n"
-            "python -m qlearn check NAME --file my_NAME.py   checks your file"
-        )
+        teaching.print_exercises()
         return 0
     if args.template:
-        path = teaching.write_template(args.exercise, args.file)
+        path = templates.write_template(args.exercise, args.file)
         print(
             f"wrote {path}: fill in the bodies, then run: python -m qlearn check "
             f"{args.exercise} --file {path}"

@@ -1,9 +1,9 @@
-"""Pictures with matplotlib: learning curves and policy maps.
+"""Learning curves with matplotlib: one run, several runs, and the lines that say what good is.
 
 A learning curve answers "is this good?" only beside a reference: the env's maximum or
 solved threshold (:data:`REFERENCE_RETURNS`), or on an env with a model the return of the
 optimal policy from value iteration (:func:`reference_lines`). Legends sit below the axes,
-off the curves; a binary map gets a legend of its colours, not a colorbar.
+off the curves. Pictures of a Q-table itself are in :mod:`qlearn.policy_maps`.
 
 These draw on a ``matplotlib.axes.Axes`` you pass (so lessons can lay out their own
 figures) or on a new :class:`matplotlib.figure.Figure` that needs no display: saving a
@@ -11,12 +11,11 @@ figure works on a headless machine and never touches pyplot's global state.
 """
 
 import tempfile
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch
 
 from qlearn.dynamic_programming import value_iteration
 from qlearn.rollout import evaluate
@@ -32,7 +31,8 @@ def moving_mean(x, window=100):
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def _axes(ax, **fig_kw):
+def figure_and_axes(ax, **fig_kw):
+    """``(figure, axes)``: those of ``ax`` if given, else a new display-free Figure's."""
     if ax is not None:
         return ax.figure, ax
     fig = Figure(**fig_kw)
@@ -118,7 +118,7 @@ def plot_learning_curve(
     lines that say what good is: ``reference`` is a number or ``[(return, label)]``;
     by default the known lines of ``env`` (:data:`REFERENCE_RETURNS`). Without ``title``,
     the title names ``algo``, its ``variants`` (e.g. ``["double"]``), ``env`` and ``seed``."""
-    fig, ax = _axes(ax, figsize=(7, 4.4), layout="constrained")
+    fig, ax = figure_and_axes(ax, figsize=(7, 4.4), layout="constrained")
     episodes = np.arange(1, len(returns) + 1)
     (line,) = ax.plot(episodes, returns, alpha=0.25, lw=0.8, label="return of each episode")
     ax.plot(
@@ -142,7 +142,7 @@ def plot_runs(curves, ax=None, window=100, title=None, reference=None):
     """Several runs on one figure. ``curves`` maps a label to a list of return sequences
     (one per seed); with several seeds it draws the mean of their moving means and a band
     from the lowest to the highest seed. ``reference`` as in :func:`plot_learning_curve`."""
-    fig, ax = _axes(ax, figsize=(7, 4.8), layout="constrained")
+    fig, ax = figure_and_axes(ax, figsize=(7, 4.8), layout="constrained")
     banded = False  # the band is labelled once
     for label, runs in curves.items():
         n = min(len(r) for r in runs)
@@ -170,51 +170,10 @@ def plot_runs(curves, ax=None, window=100, title=None, reference=None):
     return fig
 
 
-def describe_runs(configs, folders):
-    """Labels for run folders (their ``config.json`` dicts) and a title for them together.
-    Runs whose settings differ only in the seed share a label (:func:`plot_runs` averages
-    them); a label names the settings that set its group apart, or else its folders."""
-
-    def key(c):
-        return tuple(sorted((k, repr(v)) for k, v in c.items() if k != "seed"))
-
-    groups = {}
-    for c, folder in zip(configs, folders):
-        groups.setdefault(key(c), []).append((c, str(folder)))
-    firsts = [g[0][0] for g in groups.values()]
-    keys = sorted({k for c in firsts for k in c} - {"seed"})
-    differ = [k for k in keys if len({repr(c.get(k)) for c in firsts}) > 1]
-
-    def name(c):
-        flags = [f for f in VARIANT_FLAGS if c.get(f)]
-        return c.get("algo", "?") + (f" ({', '.join(flags)})" if flags else "")
-
-    labels = {}
-    for k, members in groups.items():
-        c = members[0][0]
-        if len(groups) == 1 or not differ or len(differ) > 3 or {"algo", "env"} & set(differ):
-            text = ", ".join(f for _, f in members)
-            if {"algo", "env"} & set(differ) or set(VARIANT_FLAGS) & set(differ):
-                text = f"{name(c)} on {c.get('env')}: {text}"
-        else:
-            text = ", ".join(f"{d}={c.get(d)}" for d in differ)
-        seeds = sorted(m[0].get("seed") for m in members)
-        labels[k] = text + (
-            f" (seed {seeds[0]})"
-            if len(seeds) == 1
-            else f" ({len(seeds)} seeds: {', '.join(map(str, seeds))})"
-        )
-    envs, algos = {c.get("env") for c in configs}, {c.get("algo", "?") for c in configs}
-    title = (f"{algos.pop()} on " if len(algos) == 1 else "") + ", ".join(sorted(map(str, envs)))
-    return [labels[key(c)] for c in configs], f"Learning curves: {title}"
-
-
 def check_output_path(path, suffix, flag):
     """Refuse, before any work, an output file that cannot be written: wrong suffix, a
     parent that is a file, or a folder where a file cannot be created (read-only, no
     permission)."""
-    from pathlib import Path
-
     path = Path(path)
     if path.suffix.lower() != suffix:
         raise ValueError(f"{flag} {path} must end in {suffix}")
@@ -230,68 +189,3 @@ def check_output_path(path, suffix, flag):
     except OSError as e:
         raise ValueError(f"{flag} {path}: cannot write in {parent} ({e.strerror})") from None
     return path
-
-
-def plot_policy_grid(q, ax=None, arrows="^>v<", title="Greedy policy and V*"):
-    """A grid Q-table ``(width, height, 4)``: V = max_a Q as a heatmap, the greedy action as
-    an arrow in each cell (y grows upward, as in the RobotArm env)."""
-    fig, ax = _axes(ax, figsize=(5, 4.5), layout="constrained")
-    v = q.max(-1).T  # (height, width)
-    im = ax.imshow(v, origin="lower", cmap="viridis")
-    fig.colorbar(im, ax=ax, label="max_a Q(s, a)")
-    for x, y in np.ndindex(q.shape[:2]):
-        ax.text(
-            x,
-            y,
-            arrows[int(np.argmax(q[x, y]))],
-            ha="center",
-            va="center",
-            color="white",
-            fontsize=10,
-        )
-    ax.set(xlabel="x", ylabel="y", title=title)
-    return fig
-
-
-def plot_policy_heatmap(
-    q, xaxis, yaxis, ax=None, labels=("theta bin", "theta_dot bin"), action_names=("left", "right")
-):
-    """The greedy action of a discretised Q-table over two observation axes (others at
-    their middle bin, e.g. CartPole's (theta, theta_dot)); unvisited cells (all-equal Q)
-    are blank."""
-    fig, ax = _axes(ax, figsize=(5, 4), layout="constrained")
-    index = [s // 2 for s in q.shape[:-1]]
-    index[xaxis] = index[yaxis] = slice(None)
-    table = q[tuple(index)]  # (n_x, n_y, n_actions)
-    if xaxis > yaxis:
-        table = table.transpose(1, 0, 2)
-    greedy = np.argmax(table, -1).astype(float)
-    greedy[np.ptp(table, axis=-1) == 0] = np.nan  # never updated: no preference
-    colors = ["tab:blue", "tab:red", "tab:green", "tab:orange"][: len(action_names)]
-    cmap = ListedColormap(colors).with_extremes(bad="white")
-    ax.imshow(
-        greedy.T,
-        origin="lower",
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(action_names) - 0.5,
-        aspect="auto",
-        interpolation="nearest",
-    )
-    handles = [Patch(color=c, label=name) for c, name in zip(colors, action_names)]
-    handles.append(Patch(facecolor="white", edgecolor="gray", label="never updated"))
-    ax.legend(
-        handles=handles,
-        title="greedy action",
-        loc="upper left",
-        bbox_to_anchor=(1.02, 1.0),
-        frameon=False,
-    )
-    ax.set(
-        xlabel=labels[0],
-        ylabel=labels[1],
-        title="Greedy action",
-        xticks=range(greedy.shape[0]),
-        yticks=range(greedy.shape[1]),
-    )
-    return fig

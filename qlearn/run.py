@@ -21,15 +21,12 @@ The env is the one piece whose state cannot be read in general. It is restored b
 draws the same start) and re-plays the actions. That reproduces any env whose randomness
 comes from its ``np_random``, as gymnasium's do.
 
-For the command line, :class:`StopOnSignal` is a ``stop`` that Ctrl-C and SIGTERM turn on,
-and :class:`Progress` a ``progress`` that prints a line every so many episodes.
+For the command line, :mod:`qlearn.hooks` has a ``stop`` that Ctrl-C and SIGTERM turn on
+and a ``progress`` that prints a line every so many episodes.
 """
 
 import math
-import signal
-import sys
 import time
-from contextlib import contextmanager
 
 import numpy as np
 
@@ -199,76 +196,3 @@ def load_arrays(components, arrays):
             part.load_state(
                 {k[len(name) + 1 :]: v for k, v in arrays.items() if k.startswith(name + ".")}
             )
-
-
-# -- what a command-line run adds: signals that stop it cleanly, progress lines ----------
-SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-@contextmanager
-def signals_held():
-    """Hold Ctrl-C and SIGTERM from the moment a run folder is made until training can
-    stop cleanly (:class:`StopOnSignal`, which lets a held one land), so that no signal
-    leaves a half-made folder."""
-    signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
-
-
-class StopOnSignal:
-    """``stop()`` for a training loop: True once Ctrl-C (SIGINT) or SIGTERM arrived. The
-    loop then saves and ends after the current step; further signals are ignored until
-    the files are written, so a second press cannot lose the run."""
-
-    def __init__(self):
-        self.requested, self._previous = False, {}
-
-    def __enter__(self):
-        def handler(signum, frame):
-            if not self.requested:
-                print(
-                    f"\n{signal.Signals(signum).name}: stopping after this step and saving",
-                    flush=True,
-                )
-            self.requested = True
-
-        for sig in SIGNALS:
-            self._previous[sig] = signal.signal(sig, handler)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)  # one held since start() lands now
-        return self
-
-    def __exit__(self, *exc):
-        for sig, previous in self._previous.items():
-            signal.signal(sig, previous)
-        return False
-
-    def __call__(self):
-        return self.requested
-
-
-class Progress:
-    """Prints ``episode | mean return of the last 100 | epsilon | steps/s`` every ``every``
-    episodes; ``history`` continues the moving mean of a resumed run."""
-
-    def __init__(self, every, history=(), stream=sys.stdout):
-        self.every, self.stream = every, stream
-        self.returns, self.t0, self.steps0 = list(history), time.perf_counter(), None
-
-    def __call__(self, info):
-        self.returns.append(info["return"])
-        if self.steps0 is None:
-            self.steps0 = info["env_steps"] - info["length"]
-        if info["episode"] % self.every:
-            return
-        now = time.perf_counter()
-        rate = (info["env_steps"] - self.steps0) / max(now - self.t0, 1e-9)
-        self.t0, self.steps0 = now, info["env_steps"]
-        epsilon = "" if info["epsilon"] is None else f" | epsilon {info['epsilon']:.3f}"
-        print(
-            f"episode {info['episode']:6d} | return(100) {np.mean(self.returns[-100:]):9.2f}"
-            f"{epsilon} | steps {info['env_steps']:8d} | {rate:8.0f} steps/s",
-            file=self.stream,
-            flush=True,
-        )

@@ -70,6 +70,21 @@ def read_json(path):
             ) from None
 
 
+def read_config(path, algo):
+    """The settings in a JSON file for ``--config``: a run's own ``config.json`` (which
+    names its algo, and must name ``algo``) or a hand-written object of settings."""
+    try:
+        values = read_json(path)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"--config {path}: {e}") from None
+    if not isinstance(values, dict):
+        raise ValueError(f"--config {path}: expected a JSON object of settings")
+    file_algo = values.pop("algo", algo)
+    if file_algo != algo:
+        raise ValueError(f"--config {path} is for algo={file_algo!r}, not {algo!r}")
+    return values
+
+
 def write_returns_csv(path, returns, lengths):
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")

@@ -9,17 +9,11 @@ that was stopped (Ctrl-C saves every running cell) or crashed continues when the
 command is given again: finished cells are skipped, half-finished ones resumed with
 ``train --resume``. ``--print-commands`` prints those command lines instead, for a cluster
 scheduler to run. A cell that fails (a bad setting, divergence) is reported in the summary
-with its message; the others go on.
-
-The summary gives, per setting, the median, the interquartile range (IQR = q75 - q25), the
-min and the max over seeds of the greedy evaluation score (``eval_mean_return`` of each
-run): with 3-5 seeds, two settings whose seed ranges overlap have not been told apart.
+with its message; the others go on. :func:`main` is the whole command: plan, run, and the
+summary of :mod:`qlearn.sweep_summary`.
 """
 
-import csv
-import io
 import itertools
-import json
 import os
 import re
 import shlex
@@ -27,15 +21,15 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from qlearn import checkpoint, experiment, runs
+from qlearn import checkpoint, experiment, runs, sweep_summary
+from qlearn.algorithms import algorithm
 from qlearn.config import to_dict
-from qlearn.plots import moving_mean
+from qlearn.flags import as_flag, parse_grid, parse_seeds
 
 
 @dataclass
@@ -47,96 +41,6 @@ class Cell:
     out: Path  # its run folder
     args: list  # the arguments of ``python -m qlearn train`` that make it
     config: object  # the checked config it will run with
-
-
-def parse_seeds(text):
-    """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,2,7"`` and ``"0-2,9"`` also work."""
-    seeds = []
-    for part in text.split(","):
-        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
-        if not m or (m[2] is not None and int(m[2]) < int(m[1])):
-            raise ValueError(f"--seeds {text!r}: expected integers >= 0 like 0-4 or 0,2,7")
-        seeds += range(int(m[1]), int(m[2] or m[1]) + 1)
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"--seeds {text!r} names a seed twice")
-    return seeds
-
-
-def split_values(text):
-    """Split on commas outside brackets: ``"[64],[64,64]"`` -> ``["[64]", "[64,64]"]``,
-    ``"linear(1,0.1,5000),0.1"`` -> ``["linear(1,0.1,5000)", "0.1"]``."""
-    values, depth, start = [], 0, 0
-    for i, ch in enumerate(text):
-        depth += ch in "([{"
-        depth -= ch in ")]}"
-        if ch == "," and depth == 0:
-            values.append(text[start:i])
-            start = i + 1
-    return values + [text[start:]]
-
-
-def parse_value(f, text):
-    """Text -> a value of config field ``f``'s type (its range is checked later, when the
-    config is built)."""
-    try:
-        if f.type is bool:
-            return {"true": True, "1": True, "false": False, "0": False}[text.lower()]
-        if f.type is int:
-            number = float(text)  # 1e5 is an integer too
-            if number != int(number):
-                raise ValueError
-            return int(number)
-        if f.type is float:
-            return float(text)
-        if f.type is list:
-            return json.loads(text if text.startswith("[") else f"[{text}]")
-        if f.type is dict:
-            return json.loads(text)
-    except (KeyError, ValueError):
-        kind = {
-            bool: "true or false",
-            int: "an integer",
-            float: "a number",
-            list: "a list like [64,64]",
-            dict: "a JSON object",
-        }[f.type]
-        raise ValueError(f"--grid {f.name}={text}: {text!r} is not {kind}") from None
-    return text
-
-
-def parse_grid(cls, items):
-    """``["lr=1e-3,2.3e-3", "n_step=1,20"]`` -> ``[("lr", [("1e-3", "1e-3"), ...]), ...]``:
-    each setting with the (text, value) pairs of its values."""
-    by_name = {f.name: f for f in fields(cls)}
-    grid = []
-    for item in items:
-        name, sep, values = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or not values:
-            raise ValueError(f"--grid {item!r}: expected NAME=VALUE1,VALUE2,...")
-        if name not in by_name or name == "seed":
-            hint = "; use --seeds for seeds" if name == "seed" else ""
-            raise ValueError(
-                f"--grid {item!r}: unknown setting {name!r}{hint}; valid: "
-                f"{', '.join(n for n in by_name if n != 'seed')}"
-            )
-        if name in (n for n, _ in grid):
-            raise ValueError(f"--grid names {name!r} twice; give all its values in one item")
-        texts = split_values(values)
-        grid.append((name, [(t, parse_value(by_name[name], t)) for t in texts]))
-    return grid
-
-
-def as_flag(name, value):
-    """A config value as the ``train`` flag that gives it."""
-    flag = f"--{name.replace('_', '-')}"
-    if isinstance(value, bool):
-        return [flag if value else f"--no-{name.replace('_', '-')}"]
-    if isinstance(value, list):
-        return [flag, ",".join(str(v) for v in value)]
-    if isinstance(value, dict):
-        return [flag, json.dumps(value)]
-    return [flag, str(value)]
 
 
 def plan(algo, flags, grid, seeds, out, save_every=None):
@@ -302,117 +206,6 @@ def _clock(seconds):
     )
 
 
-def summarize(cells, errors=None):
-    """One row per setting: seeds run, finished, median / q25 / q75 / IQR / min / max of the
-    greedy score over finished seeds, median wall seconds, and failures with messages."""
-    rows = {}
-    for i, cell in enumerate(cells):
-        row = rows.setdefault(
-            cell.setting,
-            {"setting": cell.setting, "seeds": 0, "scores": [], "walls": [], "failed": []},
-        )
-        row["seeds"] += 1
-        try:
-            metrics = runs.read_json(cell.out / "metrics.json")
-        except (OSError, ValueError):
-            metrics = {}
-        if "eval_mean_return" in metrics:
-            row["scores"].append(metrics["eval_mean_return"])
-            row["walls"].append(metrics.get("wall_seconds", float("nan")))
-        elif errors and i in errors:
-            row["failed"].append(f"seed {cell.seed}: {errors[i]}")
-    table = []
-    for row in rows.values():
-        s = np.array(row.pop("scores"), float)
-        walls = row.pop("walls")
-        q25, q50, q75 = np.percentile(s, [25, 50, 75]) if len(s) else [np.nan] * 3
-        table.append(
-            row
-            | {
-                "finished": len(s),
-                "median": q50,
-                "q25": q25,
-                "q75": q75,
-                "iqr": q75 - q25,
-                "min": s.min() if len(s) else np.nan,
-                "max": s.max() if len(s) else np.nan,
-                "wall_median": float(np.median(walls)) if walls else np.nan,
-            }
-        )
-    return table
-
-
-COLUMNS = [
-    "setting",
-    "seeds",
-    "finished",
-    "median",
-    "q25",
-    "q75",
-    "iqr",
-    "min",
-    "max",
-    "wall_median",
-]
-
-
-def write_summary(out, table):
-    """``OUT/summary.csv`` and ``OUT/summary.md`` (a Markdown table, failures below it)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS + ["failed"])
-    for row in table:
-        w.writerow([row[c] for c in COLUMNS] + ["; ".join(row["failed"])])
-    checkpoint.atomic_write(Path(out) / "summary.csv", lambda f: f.write(buf.getvalue().encode()))
-    lines = [
-        "| setting | seeds done | median | IQR (q25..q75) | min | max | wall s (median) |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for r in table:
-        lines.append(
-            f"| {r['setting']} | {r['finished']}/{r['seeds']} | {r['median']:.2f} | "
-            f"{r['iqr']:.2f} ({r['q25']:.2f}..{r['q75']:.2f}) | {r['min']:.2f} | "
-            f"{r['max']:.2f} | {r['wall_median']:.1f} |"
-        )
-    failed = [f"- {r['setting']} {msg}" for r in table for msg in r["failed"]]
-    text = "\n".join(lines + (["", "Failed:", *failed] if failed else [])) + "\n"
-    checkpoint.atomic_write(Path(out) / "summary.md", lambda f: f.write(text.encode()))
-    return text
-
-
-def plot_sweep(cells, window=20, ax=None, points=200):
-    """Learning curves against env steps: per setting the median over seeds of the
-    ``window``-episode moving mean, and a band from the lowest to the highest seed."""
-    if ax is None:
-        fig = Figure(figsize=(7, 4), layout="constrained")
-        ax = fig.subplots()
-    curves = {}
-    for cell in cells:
-        try:
-            with open(cell.out / "returns.csv") as f:
-                rows = list(csv.DictReader(f))
-        except OSError:
-            continue
-        if rows:
-            steps = np.cumsum([int(r["length"]) for r in rows])
-            curves.setdefault(cell.setting, []).append(
-                (steps, moving_mean([float(r["return"]) for r in rows], window))
-            )
-    for setting, seed_curves in curves.items():
-        x = np.linspace(0, max(s[-1] for s, _ in seed_curves), points)
-        ys = np.stack([np.where(x <= s[-1], np.interp(x, s, y), np.nan) for s, y in seed_curves])
-        keep = np.isfinite(ys).any(0) & (x >= min(s[0] for s, _ in seed_curves))
-        with np.errstate(all="ignore"):
-            mid, lo, hi = np.nanmedian(ys, 0), np.nanmin(ys, 0), np.nanmax(ys, 0)
-        (line,) = ax.plot(x[keep], mid[keep], label=f"{setting} ({len(seed_curves)} seeds)")
-        ax.fill_between(x[keep], lo[keep], hi[keep], color=line.get_color(), alpha=0.2)
-    ax.set(xlabel="env steps", ylabel=f"return ({window}-episode mean)")
-    if curves:
-        ax.legend(loc="lower right", fontsize="small")
-    ax.grid(alpha=0.3)
-    return ax.figure
-
-
 def print_commands(cells, stream=None):
     """The command line of every unfinished cell, one per line."""
     for cell in cells:
@@ -420,3 +213,39 @@ def print_commands(cells, stream=None):
         stream = stream or sys.stdout
         if status not in ("done", "failed"):
             print(shlex.join(["python", "-m", "qlearn", *command(cell, status)]), file=stream)
+
+
+def main(
+    algo, settings, grid, seeds, print_only=False, out=None, jobs=None, save_every=None, window=20
+):
+    """``python -m qlearn sweep``: every cell of ``grid`` (``--grid`` items) x ``seeds``
+    (``--seeds`` text) with the fixed ``settings``, each checked before anything runs;
+    then their command lines (``print_only``), or the unfinished cells run ``jobs`` at a
+    time (default: one per core) and the summary written in ``out`` (default
+    ``runs/sweep-ALGO-ENV``). Returns the exit code: 130 stopped, 1 a cell failed, else 0."""
+    if "seed" in settings:
+        raise ValueError("sweep takes --seeds (e.g. 0-4), not --seed")
+    jobs = len(os.sched_getaffinity(0)) if jobs is None else jobs
+    if jobs < 1 or window < 1:
+        raise ValueError(f"--jobs {jobs} and --window {window} must be positive integers")
+    env_id = experiment.resolve_config(algo, None, settings).env
+    out = Path(out or f"runs/sweep-{algo}-{env_id.replace('/', '_')}")
+    grid = parse_grid(algorithm(algo).config, grid)
+    cells = plan(algo, settings, grid, parse_seeds(seeds), out, save_every)
+    algorithm(algo).make_env(cells[0].config)  # a bad env id: one line, now
+    if print_only:
+        print_commands(cells)
+        return 0
+    n_settings = len(cells) // len({c.seed for c in cells})
+    print(
+        f"sweep: {n_settings} setting(s) x {len(cells) // n_settings} seed(s) = "
+        f"{len(cells)} runs, {jobs} at a time -> {out}/",
+        flush=True,
+    )
+    errors, stopped = run(cells, jobs, out / "logs")
+    text = sweep_summary.report(out, cells, errors, window, f"{algo} on {env_id}")
+    print(text + f"wrote {out}/summary.csv, summary.md, curves.png")
+    if stopped:
+        print("stopped; give the same command again to continue")
+        return 130
+    return 1 if errors else 0

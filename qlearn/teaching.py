@@ -5,9 +5,11 @@
 - :func:`show` saves a figure under ``$QLEARN_FIGURES`` (default ``runs/figures/``, which
   git ignores), displays it inline in a Jupyter notebook, and opens it when matplotlib
   has a window to open it in.
-- :func:`check` runs a "write it yourself" exercise's checks (``qlearn/exercises/``) on
-  the learner's own file, or on the library's code; :func:`write_template` writes a
-  starter file. Both are ``python -m qlearn check NAME [--file F | --template]``.
+- :data:`EXERCISES` names each "write it yourself" exercise: its lesson, what the learner
+  writes and where the library's own version lives; :func:`check` runs its checks
+  (``qlearn/exercises/``) on the learner's own file, or on the library's code. That is
+  ``python -m qlearn check NAME [--file F]``; :mod:`qlearn.templates` writes the starter
+  file (``--template``).
 """
 
 import importlib
@@ -15,7 +17,6 @@ import importlib.util
 import inspect
 import os
 import sys
-import textwrap
 import traceback
 from pathlib import Path
 
@@ -94,36 +95,6 @@ EXERCISES = {
     ),
 }
 CHECKS = tables.CHECKS | networks.CHECKS | memory.CHECKS  # exercise: [check functions]
-TEMPLATE_IMPORTS = {
-    "q_update": "from qlearn.bellman import td_target",
-    "value_iteration": "from qlearn.bellman import td_target",
-    "dqn_targets": "from qlearn.bellman import double_td_target, td_target",
-}
-METHOD_DOCS = {  # what a method must do, where the library's own docstring is silent
-    "Adam.__init__": "Keep ``params`` (the caller's arrays, updated in place) and the "
-    "settings;\nm and v start at 0 for each array, and the step count t at 0.",
-    "Adam.step": "One step of Algorithm 1 (above) for every array in ``params``, in place\n"
-    "(``p -= ...``): ``grads[i]`` is the gradient of ``params[i]``.",
-    "Dense.backward": "``dy = dL/dy`` (B, out) -> ``dx`` (B, in). ``forward`` kept its input "
-    "as ``self.x``.\nSet ``self.dW`` and ``self.db`` in place (``[...] =`` "
-    "or ``out=``): ``self.grads`` holds them.",
-    "ReLU.backward": "``dy = dL/dy`` -> ``dx``; ``forward`` kept its output as ``self.y``.",
-    "DuelingHead.forward": "``h`` (B, in) -> Q (B, n_actions) from ``self.value`` and "
-    "``self.advantage`` (two Dense layers).",
-    "DuelingHead.backward": "``dq = dL/dQ`` (B, n_actions) -> ``dh`` (B, in), through both "
-    "streams' ``backward``.",
-    "PrioritizedReplayBuffer.sample": "``batch_size`` transitions drawn with probability P(i) "
-    "(stratified, ``self.tree``),\nreturned as "
-    "``self._batch(idx, weights)`` with float32 weights w_i.",
-    "DQNAgent.targets": "``y`` (B,) for each row of ``batch`` (a ``qlearn.replay.Batch``):\n"
-    "``r + gamma (1 - terminated) max_a' Q_target(s', a')`` with "
-    "``self.target.predict``;\nwith ``self.config.double`` the online net "
-    "(``self.online``) picks a'; ``batch.discount``\n(gamma^m of n-step "
-    "rows) replaces ``self.config.gamma`` when it is not None.",
-    "DiscretizeObservation.observation": "The bin index of each dimension of ``observation``, "
-    "as int64; ``self.low``,\n``self.high`` and "
-    "``self.bins`` are arrays, one entry per dimension.",
-}
 
 
 def exercise(name):
@@ -136,6 +107,16 @@ def what_to_write(name):
     """``"Adam.__init__, Adam.step"`` or ``"td_target"``: the definitions you write."""
     _, names, methods, _ = exercise(name)
     return ", ".join(f"{n}.{m}" for n in names for m in methods) if methods else ", ".join(names)
+
+
+def print_exercises():
+    """The table ``python -m qlearn check`` prints: each exercise, its lesson, what to write."""
+    for name, (_, _, _, lesson) in EXERCISES.items():
+        print(f"{name:20s} lesson {lesson:2d}  write {what_to_write(name)}")
+    print(
+        "\npython -m qlearn check NAME --template   writes my_NAME.py to fill in\n"
+        "python -m qlearn check NAME --file my_NAME.py   checks your file"
+    )
 
 
 def library_answers(name):
@@ -166,72 +147,6 @@ def load_answers(name, path):
             f"{path} defines no {', '.join(missing)}; the {name} check needs {', '.join(names)}"
         )
     return {n: getattr(module, n) for n in names}
-
-
-def _doc(obj, indent):
-    doc = METHOD_DOCS.get(obj.__qualname__) or inspect.cleandoc(obj.__doc__ or "")
-    quotes = 'r"""' if "\\" in doc else '"""'
-    return textwrap.indent(
-        f"{quotes}{doc}\n" + '"""' if "\n" in doc else f'{quotes}{doc}"""', indent
-    )
-
-
-def _stub(name, obj, indent):
-    signature = inspect.signature(obj)
-    return (
-        f"{indent}def {name}{signature}:\n{_doc(obj, indent + '    ')}\n"
-        f'{indent}    raise NotImplementedError("write {obj.__qualname__}")\n'
-    )
-
-
-def template_text(name):
-    """A starter file: the signatures and docstrings, each body ``raise NotImplementedError``."""
-    module, names, methods, lesson = exercise(name)
-    lib = library_answers(name)
-    parts = [
-        f'"""Exercise {name} (lesson {lesson}): write {what_to_write(name)} yourself.\n\n'
-        f"Check it with:  python -m qlearn check {name} --file THIS_FILE.py\n"
-        'The library is not touched: the check imports this file.\n"""\n\n'
-        "import numpy as np\n"
-    ]
-    subclass = methods and "__init__" not in methods
-    if name in TEMPLATE_IMPORTS or subclass:
-        parts.append("\n")
-    if name in TEMPLATE_IMPORTS:
-        parts.append(TEMPLATE_IMPORTS[name] + "\n")
-    if subclass:
-        parts.append(f"from {lib[names[0]].__module__} import {names[0]} as Library{names[0]}\n")
-    for n in names:
-        obj = lib[n]
-        if not methods:
-            parts.append("\n\n" + _stub(n, obj, ""))
-            continue
-        doc = obj.__doc__ or ""
-        if name in ("adam", "sum_tree", "importance_weights"):  # the math is in the module
-            doc += "\n\n" + inspect.cleandoc(inspect.getmodule(obj).__doc__)
-        parts.append(
-            f"\n\nclass {n}{f'(Library{n})' if subclass else ''}:\n"
-            f"{_doc(type(n, (), {'__doc__': doc}), '    ')}\n"
-        )
-        parts += ["\n" + _stub(m, getattr(obj, m), "    ") for m in methods]
-    return "".join(parts)
-
-
-def write_template(name, path=None):
-    """Write :func:`template_text` to ``path`` (default ``my_NAME.py``); never overwrites."""
-    path = Path(path or f"my_{name}.py")
-    text = template_text(name)
-    try:
-        with open(path, "x") as f:  # "x": fails if the file exists
-            f.write(text)
-    except FileExistsError:
-        raise ValueError(
-            f"{path} already exists; not overwriting it (remove it, or "
-            "choose another file with --file)"
-        ) from None
-    except OSError as e:
-        raise ValueError(f"cannot write {path}: {e.strerror}") from None
-    return path
 
 
 def _where_it_broke(error, path):

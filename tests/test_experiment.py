@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from qlearn import experiment, tabular
+from qlearn.algorithms import algorithm
 from qlearn.checkpoint import load
 from qlearn.config import to_dict
 
@@ -120,7 +121,7 @@ def test_settings_come_from_the_recipe_then_the_file_then_the_flags():
 def test_a_loaded_agent_acts_and_values_as_the_trained_one(tmp_path):
     config = experiment.resolve_config("tabular", flags=SETTINGS["tabular"])
     experiment.start("tabular", config, tmp_path / "run")
-    env = experiment.algorithm("tabular").make_env(config)
+    env = algorithm("tabular").make_env(config)
     q = tabular.train(env, config).q
     policy, _, header, q_values = experiment.load_agent(tmp_path / "run")
     assert header["config"] == to_dict(config)

@@ -10,10 +10,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from qlearn.envs import RobotArmEnv
 from qlearn.plots import (
     check_output_path,
-    describe_runs,
     moving_mean,
     plot_learning_curve,
-    plot_policy_heatmap,
     plot_runs,
     reference_lines,
 )
@@ -127,52 +125,6 @@ def test_runs_plot_has_a_title_labels_and_a_legend_below():
     )
     assert len(ax.lines[0].get_ydata()) == 25  # seeds cut to the shortest
     assert legend_is_below_the_axes(fig)
-
-
-def config(**changes):
-    return {
-        "algo": "dqn",
-        "env": "CartPole-v1",
-        "lr": "1e-3",
-        "seed": 0,
-        "double": False,
-    } | changes
-
-
-def test_describe_runs_groups_seeds_and_names_what_differs():
-    labels, title = describe_runs([config(), config(seed=1), config(lr="2e-3")], ["a", "b", "c"])
-    assert labels == ["lr=1e-3 (2 seeds: 0, 1)", "lr=1e-3 (2 seeds: 0, 1)", "lr=2e-3 (seed 0)"]
-    assert title == "Learning curves: dqn on CartPole-v1"
-    labels, _ = describe_runs([config(), config(seed=4)], ["runs/a", "runs/b"])
-    assert labels == ["runs/a, runs/b (2 seeds: 0, 4)"] * 2
-    _, title = describe_runs([config(), config(double=True)], ["d", "dd"])
-    assert title == "Learning curves: dqn on CartPole-v1"
-    labels, title = describe_runs(
-        [config(), config(double=True), config(algo="tabular")], ["d", "dd", "t"]
-    )
-    assert labels == [
-        "dqn on CartPole-v1: d (seed 0)",
-        "dqn (double) on CartPole-v1: dd (seed 0)",
-        "tabular on CartPole-v1: t (seed 0)",
-    ]
-    assert title == "Learning curves: CartPole-v1"
-
-
-def test_binary_policy_map_has_a_two_colour_legend_not_a_colorbar():
-    q = np.zeros((1, 1, 3, 2, 2))
-    q[0, 0, 0, 0] = [1.0, 0.0]  # left
-    q[0, 0, 1, 1] = [0.0, 2.0]  # right; the rest never updated
-    fig = plot_policy_heatmap(q, xaxis=2, yaxis=3)
-    assert len(fig.axes) == 1, "a colorbar would be a second axes"
-    ax = fig.axes[0]
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
-        "left",
-        "right",
-        "never updated",
-    ]
-    shown = np.ma.filled(ax.images[0].get_array().astype(float), np.nan)  # (theta_dot, theta)
-    assert shown[0, 0] == 0 and shown[1, 1] == 1, shown
-    assert np.isnan(shown[0, 1]) and np.isnan(shown[1, 2]), shown  # left blank
 
 
 @pytest.mark.parametrize(

@@ -1,7 +1,7 @@
 """The "write it yourself" checks: each passes the library's code (in place and copied into
-a learner's file), fails its template, and fails a planted typical mistake with a message
-that names it. Any correct answer passes, e.g. a textbook Adam that shares no layout with
-the library's."""
+a learner's file) and fails a planted typical mistake with a message that names it (its
+template failing is in test_templates.py). Any correct answer passes, e.g. a textbook Adam
+that shares no layout with the library's."""
 
 import importlib
 import inspect
@@ -175,14 +175,6 @@ def test_the_library_passes_in_place_and_from_a_learners_file(exercise, tmp_path
     assert f"{exercise}: PASS" in out
 
 
-@pytest.mark.parametrize("exercise", sorted(teaching.EXERCISES))
-def test_the_template_fails_as_not_written_yet(exercise, tmp_path):
-    path = teaching.write_template(exercise, tmp_path / f"my_{exercise}.py")
-    code, out = run(exercise, path)
-    assert code == 1, out
-    assert "not written yet" in out and f"{exercise}: FAIL" in out
-
-
 @pytest.mark.parametrize(
     "exercise, right, wrong, message", [(e, *m) for e, ms in sorted(MISTAKES.items()) for m in ms]
 )
@@ -259,17 +251,6 @@ def test_a_dense_written_from_scratch_passes(tmp_path):
     answer.write_text(SCRATCH_DENSE)
     code, out = run("dense_backward", answer)
     assert code == 0, out
-
-
-def test_template_names_the_signature_and_refuses_to_overwrite(tmp_path):
-    path = teaching.write_template("td_target", tmp_path / "mine.py")
-    text = path.read_text()
-    assert "def td_target(reward, next_q, terminated, gamma):" in text
-    assert "raise NotImplementedError" in text and "y = reward + gamma" in text
-    path.write_text("my work")
-    with pytest.raises(ValueError, match="mine.py already exists"):
-        teaching.write_template("td_target", path)
-    assert path.read_text() == "my work"
 
 
 def test_a_file_that_does_not_run_fails_naming_its_line(tmp_path):

@@ -1,0 +1,88 @@
+"""Comparing runs: the learning curves of several run folders on one figure.
+
+    python -m qlearn plot runs/dqn-* runs/dqn-double-* --out curves.png
+
+Each folder's ``config.json`` says how it was made. Runs whose settings differ only in
+the seed are one curve (their mean, with a band over the seeds, :func:`qlearn.plots.
+plot_runs`); each curve is labelled by the settings that set it apart from the others
+(:func:`describe_runs`), and the title names what they share.
+"""
+
+from pathlib import Path
+
+from qlearn.checkpoint import atomic_write
+from qlearn.envs import make
+from qlearn.plots import VARIANT_FLAGS, check_output_path, plot_runs, reference_lines
+from qlearn.runs import read_json, read_returns_csv
+
+
+def describe_runs(configs, folders):
+    """Labels for run folders (their ``config.json`` dicts) and a title for them together.
+    Runs whose settings differ only in the seed share a label (:func:`plot_runs` averages
+    them); a label names the settings that set its group apart, or else its folders."""
+
+    def key(c):
+        return tuple(sorted((k, repr(v)) for k, v in c.items() if k != "seed"))
+
+    groups = {}
+    for c, folder in zip(configs, folders):
+        groups.setdefault(key(c), []).append((c, str(folder)))
+    firsts = [g[0][0] for g in groups.values()]
+    keys = sorted({k for c in firsts for k in c} - {"seed"})
+    differ = [k for k in keys if len({repr(c.get(k)) for c in firsts}) > 1]
+
+    def name(c):
+        flags = [f for f in VARIANT_FLAGS if c.get(f)]
+        return c.get("algo", "?") + (f" ({', '.join(flags)})" if flags else "")
+
+    labels = {}
+    for k, members in groups.items():
+        c = members[0][0]
+        if len(groups) == 1 or not differ or len(differ) > 3 or {"algo", "env"} & set(differ):
+            text = ", ".join(f for _, f in members)
+            if {"algo", "env"} & set(differ) or set(VARIANT_FLAGS) & set(differ):
+                text = f"{name(c)} on {c.get('env')}: {text}"
+        else:
+            text = ", ".join(f"{d}={c.get(d)}" for d in differ)
+        seeds = sorted(m[0].get("seed") for m in members)
+        labels[k] = text + (
+            f" (seed {seeds[0]})"
+            if len(seeds) == 1
+            else f" ({len(seeds)} seeds: {', '.join(map(str, seeds))})"
+        )
+    envs, algos = {c.get("env") for c in configs}, {c.get("algo", "?") for c in configs}
+    title = (f"{algos.pop()} on " if len(algos) == 1 else "") + ", ".join(sorted(map(str, envs)))
+    return [labels[key(c)] for c in configs], f"Learning curves: {title}"
+
+
+def main(folders, out, window=100):
+    """``python -m qlearn plot``: the learning curves of run ``folders`` on one figure,
+    labelled by :func:`describe_runs` (the seeds of one setting averaged, with their
+    spread), with the env's reference lines when they share one env, written to ``out``."""
+    if window < 1:
+        raise ValueError(f"--window {window} must be a positive integer")
+    out = check_output_path(out, ".png", "--out")
+    configs, curves = [], []
+    for run in map(Path, folders):
+        try:
+            configs.append(read_json(run / "config.json"))
+            curves.append(read_returns_csv(run / "returns.csv"))
+        except (OSError, KeyError, ValueError) as e:
+            raise ValueError(f"{run} is not a readable run folder ({e})") from None
+    labels, title = describe_runs(configs, [Path(r).name or r for r in folders])
+    grouped = {}
+    for label, returns in zip(labels, curves):
+        grouped.setdefault(label, []).append(returns)
+    reference = None
+    if len({c.get("env") for c in configs}) == 1:  # draw what good is
+        c = configs[0]
+        gammas = {x.get("gamma") for x in configs}
+        env = make(c["env"], c.get("env_kwargs") or {})
+        reference = reference_lines(c["env"], env, gammas.pop() if len(gammas) == 1 else None)
+    fig = plot_runs(grouped, window=window, title=title, reference=reference)
+    try:
+        atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))
+    except OSError as e:
+        raise ValueError(f"--out {out}: cannot write it ({e.strerror})") from None
+    print(f"wrote {out} ({len(configs)} runs, {len(grouped)} curves)")
+    return 0

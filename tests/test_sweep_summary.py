@@ -1,0 +1,61 @@
+"""qlearn/sweep_summary.py: a sweep's table (median, quartiles, IQR over seeds) against
+quartiles worked by hand, read from hand-made run folders."""
+
+import csv
+
+from qlearn import flags, runs, sweep, sweep_summary
+from qlearn.config import to_dict
+from qlearn.dqn import DQNConfig
+
+TINY = {"steps": 300, "learning_starts": 100, "eval_episodes": 2, "hidden": [8]}
+
+
+def write_run(cell, metrics):
+    """A hand-made finished run folder: config.json and metrics.json."""
+    cell.out.mkdir(parents=True, exist_ok=True)
+    runs.write_json(cell.out / "config.json", {"algo": "dqn", **to_dict(cell.config)})
+    runs.write_json(cell.out / "metrics.json", metrics)
+
+
+def test_summary_statistics_against_hand_worked_quartiles(tmp_path):
+    # 5 scores 1, 2, 3, 4, 10: quartiles at positions 1, 2, 3 of the sorted list (linear
+    # interpolation, positions (n - 1) * q): q25 = 2, median = 3, q75 = 4, IQR = 2.
+    # 4 scores 0, 10, 20, 40: positions 0.75, 1.5, 2.25: q25 = 7.5, median 15, q75 = 25.
+    grid = flags.parse_grid(DQNConfig, ["n_step=1,2"])
+    cells = sweep.plan("dqn", dict(TINY), grid, [0, 1, 2, 3, 4], tmp_path)
+    scores = {1: [4, 1, 10, 3, 2], 2: [0, 40, 10, 20, None]}
+    for cell in cells:
+        score = scores[cell.config.n_step][cell.seed]
+        if score is not None:
+            write_run(cell, {"eval_mean_return": score, "wall_seconds": cell.seed + 1.0})
+    errors = {
+        i: "bad setting" for i, c in enumerate(cells) if c.config.n_step == 2 and c.seed == 4
+    }
+    table = sweep_summary.summarize(cells, errors)
+    want = [
+        ("n_step=1", 5, 3.0, 2.0, 4.0, 2.0, 1.0, 10.0, 3.0),
+        ("n_step=2", 4, 15.0, 7.5, 25.0, 17.5, 0.0, 40.0, 2.5),
+    ]
+    for row, (setting, n, med, q25, q75, iqr, lo, hi, wall) in zip(table, want, strict=True):
+        mine = tuple(
+            row[k]
+            for k in (
+                "setting",
+                "finished",
+                "median",
+                "q25",
+                "q75",
+                "iqr",
+                "min",
+                "max",
+                "wall_median",
+            )
+        )
+        assert mine == (setting, n, med, q25, q75, iqr, lo, hi, wall), (mine, "reference:", want)
+    assert table[1]["failed"] == ["seed 4: bad setting"]
+    text = sweep_summary.write_summary(tmp_path, table)
+    assert "| n_step=2 | 4/5 | 15.00 | 17.50 (7.50..25.00) | 0.00 | 40.00 | 2.5 |" in text
+    assert "n_step=2 seed 4: bad setting" in (tmp_path / "summary.md").read_text()
+    with open(tmp_path / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["median"]) for r in rows] == [3.0, 15.0], rows

@@ -162,7 +162,8 @@ def as_flag(name, value):
     if isinstance(value, bool):
         return [flag if value else f"--no-{name.replace('_', '-')}"]
     if isinstance(value, list):
-        return [flag, ",".join(str(v) for v in value)]
-    if isinstance(value, dict):
-        return [flag, json.dumps(value)]
-    return [flag, str(value)]
+        text = ",".join(str(v) for v in value)
+    else:
+        text = json.dumps(value) if isinstance(value, dict) else str(value)
+    # argparse reads "--low -2.4,-3" as two flags; "--low=-2.4,-3" cannot be misread
+    return [f"{flag}={text}"] if text.startswith("-") else [flag, text]

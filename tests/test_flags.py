@@ -73,7 +73,10 @@ def test_bad_grid_items_are_one_line_errors(items, fragment):
     "cls, changes",
     [
         (DQNConfig, {"double": True, "hidden": [32], "env_kwargs": {"max_episode_steps": 50}}),
-        (TabularConfig, {"bins": [3, 1, 6, 4], "high": [2.4, 3.0, 0.21, 2.0], "gamma": 0.5}),
+        (
+            TabularConfig,
+            {"bins": [3, 1], "low": [-2.4, -3.0], "terminal_penalty": -1e3, "gamma": 0.5},
+        ),
     ],
 )
 def test_as_flag_gives_train_flags_that_parse_back_to_the_same_values(cls, changes):

@@ -20,7 +20,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from qlearn.exercises import memory, networks, tables
+from qlearn.exercises import memory, networks, tables, targets
 
 
 def fast_mode():
@@ -94,7 +94,9 @@ EXERCISES = {
         15,
     ),
 }
-CHECKS = tables.CHECKS | networks.CHECKS | memory.CHECKS  # exercise: [check functions]
+CHECKS = (
+    targets.CHECKS | tables.CHECKS | networks.CHECKS | memory.CHECKS
+)  # exercise: [check functions]
 
 
 def exercise(name):

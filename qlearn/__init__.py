@@ -12,7 +12,7 @@ README says one line about each, and tests/test_layout.py holds the two lists to
   from RobotArm's ``model()``, Gymnasium's toy-text ``P`` or Blackjack's exact model
 - ``run``, ``hooks``: the hooks both training loops call (history, progress, exact
   stop/resume), and the command line's (Ctrl-C saves, progress lines)
-- ``tabular``: Q-learning on a table
+- ``qtable``, ``tabular``: a Q-table's axes from the env's spaces, and Q-learning on it
 - ``checkpoint``: versioned .npz files, never pickle
 - ``nn``, ``losses``, ``optim``, ``gradcheck``: a network with hand-written backprop,
   its losses, SGD and Adam, and the finite-difference check that proves them right

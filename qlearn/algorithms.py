@@ -15,6 +15,7 @@ from gymnasium.wrappers import TimeLimit
 
 from qlearn import dqn, tabular
 from qlearn.envs import make
+from qlearn.qtable import q_table_shape, state_index
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ def _tabular_env(config, render_mode=None):
         ) from None
     if env.spec is not None and env.spec.max_episode_steps is None:
         env = TimeLimit(env, NO_LIMIT_STEPS)  # CliffWalking-v1 registers no time limit
-    tabular.q_table_shape(env)
+    q_table_shape(env)
     return env
 
 
@@ -79,7 +80,7 @@ def _dqn_env(config, render_mode=None):
 
 
 def _tabular_empty(config, env):
-    shape = tabular.q_table_shape(env)
+    shape = q_table_shape(env)
     return tabular.TabularResult(np.zeros(shape), np.zeros(shape, np.int64))
 
 
@@ -97,7 +98,7 @@ ALGORITHMS = {
         learner=lambda r: {"q": r.q, "visits": r.visits},
         empty=_tabular_empty,
         policy=lambda r: tabular.greedy_policy(r.q),
-        q_values=lambda r: lambda obs: r.q[tabular.state_index(obs)],
+        q_values=lambda r: lambda obs: r.q[state_index(obs)],
         log_every=100,
         optimal=tabular.optimal_policy,
     ),

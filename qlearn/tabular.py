@@ -26,6 +26,7 @@ Its siblings (``algorithm=``) run through the same loop and differ only in the t
 >>> result.q[1, 0].round(3)    # at x=1: up, right, down, left
 array([-0.938,  0.   , -0.969, -2.662])
 >>> from qlearn.dynamic_programming import value_iteration
+from qlearn.qtable import q_table_shape, state_index
 >>> value_iteration(env, gamma=0.9)[1, 0].round(3)       # the exact Q* it is heading for
 array([-1. ,  0. , -1. , -2.9])
 
@@ -35,7 +36,6 @@ array([-1. ,  0. , -1. , -2.9])
 from dataclasses import dataclass, field
 
 import numpy as np
-from gymnasium import spaces
 
 from qlearn.bellman import (
     double_td_target,
@@ -46,11 +46,11 @@ from qlearn.bellman import (
 )
 from qlearn.config import check_fields, configure, doc
 from qlearn.dynamic_programming import value_iteration
+from qlearn.qtable import q_table_shape, state_index
 from qlearn.recipes import TABULAR as RECIPES
 from qlearn.run import Run
 from qlearn.schedules import parse
 
-MAX_TABLE_BYTES = 2**30  # Q-table + visit counts; beyond this, refuse up front
 ALGORITHMS = ("q_learning", "sarsa", "expected_sarsa", "double_q_learning")
 
 
@@ -142,12 +142,8 @@ def train(
     """
     config = configure(TabularConfig, config, settings)
     seed = config.seed if seed is None else seed
-    alpha, epsilon, gamma, algo = (
-        parse(config.alpha),
-        parse(config.epsilon),
-        config.gamma,
-        config.algorithm,
-    )
+    alpha, epsilon = parse(config.alpha), parse(config.epsilon)
+    gamma, algo = config.gamma, config.algorithm
     rng = np.random.default_rng(seed)
     q = np.zeros(q_table_shape(env))  # (*S, A)
     q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)  # Double's 2nd table
@@ -204,49 +200,6 @@ def train(
         tables,
         run.snapshot,
     )
-
-
-def q_table_shape(env):
-    """``(*n_states_per_axis, n_actions)`` for a ``Discrete``, ``MultiDiscrete`` or
-    ``Tuple``-of-``Discrete`` observation space and ``Discrete`` actions."""
-    obs, act = env.observation_space, env.action_space
-    if not isinstance(act, spaces.Discrete):
-        raise ValueError(f"tabular Q-learning needs a Discrete action space; got {act}")
-    if isinstance(obs, spaces.Discrete) and obs.start == 0:
-        shape = (int(obs.n),)
-    elif isinstance(obs, spaces.MultiDiscrete) and obs.nvec.ndim == 1 and not obs.start.any():
-        shape = tuple(int(n) for n in obs.nvec)
-    elif isinstance(obs, spaces.Tuple) and all(
-        isinstance(s, spaces.Discrete) and s.start == 0 for s in obs.spaces
-    ):
-        shape = tuple(int(s.n) for s in obs.spaces)
-    else:
-        hint = (
-            "flatten it with gymnasium.wrappers.FlattenObservation, then bin it with "
-            "qlearn.envs.DiscretizeObservation"
-            if isinstance(obs, (spaces.Tuple, spaces.Dict))
-            else "wrap a Box observation with qlearn.envs.DiscretizeObservation (--bins)"
-        )
-        raise ValueError(
-            f"tabular Q-learning needs a Discrete, MultiDiscrete or Tuple of "
-            f"Discrete observation space (starting at 0); got {obs}: {hint}"
-        )
-    shape += (int(act.n),)
-    gb = 16 * np.prod(shape, dtype=np.float64) / 1e9  # Q (float64) + visits
-    if gb * 1e9 > MAX_TABLE_BYTES:
-        raise ValueError(
-            f"a Q-table of shape {shape} would need {gb:.1f} GB of memory; "
-            "use fewer bins (--bins) or a smaller observation space"
-        )
-    return shape
-
-
-def state_index(obs):
-    """An observation (an int, a tuple of ints or an integer array) as a tuple of ints that
-    indexes the Q-table's state axes: ``q[state_index(obs)]`` is ``Q(s, .)``."""
-    if isinstance(obs, (int, np.integer)):
-        return (int(obs),)
-    return tuple(int(i) for i in (obs if isinstance(obs, tuple) else np.ravel(obs)))
 
 
 def greedy_action(q_s, rng):

@@ -124,8 +124,8 @@ BUGS = {
     ),
     "tabular alpha schedule ignored (always alpha(0))": (
         "qlearn/tabular.py",
-        "alpha(episode), config.gamma)",
-        "alpha(0), config.gamma)",
+        "td_update(learner, s, action, y, alpha(n))",
+        "td_update(learner, s, action, y, alpha(0))",
         ["tests/test_tabular.py::test_the_alpha_schedule_sets_each_episodes_step_size"],
     ),
     "RobotArm step counter not reset on reset()": (

@@ -1,4 +1,4 @@
-"""python -m qlearn: train, evaluate, plot and play from the shell.
+"""python -m qlearn: train, evaluate, plot, play, sweep and check from the shell.
 
     python -m qlearn train dqn --env CartPole-v1 --seed 0
     python -m qlearn train tabular --env qlearn/RobotArm-v0 --episodes 500 --seed 0
@@ -9,7 +9,8 @@ Every hyperparameter is a flag named after its config field (``--alpha``, ``--ga
 settings used are written to ``RUN_DIR/config.json`` so that ``--config RUN_DIR/config.json``
 repeats the run. Bad input prints one line naming the bad value and exits with code 2. This
 file holds the parser and one ``cmd_*`` function per command; the work is done in
-:mod:`qlearn.experiment`.
+:mod:`qlearn.experiment` (train, evaluate), :mod:`qlearn.compare` (plot), :mod:`qlearn.play`,
+:mod:`qlearn.sweep` and :mod:`qlearn.teaching` (check).
 """
 
 import argparse

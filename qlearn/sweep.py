@@ -53,24 +53,15 @@ def plan(algo, flags, grid, seeds, out, save_every=None):
         setting = " ".join(f"{name}={t}" for name, t, _ in combo) or "default"
         folder = re.sub(r"[^\w.=,+-]", "-", setting.replace(" ", "_"))
         values = {name: v for name, _, v in combo}
+        varied = [a for name, t, _ in combo for a in as_flag(name, t)]
         for seed in seeds:
             try:
                 config = experiment.resolve_config(algo, None, flags | values | {"seed": seed})
             except (ValueError, TypeError) as e:
                 raise ValueError(f"{setting}: {e}") from None
             run_dir = Path(out) / folder / f"seed{seed}"
-            args = [
-                "train",
-                algo,
-                *base,
-                *[a for n, t, _ in combo for a in as_flag(n, t)],
-                "--seed",
-                str(seed),
-                "--out",
-                str(run_dir),
-                *extra,
-            ]
-            cells.append(Cell(setting, seed, run_dir, args, config))
+            args = ["train", algo, *base, *varied, "--seed", str(seed), "--out", str(run_dir)]
+            cells.append(Cell(setting, seed, run_dir, args + extra, config))
     return cells
 
 

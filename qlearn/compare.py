@@ -1,11 +1,11 @@
 """Comparing runs: the learning curves of several run folders on one figure.
 
-    python -m qlearn plot runs/dqn-* runs/dqn-double-* --out curves.png
+    python -m qlearn plot runs/dqn-CartPole-v1-seed* runs/tabular-CartPole-v1-seed* --out c.png
 
 Each folder's ``config.json`` says how it was made. Runs whose settings differ only in
-the seed are one curve (their mean, with a band over the seeds, :func:`qlearn.plots.
-plot_runs`); each curve is labelled by the settings that set it apart from the others
-(:func:`describe_runs`), and the title names what they share.
+the seed are one curve (their mean, with a band over the seeds:
+:func:`qlearn.plots.plot_runs`); each curve is labelled by the settings that set it apart
+from the others (:func:`describe_runs`), and the title names what they share.
 """
 
 from pathlib import Path

@@ -26,7 +26,6 @@ Its siblings (``algorithm=``) run through the same loop and differ only in the t
 >>> result.q[1, 0].round(3)    # at x=1: up, right, down, left
 array([-0.938,  0.   , -0.969, -2.662])
 >>> from qlearn.dynamic_programming import value_iteration
-from qlearn.qtable import q_table_shape, state_index
 >>> value_iteration(env, gamma=0.9)[1, 0].round(3)       # the exact Q* it is heading for
 array([-1. ,  0. , -1. , -2.9])
 

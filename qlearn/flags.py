@@ -92,8 +92,9 @@ def split_values(text):
 
 
 def parse_value(f, text):
-    """Text -> a value of config field ``f``'s type (its range is checked later, when the
-    config is built)."""
+    """A ``--grid`` value's text -> a value of config field ``f``'s type (its range is checked
+    later, when the config is built). As a ``train`` flag's text, except that a bool is
+    true/false/1/0 (a flag is ``--x`` or ``--no-x``) and an integer may be written ``1e5``."""
     try:
         if f.type is bool:
             return {"true": True, "1": True, "false": False, "0": False}[text.lower()]

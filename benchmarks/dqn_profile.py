@@ -5,9 +5,9 @@
 The run is timed twice: once plain (CPU seconds of ``train``, the figure to quote), once
 under ``cProfile``. The profile's seconds are split by the qlearn file (or gymnasium) of
 the code that spent them; time inside NumPy (``np.dot``, ``np.zeros_like``'s wrapper) is
-charged to the qlearn function that called it. Profiling slows Python calls more than NumPy's arithmetic, so the
-table gives each part's **share** of the profiled run, and that share of the plain run's
-CPU seconds as an estimate.
+charged to the qlearn function that called it. Profiling slows Python calls more than
+NumPy's arithmetic, so the table gives each part's **share** of the profiled run, and
+that share of the plain run's CPU seconds as an estimate.
 """
 
 import argparse

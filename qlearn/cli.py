@@ -73,9 +73,7 @@ def build_parser():
         p = train_algos.add_parser(name, help=f"{name} Q-learning", description=cls.__doc__)
         p.add_argument("--config", help="JSON file of settings (flags win over it)")
         p.add_argument("--out", help="run folder (default: a new folder under runs/)")
-        p.add_argument(
-            "--overwrite", action="store_true", help="allow --out to replace an existing run"
-        )
+        p.add_argument("--overwrite", action="store_true", help="let --out replace a run")
         _add_run_flags(p, spec.log_every)
         flags.add_config_flags(p, cls)
         p.set_defaults(func=cmd_train)
@@ -88,9 +86,7 @@ def build_parser():
     )
     ev.add_argument("run", help="a run folder or its checkpoint.npz")
     ev.add_argument("--episodes", type=int, default=100, help="episodes to run [default: 100]")
-    ev.add_argument(
-        "--seed", type=int, help="seed of the first reset [default: the run's seed + 10000]"
-    )
+    ev.add_argument("--seed", type=int, help="first reset's seed [default: run seed + 10000]")
     ev.set_defaults(func=cmd_evaluate)
 
     pl = sub.add_parser(
@@ -117,11 +113,7 @@ def build_parser():
     py.add_argument("--episodes", type=int, default=1, help="episodes to run [default: 1]")
     py.add_argument("--seed", type=int, default=0, help="seed of the first reset [default: 0]")
     py.add_argument("--gif", help="write the first episode as this .gif")
-    py.add_argument(
-        "--max-frames",
-        type=int,
-        help="stop the GIF after this many steps [default: the whole episode]",
-    )
+    py.add_argument("--max-frames", type=int, help="GIF steps [default: the whole episode]")
     py.set_defaults(func=cmd_play)
 
     sw = sub.add_parser(
@@ -151,22 +143,12 @@ def build_parser():
         )
         p.add_argument("--jobs", type=int, help="runs at a time [default: the number of cores]")
         p.add_argument("--out", help=f"sweep folder [default: runs/sweep-{name}-ENV]")
+        p.add_argument("--save-every", type=float, metavar="SECONDS", help="as for train")
         p.add_argument(
-            "--save-every",
-            type=float,
-            metavar="SECONDS",
-            help="seconds between each run's periodic checkpoints [default: 60]",
+            "--window", type=int, default=20, help="moving mean in curves.png [default: 20]"
         )
         p.add_argument(
-            "--window",
-            type=int,
-            default=20,
-            help="episodes in the moving mean of curves.png [default: 20]",
-        )
-        p.add_argument(
-            "--print-commands",
-            action="store_true",
-            help="print each unfinished cell's command line instead of running it",
+            "--print-commands", action="store_true", help="print each unfinished cell's command"
         )
         flags.add_config_flags(p, spec.config)
         p.set_defaults(func=cmd_sweep)

@@ -40,7 +40,7 @@ BUGS = {
     ),
     "gradient clipping never applied": (
         "qlearn/dqn.py",
-        "clip_grad_norm(self.online.grads, self.config.grad_clip)",
+        "clip_grad_norm([self.online.flat_grads], self.config.grad_clip)",
         "pass",
         ["tests/test_dqn.py::test_updates_clip_the_global_gradient_norm"],
     ),

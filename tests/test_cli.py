@@ -156,19 +156,27 @@ def test_evaluate_prints_the_saved_agents_mean_std_min_max(tabular_run, dqn_run)
     assert mean == pytest.approx(metrics["eval_mean_return"], abs=0.005), (mean, metrics)
 
 
-def test_plot_and_play_gif(tabular_run, dqn_run, tmp_path):
+def test_plot_writes_a_figure_and_play_records_and_replays_the_greedy_episodes(
+    tabular_run, dqn_run, tmp_path
+):
+    from matplotlib.image import imread
+    from PIL import Image
+
+    from qlearn.rollout import rollout
+
     qlearn("plot", tabular_run[1], dqn_run[1], "--out", tmp_path / "curves.png", cwd=tmp_path)
-    assert (tmp_path / "curves.png").stat().st_size > 1000
-    qlearn(
-        "play", dqn_run[1], "--gif", tmp_path / "cartpole.gif", "--max-frames", "5", cwd=tmp_path
-    )
-    qlearn(
-        "play", tabular_run[1], "--gif", tmp_path / "arm.gif", "--max-frames", "5", cwd=tmp_path
-    )
-    for gif in ("cartpole.gif", "arm.gif"):
-        assert (tmp_path / gif).read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    height, width, _ = imread(tmp_path / "curves.png").shape  # the curves' content: test_plots
+    assert height > 200 and width > 300, (height, width)
+    for run, gif in ((dqn_run[1], "cartpole.gif"), (tabular_run[1], "arm.gif")):
+        qlearn("play", run, "--gif", tmp_path / gif, "--max-frames", "5", cwd=tmp_path)
+        with Image.open(tmp_path / gif) as image:
+            assert image.format == "GIF" and image.n_frames == 5, (gif, image.n_frames)
+    # The returns play prints are those of the saved greedy policy, from reset seeds 0 and 1.
     out = qlearn("play", tabular_run[1], "--episodes", "2", cwd=tmp_path).stdout
-    assert "episode 2: return" in out
+    printed = [float(x) for x in re.findall(r"episode \d+: return (-?[\d.]+)", out)]
+    policy, env, _, _ = experiment.load_agent(tabular_run[1])
+    expected = [rollout(policy, env, seed=seed)[0] for seed in (0, 1)]
+    np.testing.assert_allclose(printed, expected, atol=0.005)
 
 
 def test_out_refuses_an_existing_run_unless_overwrite(tabular_run):

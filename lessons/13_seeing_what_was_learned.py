@@ -26,7 +26,7 @@ from qlearn.dqn import DQNConfig, train
 from qlearn.envs import ACTION_ARROWS, RobotArmEnv
 from qlearn.play import record_episode, write_gif
 from qlearn.policy_maps import plot_policy_grid
-from qlearn.teaching import fast_mode, figure_dir, show
+from qlearn.teaching import fast_mode, figure_dir, show, show_animation
 
 # %% [markdown]
 # ## A grid agent's policy map, against the optimum
@@ -84,8 +84,7 @@ show(fig, "13_what_was_learned.png")
 gif = figure_dir() / "13_cartpole.gif"
 gif_frames = 30 if fast_mode() else 60  # each frame is a matplotlib drawing: slow
 write_gif(gif, frames[:gif_frames], qs[:gif_frames], action_names=["left", "right"])
-print(f"animation of the first {gif_frames} steps saved to {gif}")
-assert gif.stat().st_size > 0
+show_animation(gif)  # in a notebook or the book, the animation itself appears here
 
 # %% [markdown]
 # ## Exercises

@@ -4,7 +4,7 @@
   with it (the test suite runs every lesson that way), never by editing the file.
 - :func:`show` saves a figure under ``$QLEARN_FIGURES`` (default ``runs/figures/``, which
   git ignores), displays it inline in a Jupyter notebook, and opens it when matplotlib
-  has a window to open it in.
+  has a window to open it in; :func:`show_animation` does the same for a GIF a lesson wrote.
 - :data:`EXERCISES` names each "write it yourself" exercise: its lesson, what the learner
   writes and where the library's own version lives; :func:`check` runs its checks
   (``qlearn/exercises/``) on the learner's own file, or on the library's code. That is
@@ -12,6 +12,7 @@
   file (``--template``).
 """
 
+import base64
 import importlib
 import importlib.util
 import inspect
@@ -57,6 +58,19 @@ def show(fig, name):
         plt.show()
     else:
         plt.close(fig)
+
+
+def show_animation(path):
+    """Say where the GIF at ``path`` is; in a Jupyter kernel, also show it as the cell's
+    output. It goes in as an ``<img>`` holding the file's bytes, because converting a
+    notebook to HTML (the book) drops plain ``image/gif`` outputs."""
+    path = Path(path)
+    print(f"animation saved to {path}")
+    if _in_jupyter_kernel():
+        from IPython.display import HTML, display
+
+        data = base64.b64encode(path.read_bytes()).decode("ascii")
+        display(HTML(f'<img src="data:image/gif;base64,{data}" alt="{path.name}">'))
 
 
 def _in_jupyter_kernel():

@@ -63,6 +63,9 @@ def test_every_lesson_page_shows_its_figures_and_output(site, lesson):
     assert html.count("figure saved to") == figures, "the printed output is not on the page"
     title = re.search(r"^# # (.+)$", lesson.read_text(), re.MULTILINE).group(1)
     assert title.split(":")[0] in html
+    animations = len(re.findall(r"^\s*show_animation\(", lesson.read_text(), re.MULTILINE))
+    shown = len(re.findall(r'<img[^>]+src="data:image/gif;base64,', html))
+    assert shown == animations, f"{lesson.name}: {shown} GIFs on its page, {animations} shown"
 
 
 @pytest.mark.parametrize("lesson", LESSONS, ids=[p.stem for p in LESSONS])

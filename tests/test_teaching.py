@@ -3,10 +3,12 @@ a learner's file) and fails a planted typical mistake with a message that names 
 template failing is in test_templates.py). Any correct answer passes, e.g. a textbook Adam
 that shares no layout with the library's."""
 
+import base64
 import importlib
 import inspect
 import io
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -299,3 +301,19 @@ def test_value_iteration_exercise_checks_the_function_qlearn_exports():
         teaching.library_answers("value_iteration")["value_iteration"]
         is importlib.import_module("qlearn").value_iteration
     )
+
+
+def test_show_animation_puts_the_gifs_own_bytes_in_the_notebook_output(tmp_path, monkeypatch):
+    display = pytest.importorskip("IPython.display")
+    from PIL import Image
+
+    gif = tmp_path / "a.gif"
+    frames = [Image.new("RGB", (4, 4), (60 * i, 0, 0)) for i in range(3)]
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=100)
+    shown = []
+    monkeypatch.setattr(teaching, "_in_jupyter_kernel", lambda: True)
+    monkeypatch.setattr(display, "display", shown.append)
+    teaching.show_animation(gif)
+    (html,) = [obj.data for obj in shown]
+    encoded = re.fullmatch(r'<img src="data:image/gif;base64,([^"]+)" alt="a.gif">', html)
+    assert encoded and base64.b64decode(encoded.group(1)) == gif.read_bytes()

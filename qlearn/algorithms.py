@@ -32,6 +32,9 @@ class Algorithm:
     q_values: Callable  # result -> (obs -> Q(s, .))
     log_every: int  # episodes between progress lines
     optimal: Callable = lambda env: None  # env -> its optimal policy, None without a model
+    # (result, arrays) -> None: what a mid-run checkpoint holds beyond `learner` that acting
+    # needs (Double Q-learning's second table)
+    after_load: Callable = lambda result, arrays: None
 
 
 def _tabular_env(config, render_mode=None):
@@ -84,6 +87,14 @@ def _tabular_empty(config, env):
     return tabular.TabularResult(np.zeros(shape), np.zeros(shape, np.int64))
 
 
+def _tabular_after_load(result, arrays):
+    """A stopped Double Q-learning run keeps q1 (as ``q``) and q2 apart, to resume; it acts
+    greedily in their mean, as the finished run does (``TabularResult.q``)."""
+    q2 = arrays.get("q2")
+    if q2 is not None and q2.size:
+        result.q[...] = (result.q + q2) / 2
+
+
 def _dqn_empty(config, env):
     agent = dqn.DQNAgent(*dqn.check_spaces(env), config, np.random.default_rng(0))
     return dqn.DQNResult(agent, buffer=None)
@@ -101,6 +112,7 @@ ALGORITHMS = {
         q_values=lambda r: lambda obs: r.q[state_index(obs)],
         log_every=100,
         optimal=tabular.optimal_policy,
+        after_load=_tabular_after_load,
     ),
     "dqn": Algorithm(
         dqn.DQNConfig,

@@ -225,6 +225,7 @@ def load_agent(path, render_mode=None):
     model = spec.empty(config, env)
     try:
         load_arrays(spec.learner(model), arrays)
+        spec.after_load(model, arrays)
     except ValueError as e:
         raise checkpoint.CheckpointError(f"{path} does not fit {config.env}: {e}") from None
     return spec.policy(model), env, header, spec.q_values(model)

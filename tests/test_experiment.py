@@ -133,3 +133,20 @@ def test_a_loaded_agent_acts_and_values_as_the_trained_one(tmp_path):
     returns, _, seed = experiment.evaluate_run(tmp_path / "run", 5)
     assert seed == config.seed + experiment.EVAL_SEED_OFFSET
     assert metrics["eval_mean_return"] == pytest.approx(returns.mean(), abs=1e-12)
+
+
+def test_a_stopped_double_q_learning_run_acts_on_the_mean_of_its_two_tables(tmp_path, stop_after):
+    # Finished, the run's policy is greedy in (q1 + q2) / 2; stopped, its checkpoint keeps
+    # q1 (as "q") and q2 apart so that it can resume. Loaded, it must act as the mean does.
+    flags = SETTINGS["tabular"] | {"algorithm": "double_q_learning"}
+    config = experiment.resolve_config("tabular", flags=flags)
+    stop_after(150)
+    assert experiment.start("tabular", config, tmp_path / "cut") == 130
+    arrays, _ = load(tmp_path / "cut" / "checkpoint.npz")
+    q1, q2 = arrays["q"], arrays["q2"]
+    assert q2.shape == q1.shape and not np.array_equal(q1, q2)
+    _, env, _, q_values = experiment.load_agent(tmp_path / "cut")
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        np.testing.assert_array_equal(q_values(obs), ((q1 + q2) / 2)[tuple(obs)])
+        obs, *_ = env.step(int(np.argmax(q_values(obs))))

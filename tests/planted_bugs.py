@@ -138,13 +138,13 @@ BUGS = {
         "qlearn/rollout.py",
         "action = policy(obs)",
         "action = 0",
-        ["tests/test_tabular.py::test_evaluate_runs_the_policy_it_is_given"],
+        ["tests/test_rollout.py::test_evaluate_runs_the_policy_it_is_given"],
     ),
     "evaluate() reseeds every episode": (
         "qlearn/rollout.py",
         "seed=seed if i == 0 else None",
         "seed=seed",
-        ["tests/test_tabular.py::test_evaluate_seeds_the_first_reset_and_continues_the_stream"],
+        ["tests/test_rollout.py::test_evaluate_seeds_the_first_reset_and_continues_the_stream"],
     ),
     **{
         f"buffer load_state skips the {column} column": (

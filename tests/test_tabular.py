@@ -7,7 +7,7 @@ import pytest
 from qlearn.dynamic_programming import value_iteration
 from qlearn.envs import RobotArmEnv, make
 from qlearn.plots import moving_mean
-from qlearn.rollout import evaluate, rollout
+from qlearn.rollout import evaluate
 from qlearn.tabular import (
     TabularConfig,
     default_config,
@@ -189,50 +189,6 @@ def test_epsilon_greedy_explores_at_rate_epsilon():
     picks = np.array([epsilon_greedy(q_s, 0.4, rng) for _ in range(20000)])
     # greedy w.p. 1 - eps + eps / 4 = 0.7
     assert abs(np.mean(picks == 1) - 0.7) < 0.015
-
-
-def test_evaluate_runs_the_policy_it_is_given():
-    # 3 cells in a row, start x=0, target x=2, 5 steps at most. Hand-worked undiscounted
-    # returns: "right" twice scores -1 then 0; "left" bumps the wall 5 times at distance 2.
-    env = RobotArmEnv(width=3, height=1, target=(2, 0), start=(0, 0), max_steps=5)
-    np.testing.assert_array_equal(evaluate(lambda obs: 1, env, 3, seed=0), [-1.0] * 3)
-    np.testing.assert_array_equal(evaluate(lambda obs: 3, env, 2, seed=0), [-10.0] * 2)
-    # From x=1 "right" is one step to the target.
-    np.testing.assert_array_equal(
-        evaluate(greedy_policy(value_iteration(env, 0.9)), env, 2, seed=0), [-1.0] * 2
-    )
-
-
-def test_rollout_returns_the_undiscounted_return_and_length_and_shows_every_step():
-    env = RobotArmEnv(width=4, height=1, target=(3, 0), start=(0, 0), max_steps=10)
-    steps = []
-    ret, length = rollout(
-        lambda obs: 1,
-        env,
-        seed=0,
-        on_step=lambda t, obs, a, r: steps.append((t, int(obs[0]), a, r)),
-    )
-    # right x3: distances 2, 1, 0 after each step
-    assert (ret, length) == (-3.0, 3)
-    assert steps == [(0, 0, 1, -2.0), (1, 1, 1, -1.0), (2, 2, 1, 0.0)]
-    assert rollout(lambda obs: 3, env, seed=0) == (-30.0, 10)  # truncated at 10 steps
-
-
-def test_evaluate_seeds_the_first_reset_and_continues_the_stream():
-    # Random starts: episode i of evaluate(seed=s) starts where the i-th reset of an env
-    # seeded with s does, and scores what a plain loop of the same policy scores from there.
-    env = RobotArmEnv(width=4, height=3, target=(3, 2), start=None)
-    policy = greedy_policy(value_iteration(env, 0.9))
-    returns = evaluate(policy, env, 6, seed=3)
-    probe = RobotArmEnv(width=4, height=3, target=(3, 2), start=None)
-    starts = [probe.reset(seed=3)[0]] + [probe.reset()[0] for _ in range(5)]
-    expected = [discounted_return_from(probe, policy, tuple(s), gamma=1.0) for s in starts]
-    np.testing.assert_allclose(returns, expected, atol=1e-12)
-    assert len(set(map(tuple, starts))) > 1
-    with pytest.raises(ValueError, match="episodes=0"):
-        evaluate(policy, env, 0, seed=0)
-    with pytest.raises(ValueError, match="seed=-1"):
-        evaluate(policy, env, 1, seed=-1)
 
 
 def test_the_alpha_schedule_sets_each_episodes_step_size():

@@ -112,37 +112,3 @@ def test_one_hot_of_a_discrete_observation():
     env = OneHotObservation(Chain())
     assert env.observation_space == spaces.Box(0.0, 1.0, (5,), np.float32)
     np.testing.assert_array_equal(env.observation(3), [0, 0, 0, 1, 0])
-
-
-# -- qlearn/envs/make.py: gymnasium.make with errors a learner can act on ----------------------
-def test_make_passes_kwargs_and_render_mode_and_wraps_with_bins():
-    from qlearn.envs import make
-
-    env = make(
-        "qlearn/RobotArm-v0", {"width": 3, "height": 2, "target": [2, 1]}, render_mode="ansi"
-    )
-    assert env.unwrapped.width == 3 and env.render_mode == "ansi"
-    assert env.observation_space == spaces.MultiDiscrete([3, 2])
-    plain = make("CartPole-v1")
-    assert isinstance(plain.observation_space, spaces.Box) and plain.render_mode is None
-    binned = make("CartPole-v1", bins=[1, 1, 6, 3], low=[0, 0, -0.2, -1], high=[0, 0, 0.2, 1])
-    assert isinstance(binned, DiscretizeObservation)
-    assert binned.observation_space == spaces.MultiDiscrete([1, 1, 6, 3])
-
-
-def test_make_names_an_unknown_id_or_a_bad_keyword():
-    from qlearn.envs import make
-
-    with pytest.raises(
-        ValueError,
-        match=r"^unknown env id 'NoSuchEnv-v0': .*NoSuchEnv.*[^.]\. "
-        r"Examples: "
-        r"CartPole-v1, Acrobot-v1, qlearn/RobotArm-v0$",
-    ):
-        make("NoSuchEnv-v0")
-    with pytest.raises(
-        ValueError,
-        match=r"^env 'qlearn/RobotArm-v0' does not take "
-        r"env_kwargs=\{'colour': 'red'\}: ",
-    ):
-        make("qlearn/RobotArm-v0", {"colour": "red"})

@@ -1,0 +1,57 @@
+"""qlearn/runs.py: a run folder is never reused by accident, its files read back what was
+written (returns exactly, to the last bit), and a bad --config file is named."""
+
+import json
+
+import pytest
+
+from qlearn import runs
+
+
+def test_an_existing_run_is_refused_unless_overwrite_and_points_at_resume(tmp_path):
+    out = tmp_path / "run"
+    assert runs.new_run_dir(out, algo="dqn", env="CartPole-v1", seed=0) == out
+    (out / "checkpoint.npz").write_bytes(b"saved")
+    with pytest.raises(runs.RunExistsError, match=f"train --resume {out}"):
+        runs.new_run_dir(out, algo="dqn", env="CartPole-v1", seed=0)
+    assert (out / "checkpoint.npz").read_bytes() == b"saved"  # nothing touched
+    assert runs.new_run_dir(out, algo="dqn", env="CartPole-v1", seed=0, overwrite=True) == out
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(runs.RunExistsError, match="is a file, not a folder"):
+        runs.new_run_dir(tmp_path / "file", algo="dqn", env="CartPole-v1", seed=0)
+
+
+def test_fresh_folders_name_the_run_and_never_collide(tmp_path):
+    made = [
+        runs.new_run_dir(algo="tabular", env="qlearn/RobotArm-v0", seed=3, root=tmp_path)
+        for _ in range(3)
+    ]
+    assert len(set(made)) == 3 and all(p.is_dir() for p in made)
+    assert all(p.name.startswith("tabular-qlearn_RobotArm-v0-seed3-") for p in made)
+
+
+def test_returns_csv_round_trips_every_bit(tmp_path):
+    returns, lengths = [0.1 + 0.2, -1e-300, 500.0, 1 / 3], [3, 1, 500, 7]
+    runs.write_returns_csv(tmp_path / "returns.csv", returns, lengths)
+    assert runs.read_returns_csv(tmp_path / "returns.csv") == returns
+    assert (tmp_path / "returns.csv").read_text().splitlines()[:2] == [
+        "episode,return,length",
+        "1,0.30000000000000004,3",
+    ]
+
+
+def test_read_config_takes_a_runs_own_config_json_or_a_plain_object(tmp_path):
+    runs.write_json(tmp_path / "run.json", {"algo": "dqn", "lr": 1e-3})
+    assert runs.read_config(tmp_path / "run.json", "dqn") == {"lr": 1e-3}
+    (tmp_path / "plain.json").write_text(json.dumps({"gamma": 0.9}))
+    assert runs.read_config(tmp_path / "plain.json", "tabular") == {"gamma": 0.9}
+    with pytest.raises(ValueError, match="is for algo='dqn', not 'tabular'"):
+        runs.read_config(tmp_path / "run.json", "tabular")
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match="expected a JSON object of settings"):
+        runs.read_config(tmp_path / "list.json", "dqn")
+    (tmp_path / "bad.json").write_text("{lr: 1}")
+    with pytest.raises(ValueError, match="bad.json is not valid JSON"):
+        runs.read_config(tmp_path / "bad.json", "dqn")
+    with pytest.raises(ValueError, match="--config .*missing.json"):
+        runs.read_config(tmp_path / "missing.json", "dqn")

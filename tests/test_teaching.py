@@ -41,8 +41,8 @@ MISTAKES = {
     # exercise: [(correct text in the library, a learner's mistake, what the message says)]
     "td_target": [
         (
-            "y = reward + gamma * not_done * np.max(next_q, axis=-1)",
-            "y = reward + gamma * np.max(next_q, axis=-1)",
+            "y = reward + gamma * not_done * next_q.max(axis=-1)",
+            "y = reward + gamma * next_q.max(axis=-1)",
             "(1 - terminated)",
         )
     ],

@@ -357,10 +357,12 @@ def interrupt_and_resume(algo_args, tmp_path):
     }
 
 
+@pytest.mark.slow
 def test_interrupted_tabular_run_resumes_bit_for_bit(tmp_path):
-    # The Ctrl-C path end to end: the signal, exit 130, the printed command, --resume.
-    # Where the cut lands is up to the clock; exact resume at chosen steps (mid-episode,
-    # n-step pending, PER) is pinned in tests/test_run.py and tests/test_experiment.py.
+    # The Ctrl-C path end to end on tabular CartPole (600 episodes, the slowest CLI test):
+    # tests/test_cli_robustness.py runs the same path (signal, exit 130, the printed
+    # command, --resume, every array equal) on every run of the suite; exact resume at
+    # chosen steps (mid-episode, n-step pending, PER) is pinned in tests/test_run.py.
     interrupt_and_resume(["tabular", "--env", "CartPole-v1", "--episodes", "600"], tmp_path)
 
 

@@ -70,7 +70,8 @@ def build_parser():
     train_algos = train.add_subparsers(dest="algo", metavar="ALGO", parser_class=Parser)
     for name, spec in ALGORITHMS.items():
         cls = spec.config
-        p = train_algos.add_parser(name, help=f"{name} Q-learning", description=cls.__doc__)
+        doc = cls.__doc__.replace("``", "")  # the docstring without its markup
+        p = train_algos.add_parser(name, help=f"{name} Q-learning", description=doc)
         p.add_argument("--config", help="JSON file of settings (flags win over it)")
         p.add_argument("--out", help="run folder (default: a new folder under runs/)")
         p.add_argument("--overwrite", action="store_true", help="let --out replace a run")

@@ -47,6 +47,39 @@ def test_td_target_accepts_float32_batches_and_keeps_shape():
     np.testing.assert_allclose(y, 1.9, rtol=1e-6)
 
 
+def test_bool_terminated_with_float32_q_values_gives_a_float32_target():
+    # A replay batch holds bool `terminated` and float32 rewards and Q-values; the targets
+    # the deep code uses must stay float32 (the loss and the network are float32): 1 - bool
+    # would be an int64 mask and turn them float64. Hand-worked: 1 + 0.5 * 3 = 2.5, and 0.
+    # (Expected SARSA is not in the list: its epsilon-greedy probabilities are float64.)
+    reward = np.array([1.0, 0.0], np.float32)
+    next_q = np.array([[1.0, 3.0], [4.0, 2.0]], np.float32)
+    terminated = np.array([False, True])
+    for name, y in [
+        ("td_target", td_target(reward, next_q, terminated, 0.5)),
+        ("sarsa_target", sarsa_target(reward, next_q, np.array([1, 0]), terminated, 0.5)),
+        ("double_td_target", double_td_target(reward, next_q, next_q, terminated, 0.5)),
+    ]:
+        assert y.dtype == np.float32, f"{name}: dtype {y.dtype}, expected float32"
+        np.testing.assert_array_equal(y, np.array([2.5, 0.0], np.float32), err_msg=name)
+
+
+def test_a_scalar_transition_gives_a_python_float():
+    # One transition in, one Python float out (what the tabular loop stores and prints);
+    # a batch of one stays an array of shape (1,). Hand-worked: 1 + 0.9 * 5 = 5.5.
+    next_q = np.array([2.0, 5.0])
+    for name, y in [
+        ("td_target", td_target(1.0, next_q, False, 0.9)),
+        ("sarsa_target", sarsa_target(1.0, next_q, 1, False, 0.9)),
+        ("expected_sarsa_target", expected_sarsa_target(1.0, next_q, False, 0.9, 0.0)),
+        ("double_td_target", double_td_target(1.0, next_q, next_q, False, 0.9)),
+    ]:
+        assert type(y) is float, f"{name}: {type(y).__name__}, expected float"
+        assert y == pytest.approx(5.5), f"{name}: {y} vs 5.5 by hand"
+    y = td_target(np.array([1.0]), next_q[None], np.array([False]), 0.9)
+    assert isinstance(y, np.ndarray) and y.shape == (1,), f"batch of one gave {y!r}"
+
+
 def test_double_td_target_equals_td_target_when_networks_agree():
     rng = np.random.default_rng(0)
     next_q = rng.normal(size=(16, 3))
@@ -249,6 +282,74 @@ def test_reward_shaped_b_by_1_is_refused_instead_of_broadcasting_to_b_by_b():
         expected_sarsa_target(np.ones((4, 1)), np.ones((4, 2)), np.zeros(4), 0.9, 0.1)
 
 
+def test_a_misshaped_argument_is_named_with_every_shape_in_the_message():
+    # The message prints each argument's own shape and the one expected, so the caller sees
+    # which of reward, terminated and gamma broke the batch: here reward (4, 1) against
+    # next_q (4, 2), with terminated (4,) and a per-sample gamma (4,) that are fine.
+    r, next_q, t, g = np.ones((4, 1)), np.ones((4, 2)), np.zeros(4), np.full(4, 0.9)
+    expected = (
+        r"^reward \(4, 1\), terminated \(4,\) and gamma \(4,\) must each be a scalar or "
+        r"shaped \(4,\) \(one per row of next_q \(4, 2\)\)$"
+    )
+    for call in (
+        lambda: td_target(r, next_q, t, g),
+        lambda: sarsa_target(r, next_q, np.array([0, 1, 0, 1]), t, g),
+        lambda: expected_sarsa_target(r, next_q, t, g, 0.1),
+        lambda: double_td_target(r, next_q, next_q, t, g),
+    ):
+        with pytest.raises(ValueError, match=expected):
+            call()
+    # One transition (next_q of shape (2,)) expects scalars: "shaped ()".
+    with pytest.raises(ValueError, match=r"shaped \(\) \(one per row of next_q \(2,\)\)"):
+        td_target(np.ones(3), np.ones(2), False, 0.9)
+
+
+def test_per_sample_gamma_accepts_0_and_1_and_refuses_a_single_bad_entry():
+    # n-step gamma^m per sample: 0 and 1 are valid discounts (the bounds are inclusive), and
+    # a one-element array is checked like any other. Hand-worked: 1 + 0 * 3 = 1, 2 + 1 * 4 = 6.
+    next_q = np.array([[1.0, 3.0], [4.0, 2.0]])
+    y = td_target(np.array([1.0, 2.0]), next_q, np.zeros(2), np.array([0.0, 1.0]))
+    np.testing.assert_allclose(y, [1.0, 6.0])
+    with pytest.raises(ValueError, match=r"gamma=array\(\[1.5\]\) must be in \[0, 1\]"):
+        td_target(np.ones(1), np.ones((1, 2)), np.zeros(1), np.array([1.5]))
+
+
+def test_sarsa_batch_with_action_0_and_refusals_of_float_or_too_large_actions():
+    # Hand-worked: row 0 takes action 0 (value 1), row 1 action 1 (value 2):
+    # 1 + 0.5 * 1 = 1.5 and 0 + 0.5 * 2 = 1.
+    next_q = np.array([[1.0, 3.0], [4.0, 2.0]])
+    y = sarsa_target(np.array([1.0, 0.0]), next_q, np.array([0, 1]), np.zeros(2), 0.5)
+    np.testing.assert_allclose(y, [1.5, 1.0])
+    assert sarsa_target(1.0, np.array([2.0, 5.0]), 0, False, 0.5) == pytest.approx(2.0)
+    with pytest.raises(ValueError, match=r"next_action=2 must be an integer in \[0, 2\)"):
+        sarsa_target(1.0, np.array([1.0, 2.0]), 2, False, 0.9)
+    with pytest.raises(ValueError, match=r"next_action must hold integers in \[0, 2\)"):
+        sarsa_target(np.ones(2), next_q, np.array([0.0, 1.0]), np.zeros(2), 0.9)
+
+
+def test_targets_of_a_stack_of_batches_are_the_targets_of_each_batch():
+    # Leading axes are batch axes (next_q is (..., n_actions)): a (2, 3, 4) stack gives the
+    # targets of its two (3, 4) batches, each computed by the loop over rows below.
+    rng = np.random.default_rng(6)
+    next_q, other = rng.normal(size=(2, 3, 4)), rng.normal(size=(2, 3, 4))
+    reward, term = rng.normal(size=(2, 3)), rng.random((2, 3)) < 0.3
+    action = rng.integers(4, size=(2, 3))
+    by_row = np.array(
+        [
+            [
+                (
+                    reward[i, j] + 0.9 * (1 - term[i, j]) * next_q[i, j, action[i, j]],
+                    reward[i, j] + 0.9 * (1 - term[i, j]) * next_q[i, j, other[i, j].argmax()],
+                )
+                for j in range(3)
+            ]
+            for i in range(2)
+        ]
+    )  # (2, 3, 2): SARSA, Double
+    np.testing.assert_allclose(sarsa_target(reward, next_q, action, term, 0.9), by_row[..., 0])
+    np.testing.assert_allclose(double_td_target(reward, other, next_q, term, 0.9), by_row[..., 1])
+
+
 def test_double_td_target_refuses_mismatched_shapes():
     with pytest.raises(ValueError, match=r"next_q_online has shape \(5, 2\).*\(5, 3\)"):
         double_td_target(np.ones(5), np.ones((5, 2)), np.ones((5, 3)), np.zeros(5), 0.9)
@@ -301,7 +402,11 @@ def test_q_update_refuses_indices_that_would_wrap_or_truncate_and_bad_alpha(
 
 
 def test_td_update_refuses_an_integer_table_and_bad_indices():
-    with pytest.raises(TypeError, match="q has dtype int64; it must be a float table"):
+    with pytest.raises(
+        TypeError,
+        match=r"^q has dtype int64; it must be a float table \(an integer table would round "
+        r"every update away\)$",
+    ):
         td_update(np.zeros((3, 2), np.int64), 0, 0, target=0.4, alpha=0.5)
     with pytest.raises(ValueError, match="state=-1"):
         td_update(np.zeros((3, 2)), -1, 0, target=1.0, alpha=0.5)

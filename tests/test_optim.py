@@ -14,7 +14,7 @@ def test_sgd_step():
     np.testing.assert_allclose(p[0], [0.0, 2.5])
 
 
-def test_adam_three_steps_against_algorithm_1_by_hand():
+def test_adam_three_steps_against_algorithm_1_written_out():
     lr, b1, b2, eps = 0.01, 0.9, 0.999, 1e-8
     # The first step by hand: m_hat = g, v_hat = g^2, so theta = 0.5 - 0.01 * 2 / (2 + 1e-8).
     first = [np.array([0.5])]
@@ -32,6 +32,44 @@ def test_adam_three_steps_against_algorithm_1_by_hand():
         theta -= lr * m_hat / (np.sqrt(v_hat) + eps)
         opt.step([np.array([g])])
         assert p[0][0] == pytest.approx(theta, rel=1e-12, abs=1e-12), f"step {t}"
+
+
+@pytest.mark.parametrize("layout", ["separate arrays", "one array"])
+def test_adam_two_steps_worked_by_hand_from_algorithm_1(layout):
+    # Kingma & Ba 2015, Algorithm 1, with lr = 0.1, beta1 = 0.5, beta2 = 0.96 and a large
+    # eps = 0.5 (so that eps's place in the formula shows), every number by hand; three
+    # coordinates start at 1 and get the gradients (2, -2), (-2, 2) and (2, 1).
+    #
+    # t = 1: 1 - beta1 = 0.5, 1 - beta2 = 0.04.
+    #   m = 0.5 g = (1, -1, 1);  v = 0.04 g^2 = 0.16;  m_hat = m / 0.5 = (2, -2, 2);
+    #   v_hat = 0.16 / 0.04 = 4, sqrt 2;  step = 0.1 * m_hat / (2 + 0.5) = (0.08, -0.08, 0.08)
+    #   theta = (0.92, 1.08, 0.92)
+    # t = 2: 1 - beta1^2 = 0.75, 1 - beta2^2 = 0.0784.
+    #   m = 0.5 m + 0.5 g = (-0.5, 0.5, 1);  v = 0.96 * 0.16 + 0.04 g^2 = (0.3136, 0.3136, 0.1936)
+    #   m_hat = m / 0.75 = (-2/3, 2/3, 4/3);  sqrt(v_hat) = sqrt(v) / 0.28 = (2, 2, 11/7)
+    #   step = 0.1 * m_hat / (sqrt(v_hat) + 0.5) = (-2/75, 2/75, 28/435)
+    #   theta = (0.92 + 2/75, 1.08 - 2/75, 0.92 - 28/435) = (71/75, 79/75, 1861/2175)
+    g1, g2 = np.array([2.0, -2.0, 2.0]), np.array([-2.0, 2.0, 1.0])
+    if layout == "separate arrays":  # the parameters do not tile one vector
+        params = [np.ones(1), np.ones((1, 2))]
+        grads = [[g[:1], g[1:].reshape(1, 2)] for g in (g1, g2)]
+    else:
+        params, grads = [np.ones(3)], [[g1], [g2]]
+    opt = Adam(params, lr=0.1, beta1=0.5, beta2=0.96, eps=0.5)
+
+    def theta():
+        return np.concatenate([p.ravel() for p in params])
+
+    opt.step(grads[0])
+    np.testing.assert_allclose(theta(), [0.92, 1.08, 0.92], rtol=1e-12, err_msg="t=1: by hand")
+    opt.step(grads[1])
+    np.testing.assert_allclose(
+        theta(), [71 / 75, 79 / 75, 1861 / 2175], rtol=1e-12, err_msg="t=2: mine vs by hand"
+    )
+    state = opt.state()
+    np.testing.assert_allclose(state["m"], [-0.5, 0.5, 1.0], rtol=1e-12, err_msg="m")
+    np.testing.assert_allclose(state["v"], [0.3136, 0.3136, 0.1936], rtol=1e-12, err_msg="v")
+    assert int(state["t"]) == 2
 
 
 def test_adam_first_step_moves_by_lr_whatever_the_gradient_scale():

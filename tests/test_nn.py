@@ -283,8 +283,15 @@ def test_hard_and_soft_update_on_the_flat_vectors():
     ],
 )
 def test_backward_before_forward_is_refused(layer):
-    with pytest.raises(ValueError, match=r"backward\(dy\) called before forward\(x\)"):
+    # The message names the layer that has nothing cached (a Dense inside the others).
+    name = "ReLU" if isinstance(layer, ReLU) else "Dense"
+    with pytest.raises(ValueError) as e:
         layer.backward(np.ones((2, 2), np.float32))
+    expected = (
+        f"{name}.backward(dy) called before forward(x): there is no cached input to "
+        "differentiate at (predict() caches nothing)"
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
 
 
 def test_a_network_without_a_generator_is_refused():
@@ -292,3 +299,118 @@ def test_a_network_without_a_generator_is_refused():
         MLP([4, 8, 2])
     with pytest.raises(TypeError, match="rng=0 must be a numpy Generator"):
         Dense(4, 8, rng=0)
+
+
+def test_a_dueling_head_uses_the_init_it_is_given_for_both_streams():
+    # init="pytorch" draws W and b ~ U(-k, k), k = 1 / sqrt(in) = 0.25 for 16 inputs; the
+    # default "he" would leave b = 0. Both streams, and MLP's dueling head, must follow it.
+    rng = np.random.default_rng(20)
+    heads = [
+        DuelingHead(16, 40, rng=rng, init="pytorch", dtype=np.float64),
+        MLP([3, 16, 40], rng=rng, init="pytorch", dtype=np.float64, dueling=True).layers[-1],
+    ]
+    for head in heads:
+        for stream in (head.value, head.advantage):
+            b, W = stream.b, stream.W
+            assert np.all(b != 0) and np.abs(b).max() <= 0.25, f"b = {b}, want U(-0.25, 0.25)"
+            assert np.abs(W).max() <= 0.25, f"max |W| = {np.abs(W).max()}, bound 0.25"
+    # the advantage stream's 40 x 16 = 640 weights: std of U(-k, k) is k / sqrt(3) = 0.144
+    W = heads[0].advantage.W
+    assert W.std() == pytest.approx(0.25 / np.sqrt(3), rel=0.1), f"std {W.std()} vs 0.144"
+
+
+def test_layers_of_two_dtypes_are_refused():
+    rng = np.random.default_rng(21)
+    with pytest.raises(TypeError, match=r"^layers mix dtypes \['float32', 'float64'\]$"):
+        Sequential(Dense(2, 3, rng=rng), ReLU(), Dense(3, 2, rng=rng, dtype=np.float64))
+
+
+def test_soft_update_accepts_tau_1_as_the_copy_and_refuses_tau_above_1():
+    rng = np.random.default_rng(22)
+    online, target = MLP([3, 5, 2], rng=rng), MLP([3, 5, 2], rng=rng)
+    soft_update(target.params, online.params, tau=1.0)  # (1 - 1) * target + 1 * online
+    np.testing.assert_array_equal(target.flat_params, online.flat_params)
+    with pytest.raises(ValueError, match=r"^tau=1.5 must be in \(0, 1\]$"):
+        soft_update(target.params, online.params, tau=1.5)
+
+
+@pytest.mark.parametrize(
+    "update", [hard_update, lambda t, p: soft_update(t, p, tau=0.5)], ids=["hard", "soft"]
+)
+def test_target_updates_refuse_lists_of_different_lengths_instead_of_syncing_part(update):
+    # target.params of a 2-layer net against online.params of a 3-layer one: zip would stop
+    # at the shorter list and leave the rest of the target silently unsynced.
+    short, long = [np.zeros(2), np.zeros(3)], [np.ones(2), np.ones(3), np.ones(4)]
+    for target, online in [(short, long), (long, short)]:
+        with pytest.raises(ValueError, match="zip"):
+            update(target, online)
+
+
+def test_load_refusal_lists_every_problem_in_one_message():
+    rng = np.random.default_rng(24)
+    saved = state_dict(MLP([4, 8, 2], rng=rng))
+    saved["0.W"] = np.zeros((4, 16))
+    del saved["2.b"]
+    saved["9.W"] = np.zeros(1)
+    with pytest.raises(ValueError) as e:
+        load_state_dict(MLP([4, 8, 2], rng=rng), saved)
+    expected = (
+        "the saved parameters do not fit this network: 0.W has shape (4, 16), the network "
+        "needs (4, 8); missing 2.b (shape (2,)); unexpected 9.W"
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_mlp_builds_one_dense_relu_pair_per_hidden_size():
+    # sizes [3, 5, 6, 7, 2]: three hidden layers, so Dense, ReLU three times, then Dense;
+    # 3*5+5 + 5*6+6 + 6*7+7 + 7*2+2 = 20 + 36 + 49 + 16 = 121 parameters.
+    net = MLP([3, 5, 6, 7, 2], rng=np.random.default_rng(25))
+    kinds = [type(layer).__name__ for layer in net.layers]
+    assert kinds == ["Dense", "ReLU"] * 3 + ["Dense"], kinds
+    shapes = [p.shape for p in net.params]
+    assert shapes == [(3, 5), (5,), (5, 6), (6,), (6, 7), (7,), (7, 2), (2,)], shapes
+    assert net.flat_params.size == 121
+
+
+def test_mlp_without_hidden_layers_is_one_dense_layer():
+    # sizes [4, 2]: Q = x W + b, a linear function approximator.
+    rng = np.random.default_rng(26)
+    net = MLP([4, 2], rng=rng, dtype=np.float64)
+    assert [type(layer).__name__ for layer in net.layers] == ["Dense"]
+    x = rng.normal(size=(3, 4))
+    W, b = net.params
+    np.testing.assert_allclose(net.forward(x), x @ W + b, rtol=1e-12)
+
+
+def test_a_network_without_parameters_has_empty_flat_vectors():
+    # A ReLU alone: nothing to learn, so flat_params and flat_grads hold 0 numbers, and
+    # forward / backward are ReLU's own: max(x, 0) and dy * (x > 0).
+    net = Sequential(ReLU())
+    assert net.params == [] and net.flat_params.shape == net.flat_grads.shape == (0,)
+    x = np.array([[-1.0, 2.0], [3.0, -4.0]])
+    np.testing.assert_array_equal(net.forward(x), [[0.0, 2.0], [3.0, 0.0]])
+    np.testing.assert_array_equal(net.backward(np.ones((2, 2))), [[0.0, 1.0], [1.0, 0.0]])
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda rng: Dense(3, 2, rng=rng),
+        lambda rng: DuelingHead(3, 2, rng=rng),
+        lambda rng: MLP([3, 4, 2], rng=rng, dueling=True),
+    ],
+    ids=["Dense", "DuelingHead", "MLP"],
+)
+def test_float32_layers_keep_float32_gradients(make):
+    # A layer built on its own (not inside a Sequential's flat vector) owns its gradient
+    # arrays; they must be float32 like its parameters, and hold dL/dW = x.T @ dy.
+    rng = np.random.default_rng(27)
+    layer = make(rng)
+    assert {p.dtype for p in layer.params} == {g.dtype for g in layer.grads} == {np.dtype("f4")}
+    x = rng.normal(size=(5, 3)).astype(np.float32)
+    layer.forward(x)
+    layer.backward(np.ones((5, 2), np.float32))
+    assert {g.dtype for g in layer.grads} == {np.dtype("f4")}, [g.dtype for g in layer.grads]
+    if isinstance(layer, Dense):
+        np.testing.assert_allclose(layer.grads[0], x.T @ np.ones((5, 2)), rtol=1e-5)
+        np.testing.assert_allclose(layer.grads[1], [5.0, 5.0], rtol=1e-6)  # column sums

@@ -496,3 +496,111 @@ def test_greedy_acting_draws_nothing_and_epsilon_explores_at_its_rate():
     picks = np.array([agent.act(obs, 0.3) for _ in range(4000)])
     # greedy with probability 1 - 0.3 + 0.3 / 2 = 0.85
     assert abs(np.mean(picks == greedy) - 0.85) < 0.025, np.mean(picks == greedy)
+
+
+def short_config(**overrides):
+    """A few hundred CartPole steps with an update every env step: milliseconds."""
+    settings = dict(
+        steps=120,
+        learning_starts=20,
+        train_every=1,
+        gradient_steps=1,
+        batch_size=8,
+        hidden=[8],
+        n_step=1,
+    )
+    return DQNConfig(**(settings | overrides))
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("grad_clip", [0.0, 10.0])
+def test_divergence_names_the_env_step_and_the_likely_cause(grad_clip):
+    # lr = 1e10: the first Adam step moves every weight by ~1e10, so the second loss is
+    # inf. Updates start at step index 20 (env step 21); the second is at env step 22.
+    from qlearn.run import TrainingDiverged
+
+    config = short_config(lr="1e10", grad_clip=grad_clip)
+    with pytest.raises(TrainingDiverged) as e:
+        train(gym.make("CartPole-v1"), config, seed=0)
+    expected = (
+        "the loss became inf at env step 22 (gradient step 2); the learning rate (1e10) is "
+        "probably too high"
+        + (", and gradient clipping is off (grad_clip=0)" if not grad_clip else "")
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+    assert len(e.value.result.losses) == 1  # what was learned before it
+
+
+def test_the_config_seed_is_used_unless_a_seed_is_passed_and_settings_override_fields():
+    env = gym.make("CartPole-v1")
+    by_config = train(env, short_config(seed=3))
+    by_argument = train(env, short_config(), seed=3)
+    other = train(env, short_config(seed=3), seed=0)
+    assert by_config.losses == by_argument.losses and by_config.returns == by_argument.returns
+    np.testing.assert_array_equal(
+        by_config.agent.online.flat_params, by_argument.agent.online.flat_params
+    )
+    assert other.losses != by_config.losses  # the argument wins over config.seed
+    # keyword settings over the config: 50 steps with the first update at step index 20
+    result = train(env, short_config(), seed=0, steps=50)
+    assert result.env_steps == 50 and len(result.losses) == 30, (result.env_steps, result.losses)
+
+
+def test_the_result_reports_episodes_env_steps_and_the_wall_time():
+    import time
+
+    env = gym.make("CartPole-v1")
+    t0 = time.perf_counter()
+    result = train(env, short_config(steps=200), seed=1)
+    elapsed = time.perf_counter() - t0
+    assert result.env_steps == 200 and len(result.losses) == 180
+    assert 0 < result.wall_seconds <= elapsed, (result.wall_seconds, elapsed)
+    # CartPole pays 1 per step: each finished episode's return is its length
+    assert result.returns == [float(n) for n in result.lengths] and len(result.lengths) >= 2
+    assert sum(result.lengths) <= 200 and result.snapshot is None
+    assert len(result.buffer) == 200  # n_step=1: one transition per env step, none pending
+
+
+def test_default_config_applies_the_recipe_of_the_env_and_defaults_elsewhere():
+    from qlearn.dqn import default_config
+
+    acrobot = default_config("Acrobot-v1")
+    # from the Acrobot-v1 recipe (RL-Zoo's settings, qlearn/recipes.py)
+    assert (acrobot.env, acrobot.steps, acrobot.lr, acrobot.loss, acrobot.n_step) == (
+        "Acrobot-v1",
+        100_000,
+        "6.3e-4",
+        "huber",
+        1,
+    )
+    assert default_config("CartPole-v1") == DQNConfig()
+    assert default_config("qlearn/Unknown-v0") == DQNConfig(env="qlearn/Unknown-v0")
+
+
+def test_space_refusals_say_what_dqn_needs():
+    from qlearn.dqn import check_spaces
+
+    with pytest.raises(ValueError) as e:
+        check_spaces(gym.make("MountainCarContinuous-v0"))
+    assert str(e.value).startswith(
+        "DQN needs a Discrete action space; MountainCarContinuous-v0 has Box("
+    ), str(e.value)
+    with pytest.raises(ValueError) as e:
+        check_spaces(RobotArmEnv())
+    assert str(e.value).startswith("DQN needs a 1-D Box observation; got MultiDiscrete("), str(
+        e.value
+    )
+    assert str(e.value).endswith("(wrap a grid env in qlearn.envs.OneHotObservation)")
+    assert check_spaces(gym.make("Acrobot-v1")) == (6, 3)
+
+
+def test_schedules_are_checked_over_the_run_length_and_hidden_sizes_must_be_positive():
+    # lr linear from 1e-3 to -1e-3 over 400 steps is 1e-3 - 2e-3 t / 400: still
+    # 5e-6 > 0 at t = 199, the last step of a 200-step run, but 0 at t = 200.
+    assert DQNConfig(steps=200, lr="linear(0.001, -0.001, 400)").steps == 200
+    with pytest.raises(ValueError, match=r"gives 0.0 at t=200; it must be in \(0, inf\]$"):
+        DQNConfig(steps=201, lr="linear(0.001, -0.001, 400)")
+    with pytest.raises(ValueError) as e:
+        DQNConfig(hidden=[8, 0])
+    expected = "hidden=[8, 0] must be a non-empty list of positive integers"
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"

@@ -51,8 +51,8 @@ def test_adam_two_steps_worked_by_hand_from_algorithm_1(layout):
     #   theta = (0.92 + 2/75, 1.08 - 2/75, 0.92 - 28/435) = (71/75, 79/75, 1861/2175)
     g1, g2 = np.array([2.0, -2.0, 2.0]), np.array([-2.0, 2.0, 1.0])
     if layout == "separate arrays":  # the parameters do not tile one vector
-        params = [np.ones(1), np.ones((1, 2))]
-        grads = [[g[:1], g[1:].reshape(1, 2)] for g in (g1, g2)]
+        params = [np.ones(1), np.ones((2, 1))]
+        grads = [[g[:1], g[1:].reshape(2, 1)] for g in (g1, g2)]
     else:
         params, grads = [np.ones(3)], [[g1], [g2]]
     opt = Adam(params, lr=0.1, beta1=0.5, beta2=0.96, eps=0.5)
@@ -228,3 +228,25 @@ def test_adam_refuses_gradients_of_another_size():
     opt = Adam([np.zeros(3)])
     with pytest.raises(ValueError, match="grads hold 1 numbers; params hold 3"):
         opt.step([np.ones(1)])  # would broadcast over all three
+
+
+def test_clip_leaves_a_norm_equal_to_the_limit_untouched_and_never_ends_above_it():
+    # ||(3, 4)|| = 5: at the limit nothing is scaled (not even by 5 / (5 + 1e-12)); above
+    # it, (6, 8) of norm 10 becomes (0.6, 0.8) and its norm is at most 1, not 1 + 1e-13.
+    grads = [np.array([3.0, 4.0])]
+    assert clip_grad_norm(grads, 5.0) == 5.0
+    np.testing.assert_array_equal(grads[0], [3.0, 4.0])
+    grads = [np.array([6.0]), np.array([8.0])]
+    assert clip_grad_norm(grads, 1.0) == 10.0
+    np.testing.assert_allclose(np.concatenate(grads), [0.6, 0.8], rtol=1e-12)
+    norm = np.linalg.norm(np.concatenate(grads))
+    assert norm <= 1.0, f"clipped norm {norm!r} is above max_norm 1.0"
+
+
+def test_clip_refusal_says_why():
+    with pytest.raises(ValueError) as e:
+        clip_grad_norm([np.ones(2)], 0.0)
+    expected = (
+        "max_norm=0.0 must be a finite number > 0 (0 or less would flip or zero the gradient)"
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"

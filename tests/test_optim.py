@@ -5,7 +5,7 @@ import pytest
 
 from qlearn.losses import mse_loss
 from qlearn.nn import MLP
-from qlearn.optim import SGD, Adam, clip_grad_norm
+from qlearn.optim import SGD, Adam, clip_grad_norm, flat_view
 
 
 def test_sgd_step():
@@ -250,3 +250,55 @@ def test_clip_refusal_says_why():
         "max_norm=0.0 must be a finite number > 0 (0 or less would flip or zero the gradient)"
     )
     assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_adam_defaults_move_the_first_step_by_1e_3():
+    # lr = 1e-3 by default (Kingma & Ba's suggested setting): the first step is
+    # lr * g / (|g| + eps) = 1e-3 / (1 + 1e-8) against the gradient's sign.
+    p = [np.zeros(2)]
+    Adam(p).step([np.array([1.0, -1.0])])
+    np.testing.assert_allclose(p[0], [-1e-3 / (1 + 1e-8), 1e-3 / (1 + 1e-8)], rtol=1e-12)
+
+
+def test_adam_with_both_betas_0_is_sign_like_steps_worked_by_hand():
+    # beta1 = beta2 = 0 is allowed ([0, 1)): m = g, v = g^2, no bias correction to make
+    # (1 - 0^t = 1), so each step is lr * g / (|g| + eps). lr 0.1, eps 0.5, from 1:
+    # g = 2: 1 - 0.1 * 2 / 2.5 = 0.92;  g = -1: 0.92 + 0.1 * 1 / 1.5 = 0.92 + 1/15.
+    p = [np.ones(1)]
+    opt = Adam(p, lr=0.1, beta1=0.0, beta2=0.0, eps=0.5)
+    opt.step([np.array([2.0])])
+    assert p[0][0] == pytest.approx(0.92, rel=1e-12), p[0][0]
+    opt.step([np.array([-1.0])])
+    assert p[0][0] == pytest.approx(0.92 + 1 / 15, rel=1e-12), p[0][0]
+
+
+def test_adam_refuses_an_infinite_eps_and_says_why():
+    with pytest.raises(ValueError) as e:
+        Adam([np.zeros(1)], eps=float("inf"))
+    expected = (
+        "eps=inf must be a finite number > 0 (it keeps m / (sqrt(v) + eps) finite where v = 0)"
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_flat_view_finds_the_vector_that_the_arrays_tile_and_nothing_else():
+    # The documented contract: the 1-D array the arrays tile back to back and in order;
+    # None for anything else (then Adam updates array by array, with the same numbers).
+    net = MLP([3, 4, 2], rng=np.random.default_rng(3))
+    assert flat_view(net.params) is net.flat_params
+    assert flat_view(net.params[:-1]) is None  # not the whole vector
+    assert flat_view(net.params[::-1]) is None  # out of order
+    assert flat_view([net.params[0], net.params[2]]) is None  # a gap
+    one = np.arange(6.0).reshape(2, 3)
+    view = flat_view([one])  # one contiguous array: itself, flattened
+    assert view.shape == (6,) and np.shares_memory(view, one)
+    x = np.arange(8.0)
+    assert flat_view([x[0:8:2]]) is None  # strided: not contiguous
+    assert flat_view([x[0:4:2], x[2:4]]) is None  # strided, though the addresses line up
+    assert flat_view([x[4:8], x[0:4]]) is None  # both halves, swapped
+    assert flat_view([x[0:4], x[4:8]]) is x
+    assert flat_view([one[0], one[1]]) is one.base  # rows of a reshaped 1-D vector: it
+    two = np.zeros((2, 3))
+    assert flat_view([two[0], two[1]]) is None  # rows of an array that is 2-D itself
+    assert flat_view([np.zeros(2), np.zeros(3)]) is None  # separate arrays
+    assert flat_view([x[0:4], np.arange(8.0)[4:8]]) is None  # two different bases

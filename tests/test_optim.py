@@ -216,9 +216,11 @@ def test_bad_adam_settings_are_refused_with_the_argument_named(kwargs, fragment)
 
 
 def test_adam_needs_float_arrays_to_optimize():
-    with pytest.raises(ValueError, match="params is empty"):
+    with pytest.raises(
+        ValueError, match=r"^params is empty: nothing to optimize \(pass net.params\)$"
+    ):
         Adam([])
-    with pytest.raises(TypeError, match=r"params\[1\] is list"):
+    with pytest.raises(TypeError, match=r"^params\[1\] is list ; expected a float NumPy array$"):
         Adam([np.zeros(2), [0.0]])
     with pytest.raises(TypeError, match=r"params\[0\] is ndarray int64"):
         SGD([np.zeros(2, np.int64)], lr=0.1)
@@ -294,7 +296,8 @@ def test_flat_view_finds_the_vector_that_the_arrays_tile_and_nothing_else():
     assert view.shape == (6,) and np.shares_memory(view, one)
     x = np.arange(8.0)
     assert flat_view([x[0:8:2]]) is None  # strided: not contiguous
-    assert flat_view([x[0:4:2], x[2:4]]) is None  # strided, though the addresses line up
+    y = np.arange(4.0)
+    assert flat_view([y[0:4:2], y[2:4]]) is None  # strided, though addresses and sizes add up
     assert flat_view([x[4:8], x[0:4]]) is None  # both halves, swapped
     assert flat_view([x[0:4], x[4:8]]) is x
     assert flat_view([one[0], one[1]]) is one.base  # rows of a reshaped 1-D vector: it

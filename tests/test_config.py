@@ -35,9 +35,19 @@ class Demo:
     hidden: list = doc([4, 4], "hidden sizes", items=int)
     kwargs: dict = doc({"a": 1}, "keyword arguments")
     double: bool = doc(False, "a flag")
+    alpha: str = doc("0.5", "step size schedule", low=0, high=1, low_open=True, schedule=True)
+    ceiling: float = doc(1.0, "a number with only an upper bound", high=5)
 
     def __post_init__(self):
         check_fields(self, horizon=self.steps if isinstance(self.steps, int) else 1)
+
+
+@dataclass
+class Plain:
+    epsilon: str = doc("0.1", "exploration", low=0, high=1, schedule=True)
+
+    def __post_init__(self):
+        check_fields(self)  # the default horizon, 10,000
 
 
 class Spike:
@@ -92,6 +102,8 @@ def test_to_dict_and_from_dict_round_trip_and_apply_values_over_a_base():
         "hidden": [8],
         "kwargs": {"a": 1},
         "double": False,
+        "alpha": "0.5",
+        "ceiling": 1.0,
     }
     assert from_dict(Demo, to_dict(config)) == config
     # values over a base: the base's other fields stay; without a base, the defaults
@@ -102,10 +114,10 @@ def test_to_dict_and_from_dict_round_trip_and_apply_values_over_a_base():
 def test_from_dict_refuses_a_non_object_and_unknown_keys_listing_the_valid_ones():
     with pytest.raises(ValueError, match=r"^settings for Demo must be a JSON object, not list$"):
         from_dict(Demo, [1, 2])
-    valid = "double, epsilon, gamma, hidden, kwargs, loss, lr, steps"
+    valid = "alpha, ceiling, double, epsilon, gamma, hidden, kwargs, loss, lr, steps"
     with pytest.raises(ValueError) as e:
-        from_dict(Demo, {"zeta": 1, "alpha": 2, "gamma": 0.5})
-    assert str(e.value) == f"unknown setting(s) ['alpha', 'zeta'] for Demo; valid: {valid}"
+        from_dict(Demo, {"zeta": 1, "beta": 2, "gamma": 0.5})
+    assert str(e.value) == f"unknown setting(s) ['beta', 'zeta'] for Demo; valid: {valid}"
     with pytest.raises(ValueError, match=r"^gamma=2 must be in \[0, 1\]$"):
         from_dict(Demo, {"gamma": 2})  # values are checked too
 
@@ -145,6 +157,9 @@ def test_configure_returns_the_config_itself_the_defaults_or_a_copy_with_setting
         ("double", 1, "double=1 must be true or false"),
         ("epsilon", "linear(1.0, 2.0, 8)", "epsilon=linear(1.0, 2.0, 8) gives 1.125 at t=1; "),
         ("epsilon", True, "epsilon=True must be a number or a schedule such as "),
+        ("epsilon", "-0.5", "epsilon=-0.5 gives -0.5 at t=0; it must be in [0, 1]"),
+        ("alpha", "0", "alpha=0.0 gives 0.0 at t=0; it must be in (0, 1]"),
+        ("ceiling", 5.5, "ceiling=5.5 must be "),
     ],
 )
 def test_every_field_is_checked_when_the_config_is_built(field, value, message):
@@ -153,11 +168,26 @@ def test_every_field_is_checked_when_the_config_is_built(field, value, message):
     assert str(e.value).startswith(message), f"mine {str(e.value)!r} vs {message!r}"
 
 
+def test_schedules_are_probed_up_to_the_horizon_the_config_gives_and_10000_by_default():
+    # Demo passes horizon = steps: with 10 steps t = 5000 is never reached, so a schedule
+    # that is out of range only there is fine; check_fields' default horizon of 10,000
+    # probes t = 9,999 (and check_schedule's default the same).
+    assert Demo(steps=10, epsilon=Spike(at=[5000])).steps == 10
+    with pytest.raises(ValueError, match=r"^epsilon=spike\[5000\] gives 2.0 at t=5000;"):
+        Demo(steps=10_000, epsilon=Spike(at=[5000]))
+    with pytest.raises(ValueError, match=r"^epsilon=spike\[9999\] gives 2.0 at t=9999;"):
+        Plain(epsilon=Spike(at=[9999]))
+    with pytest.raises(ValueError, match=r"gives 2.0 at t=9999;"):
+        check_schedule("epsilon", Spike(at=[9999]), 0, 1)
+    assert Plain(epsilon=Spike(at=[10_000])).epsilon(0) == 0.5  # t = 10,000 is past the end
+
+
 def test_values_on_each_boundary_are_accepted():
     # gamma in [0, 1] (both ends), lr > 0 (any positive), steps >= 1, an int for a float
     config = Demo(gamma=0, lr=1e-300, steps=1, loss="huber", hidden=[], kwargs={})
     assert (config.gamma, config.lr, config.steps) == (0, 1e-300, 1)
     assert Demo(gamma=1.0, epsilon=0).gamma == 1.0
+    assert Demo(alpha="1.0", ceiling=5).ceiling == 5 and Demo(ceiling=-1e300).ceiling == -1e300
     assert Demo(epsilon="linear(1.0, 0.0, 8)", steps=1).epsilon == "linear(1.0, 0.0, 8)"
 
 

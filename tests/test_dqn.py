@@ -604,3 +604,91 @@ def test_schedules_are_checked_over_the_run_length_and_hidden_sizes_must_be_posi
         DQNConfig(hidden=[8, 0])
     expected = "hidden=[8, 0] must be a non-empty list of positive integers"
     assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_an_env_without_a_spec_is_named_by_its_repr_when_refused():
+    # An env built directly (no gymnasium.make) has spec None: the message shows the env.
+    class BoxActions(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (3,))
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,))
+
+    env = BoxActions()
+    from qlearn.dqn import check_spaces
+
+    with pytest.raises(ValueError) as e:
+        check_spaces(env)
+    expected = f"DQN needs a Discrete action space; {env} has {env.action_space}"
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_greedy_evaluate_plays_the_argmax_of_q_from_the_seeded_reset_on():
+    # The reference: the same episodes played by hand, the action the argmax of Q computed
+    # by plain matrix algebra, the first reset seeded and the later ones continuing.
+    agent = make_agent(seed=2)
+    env = gym.make("CartPole-v1")
+    mine = greedy_evaluate(agent, env, 3, seed=5)
+    by_hand = []
+    for i in range(3):
+        obs, _ = env.reset(seed=5 if i == 0 else None)
+        ret, done = 0.0, False
+        while not done:
+            action = int(manual_forward(agent.online.params, obs[None]).argmax())
+            obs, reward, terminated, truncated, _ = env.step(action)
+            ret, done = ret + reward, terminated or truncated
+        by_hand.append(ret)
+    np.testing.assert_array_equal(mine, by_hand)
+
+
+def test_the_prioritized_buffer_gets_the_configured_alpha_eps_and_capacity():
+    from qlearn.dqn import make_buffer
+
+    config = DQNConfig(prioritized=True, per_alpha=0.3, per_eps=0.01, buffer_size=5)
+    buf = make_buffer(config, 3, np.random.default_rng(0))
+    assert (buf.alpha, buf.eps) == (0.3, 0.01), (buf.alpha, buf.eps)
+    for i in range(7):  # two more than it holds
+        buf.add(np.full(3, i), 0, 1.0, np.zeros(3), False, 0.5)
+    assert len(buf) == 5
+    batch = buf.sample(4, beta=1.0)
+    np.testing.assert_array_equal(batch.discount, np.full(4, 0.5, np.float32))
+
+
+def test_a_hidden_layer_of_one_unit_is_allowed():
+    assert DQNConfig(hidden=[1]).hidden == [1]
+    agent = DQNAgent(4, 2, DQNConfig(hidden=[1, 1]), np.random.default_rng(0))
+    assert agent.q_values(np.zeros((2, 4))).shape == (2, 2)
+
+
+def test_progress_reports_each_episode_with_the_epsilon_of_its_last_step():
+    # epsilon linear from 1 to 0 over 100 steps: the episode that ends at env step n
+    # (step index n - 1) reports 1 - (n - 1) / 100. CartPole returns equal lengths.
+    records = []
+    config = short_config(steps=100, epsilon="linear(1.0, 0.0, 100)")
+    result = train(gym.make("CartPole-v1"), config, seed=0, progress=records.append)
+    assert len(records) == len(result.lengths) >= 2
+    ends = np.cumsum(result.lengths)
+    for k, (record, end) in enumerate(zip(records, ends)):
+        assert record["episode"] == k + 1 and record["env_steps"] == end
+        assert record["length"] == result.lengths[k] and record["return"] == result.returns[k]
+        assert record["epsilon"] == pytest.approx(1 - (end - 1) / 100), (record, end)
+
+
+def test_the_learning_rate_schedule_is_followed_step_by_step():
+    # lr linear from 0.01 to 0.001 over 100 steps; the last update is at step index 49:
+    # 0.01 + (49 / 100) (0.001 - 0.01) = 0.00559.
+    result = train(gym.make("CartPole-v1"), short_config(steps=50, lr="linear(0.01, 0.001, 100)"))
+    assert result.agent.optimizer.lr == pytest.approx(0.00559, rel=1e-12)
+
+
+def test_a_save_hook_is_called_every_60_seconds_by_default(monkeypatch):
+    # A fake clock that reads one second per env step (set by the callback, which runs
+    # before the save check): saves at env steps 60 and 120 of 130.
+    import qlearn.run
+
+    clock, saves = [0.0], []
+    monkeypatch.setattr(qlearn.run.time, "monotonic", lambda: clock[0])
+
+    def tick(env_steps, agent):
+        clock[0] = float(env_steps)
+
+    train(gym.make("CartPole-v1"), short_config(steps=130), callback=tick, save=saves.append)
+    assert [arrays_meta[1]["env_steps"] for arrays_meta in saves] == [60, 120]

@@ -679,7 +679,7 @@ def test_the_learning_rate_schedule_is_followed_step_by_step():
     assert result.agent.optimizer.lr == pytest.approx(0.00559, rel=1e-12)
 
 
-def test_a_save_hook_is_called_every_60_seconds_by_default(monkeypatch):
+def test_a_save_hook_is_called_every_60_seconds_by_default_or_every_save_every(monkeypatch):
     # A fake clock that reads one second per env step (set by the callback, which runs
     # before the save check): saves at env steps 60 and 120 of 130.
     import qlearn.run
@@ -692,3 +692,13 @@ def test_a_save_hook_is_called_every_60_seconds_by_default(monkeypatch):
 
     train(gym.make("CartPole-v1"), short_config(steps=130), callback=tick, save=saves.append)
     assert [arrays_meta[1]["env_steps"] for arrays_meta in saves] == [60, 120]
+    # and every save_every seconds when it is given: 25 s, so at 25, 50, 75, 100 and 125
+    clock[0], saves[:] = 0.0, []
+    train(
+        gym.make("CartPole-v1"),
+        short_config(steps=130),
+        callback=tick,
+        save=saves.append,
+        save_every=25.0,
+    )
+    assert [arrays_meta[1]["env_steps"] for arrays_meta in saves] == [25, 50, 75, 100, 125]

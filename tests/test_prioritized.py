@@ -219,3 +219,26 @@ def test_bad_arguments_are_refused():
         PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0), alpha=1.5)
     with pytest.raises(ValueError, match="eps=0"):
         PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0), eps=0)
+
+
+def test_a_prefix_sum_that_rounds_past_the_last_filled_leaf_still_draws_a_stored_slot():
+    # 3 transitions in a 4-leaf tree (leaf 3 empty). For these priorities the descent for
+    # the largest draw, u just below the total, rounds into the right subtree's empty leaf:
+    # (p0 + p1) + p2 is rounded up, so u - (p0 + p1) >= p2. The draw must be clamped to the
+    # last stored slot (2), whose interval u is in, with a finite weight, not slot 3 (a
+    # zero transition of probability 0 and weight inf).
+    class LargestDraw:
+        """Generator.random's largest value, 1 - 2^-53, every time."""
+
+        def random(self, n):
+            return np.full(n, 1.0 - 2.0**-53)
+
+    p = np.array([0.09800928294619439, 0.03991038346781411, 0.5858657783472914])
+    buf = PrioritizedReplayBuffer(4, (1,), rng=LargestDraw(), alpha=1.0)
+    for i in range(3):
+        buf.add(np.array([i + 1.0]), 0, 0.0, np.zeros(1), False)
+    buf.tree.update(np.arange(3), p)
+    assert int(buf.tree.find(np.array([np.nextafter(buf.tree.total, 0)]))[0]) == 3  # the case
+    batch = buf.sample(1, beta=1.0)
+    assert batch.indices.tolist() == [2], f"drew slot {batch.indices}, the last stored is 2"
+    assert batch.obs[0, 0] == 3.0 and np.isfinite(batch.weights).all(), batch

@@ -496,3 +496,209 @@ def test_greedy_acting_draws_nothing_and_epsilon_explores_at_its_rate():
     picks = np.array([agent.act(obs, 0.3) for _ in range(4000)])
     # greedy with probability 1 - 0.3 + 0.3 / 2 = 0.85
     assert abs(np.mean(picks == greedy) - 0.85) < 0.025, np.mean(picks == greedy)
+
+
+def short_config(**overrides):
+    """A few hundred CartPole steps with an update every env step: milliseconds."""
+    settings = dict(
+        steps=120,
+        learning_starts=20,
+        train_every=1,
+        gradient_steps=1,
+        batch_size=8,
+        hidden=[8],
+        n_step=1,
+    )
+    return DQNConfig(**(settings | overrides))
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("grad_clip", [0.0, 10.0])
+def test_divergence_names_the_env_step_and_the_likely_cause(grad_clip):
+    # lr = 1e10: the first Adam step moves every weight by ~1e10, so the second loss is
+    # inf. Updates start at step index 20 (env step 21); the second is at env step 22.
+    from qlearn.run import TrainingDiverged
+
+    config = short_config(lr="1e10", grad_clip=grad_clip)
+    with pytest.raises(TrainingDiverged) as e:
+        train(gym.make("CartPole-v1"), config, seed=0)
+    expected = (
+        "the loss became inf at env step 22 (gradient step 2); the learning rate (1e10) is "
+        "probably too high"
+        + (", and gradient clipping is off (grad_clip=0)" if not grad_clip else "")
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+    assert len(e.value.result.losses) == 1  # what was learned before it
+
+
+def test_the_config_seed_is_used_unless_a_seed_is_passed_and_settings_override_fields():
+    env = gym.make("CartPole-v1")
+    by_config = train(env, short_config(seed=3))
+    by_argument = train(env, short_config(), seed=3)
+    other = train(env, short_config(seed=3), seed=0)
+    assert by_config.losses == by_argument.losses and by_config.returns == by_argument.returns
+    np.testing.assert_array_equal(
+        by_config.agent.online.flat_params, by_argument.agent.online.flat_params
+    )
+    assert other.losses != by_config.losses  # the argument wins over config.seed
+    # keyword settings over the config: 50 steps with the first update at step index 20
+    result = train(env, short_config(), seed=0, steps=50)
+    assert result.env_steps == 50 and len(result.losses) == 30, (result.env_steps, result.losses)
+
+
+def test_the_result_reports_episodes_env_steps_and_the_wall_time():
+    import time
+
+    env = gym.make("CartPole-v1")
+    t0 = time.perf_counter()
+    result = train(env, short_config(steps=200), seed=1)
+    elapsed = time.perf_counter() - t0
+    assert result.env_steps == 200 and len(result.losses) == 180
+    assert 0 < result.wall_seconds <= elapsed, (result.wall_seconds, elapsed)
+    # CartPole pays 1 per step: each finished episode's return is its length
+    assert result.returns == [float(n) for n in result.lengths] and len(result.lengths) >= 2
+    assert sum(result.lengths) <= 200 and result.snapshot is None
+    assert len(result.buffer) == 200  # n_step=1: one transition per env step, none pending
+
+
+def test_default_config_applies_the_recipe_of_the_env_and_defaults_elsewhere():
+    from qlearn.dqn import default_config
+
+    acrobot = default_config("Acrobot-v1")
+    # from the Acrobot-v1 recipe (RL-Zoo's settings, qlearn/recipes.py)
+    assert (acrobot.env, acrobot.steps, acrobot.lr, acrobot.loss, acrobot.n_step) == (
+        "Acrobot-v1",
+        100_000,
+        "6.3e-4",
+        "huber",
+        1,
+    )
+    assert default_config("CartPole-v1") == DQNConfig()
+    assert default_config("qlearn/Unknown-v0") == DQNConfig(env="qlearn/Unknown-v0")
+
+
+def test_space_refusals_say_what_dqn_needs():
+    from qlearn.dqn import check_spaces
+
+    with pytest.raises(ValueError) as e:
+        check_spaces(gym.make("MountainCarContinuous-v0"))
+    assert str(e.value).startswith(
+        "DQN needs a Discrete action space; MountainCarContinuous-v0 has Box("
+    ), str(e.value)
+    with pytest.raises(ValueError) as e:
+        check_spaces(RobotArmEnv())
+    assert str(e.value).startswith("DQN needs a 1-D Box observation; got MultiDiscrete("), str(
+        e.value
+    )
+    assert str(e.value).endswith("(wrap a grid env in qlearn.envs.OneHotObservation)")
+    assert check_spaces(gym.make("Acrobot-v1")) == (6, 3)
+
+
+def test_schedules_are_checked_over_the_run_length_and_hidden_sizes_must_be_positive():
+    # lr linear from 1e-3 to -1e-3 over 400 steps is 1e-3 - 2e-3 t / 400: still
+    # 5e-6 > 0 at t = 199, the last step of a 200-step run, but 0 at t = 200.
+    assert DQNConfig(steps=200, lr="linear(0.001, -0.001, 400)").steps == 200
+    with pytest.raises(ValueError, match=r"gives 0.0 at t=200; it must be in \(0, inf\]$"):
+        DQNConfig(steps=201, lr="linear(0.001, -0.001, 400)")
+    with pytest.raises(ValueError) as e:
+        DQNConfig(hidden=[8, 0])
+    expected = "hidden=[8, 0] must be a non-empty list of positive integers"
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_an_env_without_a_spec_is_named_by_its_repr_when_refused():
+    # An env built directly (no gymnasium.make) has spec None: the message shows the env.
+    class BoxActions(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (3,))
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,))
+
+    env = BoxActions()
+    from qlearn.dqn import check_spaces
+
+    with pytest.raises(ValueError) as e:
+        check_spaces(env)
+    expected = f"DQN needs a Discrete action space; {env} has {env.action_space}"
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"
+
+
+def test_greedy_evaluate_plays_the_argmax_of_q_from_the_seeded_reset_on():
+    # The reference: the same episodes played by hand, the action the argmax of Q computed
+    # by plain matrix algebra, the first reset seeded and the later ones continuing.
+    agent = make_agent(seed=2)
+    env = gym.make("CartPole-v1")
+    mine = greedy_evaluate(agent, env, 3, seed=5)
+    by_hand = []
+    for i in range(3):
+        obs, _ = env.reset(seed=5 if i == 0 else None)
+        ret, done = 0.0, False
+        while not done:
+            action = int(manual_forward(agent.online.params, obs[None]).argmax())
+            obs, reward, terminated, truncated, _ = env.step(action)
+            ret, done = ret + reward, terminated or truncated
+        by_hand.append(ret)
+    np.testing.assert_array_equal(mine, by_hand)
+
+
+def test_the_prioritized_buffer_gets_the_configured_alpha_eps_and_capacity():
+    from qlearn.dqn import make_buffer
+
+    config = DQNConfig(prioritized=True, per_alpha=0.3, per_eps=0.01, buffer_size=5)
+    buf = make_buffer(config, 3, np.random.default_rng(0))
+    assert (buf.alpha, buf.eps) == (0.3, 0.01), (buf.alpha, buf.eps)
+    for i in range(7):  # two more than it holds
+        buf.add(np.full(3, i), 0, 1.0, np.zeros(3), False, 0.5)
+    assert len(buf) == 5
+    batch = buf.sample(4, beta=1.0)
+    np.testing.assert_array_equal(batch.discount, np.full(4, 0.5, np.float32))
+
+
+def test_a_hidden_layer_of_one_unit_is_allowed():
+    assert DQNConfig(hidden=[1]).hidden == [1]
+    agent = DQNAgent(4, 2, DQNConfig(hidden=[1, 1]), np.random.default_rng(0))
+    assert agent.q_values(np.zeros((2, 4))).shape == (2, 2)
+
+
+def test_progress_reports_each_episode_with_the_epsilon_of_its_last_step():
+    # epsilon linear from 1 to 0 over 100 steps: the episode that ends at env step n
+    # (step index n - 1) reports 1 - (n - 1) / 100. CartPole returns equal lengths.
+    records = []
+    config = short_config(steps=100, epsilon="linear(1.0, 0.0, 100)")
+    result = train(gym.make("CartPole-v1"), config, seed=0, progress=records.append)
+    assert len(records) == len(result.lengths) >= 2
+    ends = np.cumsum(result.lengths)
+    for k, (record, end) in enumerate(zip(records, ends)):
+        assert record["episode"] == k + 1 and record["env_steps"] == end
+        assert record["length"] == result.lengths[k] and record["return"] == result.returns[k]
+        assert record["epsilon"] == pytest.approx(1 - (end - 1) / 100), (record, end)
+
+
+def test_the_learning_rate_schedule_is_followed_step_by_step():
+    # lr linear from 0.01 to 0.001 over 100 steps; the last update is at step index 49:
+    # 0.01 + (49 / 100) (0.001 - 0.01) = 0.00559.
+    result = train(gym.make("CartPole-v1"), short_config(steps=50, lr="linear(0.01, 0.001, 100)"))
+    assert result.agent.optimizer.lr == pytest.approx(0.00559, rel=1e-12)
+
+
+def test_a_save_hook_is_called_every_60_seconds_by_default_or_every_save_every(monkeypatch):
+    # A fake clock that reads one second per env step (set by the callback, which runs
+    # before the save check): saves at env steps 60 and 120 of 130.
+    import qlearn.run
+
+    clock, saves = [0.0], []
+    monkeypatch.setattr(qlearn.run.time, "monotonic", lambda: clock[0])
+
+    def tick(env_steps, agent):
+        clock[0] = float(env_steps)
+
+    train(gym.make("CartPole-v1"), short_config(steps=130), callback=tick, save=saves.append)
+    assert [arrays_meta[1]["env_steps"] for arrays_meta in saves] == [60, 120]
+    # and every save_every seconds when it is given: 25 s, so at 25, 50, 75, 100 and 125
+    clock[0], saves[:] = 0.0, []
+    train(
+        gym.make("CartPole-v1"),
+        short_config(steps=130),
+        callback=tick,
+        save=saves.append,
+        save_every=25.0,
+    )
+    assert [arrays_meta[1]["env_steps"] for arrays_meta in saves] == [25, 50, 75, 100, 125]

@@ -62,3 +62,39 @@ def test_hard_and_soft_update_on_the_flat_vectors():
     hard_update([target.flat_params], [online.flat_params])
     for t, p in zip(target.params, online.params):
         np.testing.assert_array_equal(t, p)
+
+
+def test_soft_update_accepts_tau_1_as_the_copy_and_refuses_tau_above_1():
+    rng = np.random.default_rng(22)
+    online, target = MLP([3, 5, 2], rng=rng), MLP([3, 5, 2], rng=rng)
+    soft_update(target.params, online.params, tau=1.0)  # (1 - 1) * target + 1 * online
+    np.testing.assert_array_equal(target.flat_params, online.flat_params)
+    with pytest.raises(ValueError, match=r"^tau=1.5 must be in \(0, 1\]$"):
+        soft_update(target.params, online.params, tau=1.5)
+
+
+@pytest.mark.parametrize(
+    "update", [hard_update, lambda t, p: soft_update(t, p, tau=0.5)], ids=["hard", "soft"]
+)
+def test_target_updates_refuse_lists_of_different_lengths_instead_of_syncing_part(update):
+    # target.params of a 2-layer net against online.params of a 3-layer one: zip would stop
+    # at the shorter list and leave the rest of the target silently unsynced.
+    short, long = [np.zeros(2), np.zeros(3)], [np.ones(2), np.ones(3), np.ones(4)]
+    for target, online in [(short, long), (long, short)]:
+        with pytest.raises(ValueError, match="zip"):
+            update(target, online)
+
+
+def test_load_refusal_lists_every_problem_in_one_message():
+    rng = np.random.default_rng(24)
+    saved = state_dict(MLP([4, 8, 2], rng=rng))
+    saved["0.W"] = np.zeros((4, 16))
+    del saved["2.b"]
+    saved["9.W"] = np.zeros(1)
+    with pytest.raises(ValueError) as e:
+        load_state_dict(MLP([4, 8, 2], rng=rng), saved)
+    expected = (
+        "the saved parameters do not fit this network: 0.W has shape (4, 16), the network "
+        "needs (4, 8); missing 2.b (shape (2,)); unexpected 9.W"
+    )
+    assert str(e.value) == expected, f"mine {str(e.value)!r} vs {expected!r}"

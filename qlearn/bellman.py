@@ -83,7 +83,8 @@ def epsilon_greedy_probs(q_s, epsilon):
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon={epsilon!r} must be in [0, 1]")
     q_s = np.asarray(q_s)
-    greedy = q_s == q_s.max(axis=-1, keepdims=True)  # (..., n_actions)
+    dtype = q_s.dtype if q_s.dtype.kind == "f" else np.float64  # float32 stays float32
+    greedy = (q_s == q_s.max(axis=-1, keepdims=True)).astype(dtype)  # (..., n_actions)
     n_best = greedy.sum(axis=-1, keepdims=True)  # (..., 1)
     return epsilon / q_s.shape[-1] + (1.0 - epsilon) * greedy / n_best
 

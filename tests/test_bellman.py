@@ -421,3 +421,14 @@ def test_sarsa_refuses_a_next_action_outside_the_actions_and_bad_epsilon():
         sarsa_target(np.ones(2), np.ones((2, 2)), np.array([0, 2]), np.zeros(2), 0.9)
     with pytest.raises(ValueError, match=r"epsilon=1.5 must be in \[0, 1\]"):
         expected_sarsa_target(1.0, np.array([1.0, 2.0]), False, 0.9, 1.5)
+
+
+def test_expected_sarsa_keeps_float32_q_values_float32():
+    # pi = [0.1, 0.9] on [2, 5]: 1 + 0.9 * (0.1 * 2 + 0.9 * 5) = 5.23, as in float64.
+    next_q = np.array([[2.0, 5.0], [1.0, 1.0]], np.float32)
+    pi = epsilon_greedy_probs(next_q, 0.2)
+    assert pi.dtype == np.float32, pi.dtype
+    np.testing.assert_allclose(pi, [[0.1, 0.9], [0.5, 0.5]], rtol=1e-6)
+    y = expected_sarsa_target(np.float32([1.0, 0.0]), next_q, np.float32([0, 1]), 0.9, 0.2)
+    assert y.dtype == np.float32, y.dtype
+    np.testing.assert_allclose(y, [5.23, 0.0], rtol=1e-6)

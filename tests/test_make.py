@@ -34,3 +34,32 @@ def test_make_names_an_unknown_id_or_a_bad_keyword():
         r"env_kwargs=\{'colour': 'red'\}: ",
     ):
         make("qlearn/RobotArm-v0", {"colour": "red"})
+
+
+@pytest.mark.parametrize(
+    "message, expected",
+    [
+        # gymnasium's own message when Box2D is missing names the box2d extra
+        (
+            "Box2D is not installed, you can install it by run `pip install swig` followed "
+            'by `pip install "gymnasium[box2d]"`',
+            r'^LunarLander-v3 needs Box2D, an optional extra: pip install -e "\.\[box2d\]"$',
+        ),
+        (
+            "pygame is not installed, run `pip install gymnasium[classic-control]`",
+            r"^LunarLander-v3 needs a package that is not installed: pygame is not installed",
+        ),
+    ],
+    ids=["box2d", "another package"],
+)
+def test_a_missing_optional_package_is_named_with_the_command_that_installs_it(
+    message, expected, monkeypatch
+):
+    import gymnasium
+
+    def missing(*args, **kwargs):
+        raise gymnasium.error.DependencyNotInstalled(message)
+
+    monkeypatch.setattr(gymnasium, "make", missing)
+    with pytest.raises(ValueError, match=expected):
+        make("LunarLander-v3")

@@ -133,6 +133,8 @@ def test_ansi_render_draws_arm_and_target():
         ({"target": (10, 0)}, "target=(10, 0) is off the 10x10 grid"),
         ({"target": (-1, 3)}, "target=(-1, 3) is off"),
         ({"width": 0}, "width=0 must be a positive integer"),
+        ({"height": 0}, "^height=0 must be a positive integer$"),
+        ({"max_steps": 0}, "^max_steps=0 must be a positive integer$"),
         ({"start": (5, 5)}, "start=(5, 5) is the target"),
         ({"width": 1, "height": 1, "target": (0, 0)}, "no room"),
         ({"render_mode": "human"}, "render_mode='human'"),

@@ -115,10 +115,11 @@ DQN = {
     # RL-Zoo's LunarLander-v2 settings, run on v3 (lr 6.3e-4, batch 128, buffer 50k, one
     # gradient step per env step in bursts of 4, target sync every 250, epsilon 1 -> 0.1
     # over 12% of 100k steps, Huber) on a 128-128 network instead of 256-256, one-step
-    # targets, the lr decaying to a tenth. At 100k steps: median MEDIAN, worst WORST (RL-Zoo:
-    # 154); seeds 5-9: median M59. With 64-64 the seeds ranged from -48 to -11 (median -29
-    # of seeds 0-2); on 64-64 and 1-3 seeds: MSE 188, Double DQN 73, a constant lr -29,
-    # epsilon falling to 0.05 or 0.02 -2 and -12, target sync every 1000 -9.
+    # targets, the lr decaying to a tenth. At 100k steps median 244.5, worst 1.6 (RL-Zoo:
+    # 154); on seeds 5-9 median 204.0, worst 144.7. With 64-64 the median of seeds 0-2
+    # was -29; on 64-64 and those seeds, tried and dropped: MSE (188, but 34 on 128-128),
+    # Double DQN (73, seed 0), a constant lr (-29), epsilon falling to 0.05 or 0.02 (-2,
+    # -12), target syncs every 1000 steps (-9).
     "LunarLander-v3": dict(
         steps=100_000,
         lr="linear(6.3e-4, 6.3e-5, 100000)",

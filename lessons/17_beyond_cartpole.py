@@ -186,8 +186,9 @@ assert len(diffs) == 20 and p_value >= 2 / 20
 #    evaluate the agent on the *unchanged* env: did it learn the task or the bonus? Try the
 #    same with `--terminal-penalty -100` on Acrobot.
 # 2. **Try another env.** `pip install -e ".[box2d]"`, then
-#    `python -m qlearn train dqn --env LunarLander-v3` (its recipe: 100k steps). Watch it with
-#    `python -m qlearn play RUN_DIR --gif lander.gif`. Then `--steps 300000` to land it.
+#    `python -m qlearn train dqn --env LunarLander-v3` (its recipe: 100k steps, a median of
+#    244 over seeds 0-4, 200 counts as landing). Watch it with `python -m qlearn play RUN_DIR
+#    --gif lander.gif`. Seed 4 scores 2: it hovers. Does `--seed 4 --steps 300000` land it?
 # 3. **Tune.** Run `python -m qlearn sweep dqn --env Acrobot-v1 --seeds 0-4 --grid
 #    lr=3e-4,6.3e-4,1.3e-3` and read `summary.md`: which differences survive the two
 #    questions above? Add `--print-commands` to see the command of every cell, ready for GNU

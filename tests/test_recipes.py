@@ -15,6 +15,7 @@ import pytest
 from qlearn import experiment
 from qlearn.dqn import RECIPES, DQNConfig, default_config, greedy_evaluate, train
 from qlearn.envs import make
+from qlearn.schedules import parse
 
 ROOT = Path(__file__).resolve().parent.parent
 HAS_BOX2D = importlib.util.find_spec("Box2D") is not None
@@ -121,3 +122,29 @@ def test_lunar_lander_trains_with_its_recipe():
     assert len(result.losses) > 0
     returns = greedy_evaluate(result.agent, make("LunarLander-v3"), 2, seed=10_000)
     assert returns.shape == (2,) and np.isfinite(returns).all()
+
+
+def test_lunar_lander_recipe_is_rl_zoos_apart_from_its_stated_changes():
+    # RL-Zoo's LunarLander-v2 DQN (hyperparams/dqn.yml): lr 6.3e-4, batch 128, buffer 50k,
+    # gamma 0.99, target_update_interval 250, train_freq 4 with gradient_steps -1 (as many
+    # as env steps: 4), exploration 1 -> 0.1 over 12% of 1e5 steps. The note's changes:
+    # 128-128 instead of 256-256, the lr decaying to a tenth by the end.
+    config = default_config("LunarLander-v3")
+    lr, epsilon = parse(config.lr), parse(config.epsilon)
+    mine = (
+        config.steps,
+        lr(0),
+        lr(config.steps),
+        config.batch_size,
+        config.buffer_size,
+        config.gamma,
+        config.target_update_every,
+        config.train_every,
+        config.gradient_steps,
+        epsilon(0),
+        epsilon(12_000),
+        epsilon(config.steps),
+    )
+    rl_zoo = (100_000, 6.3e-4, 6.3e-5, 128, 50_000, 0.99, 250, 4, 4, 1.0, 0.1, 0.1)
+    assert mine == pytest.approx(rl_zoo), (mine, rl_zoo)
+    assert config.hidden == [128, 128], config.hidden

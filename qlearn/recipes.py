@@ -116,8 +116,9 @@ DQN = {
     # gradient step per env step in bursts of 4, target sync every 250, epsilon 1 -> 0.1
     # over 12% of 100k steps, Huber) on a 128-128 network instead of 256-256, one-step
     # targets, the lr decaying to a tenth. At 100k steps median 244.5, worst 1.6 (RL-Zoo:
-    # 154); on seeds 5-9 median 204.0, worst 144.7. With 64-64 the median of seeds 0-2
-    # was -29; on 64-64 and those seeds, tried and dropped: MSE (188, but 34 on 128-128),
+    # 154); on seeds 5-9 median 204.0, worst 144.7; `--steps 300000`: median 234.3, worst
+    # 167.5 (seeds 0-4; 200 is "solved"). With 64-64 the median of seeds 0-2 was -29;
+    # on 64-64 and those seeds, tried and dropped: MSE (188, but 34 on 128-128, seed 0),
     # Double DQN (73, seed 0), a constant lr (-29), epsilon falling to 0.05 or 0.02 (-2,
     # -12), target syncs every 1000 steps (-9).
     "LunarLander-v3": dict(

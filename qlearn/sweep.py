@@ -53,7 +53,9 @@ def plan(algo, flags, grid, seeds, out, save_every=None):
         setting = " ".join(f"{name}={t}" for name, t, _ in combo) or "default"
         folder = re.sub(r"[^\w.=,+-]", "-", setting.replace(" ", "_"))
         values = {name: v for name, _, v in combo}
-        varied = [a for name, t, _ in combo for a in as_flag(name, t)]
+        # the text as typed (1e-3 stays 1e-3), but a switch as the flag: --double, not "True"
+        given = [(name, v if isinstance(v, bool) else t) for name, t, v in combo]
+        varied = [a for name, x in given for a in as_flag(name, x)]
         for seed in seeds:
             try:
                 config = experiment.resolve_config(algo, None, flags | values | {"seed": seed})

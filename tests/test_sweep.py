@@ -48,6 +48,17 @@ def test_plan_builds_every_cell_and_checks_values_before_anything_runs(tmp_path)
     assert not (tmp_path / "never").exists()
 
 
+def test_a_switch_in_the_grid_becomes_its_flag_and_parses_back(tmp_path):
+    grid = flags.parse_grid(DQNConfig, ["double=true,false"])
+    on, off = sweep.plan("dqn", {"steps": 300}, grid, [0], tmp_path)
+    assert (on.config.double, off.config.double) == (True, False)
+    assert "--double" in on.args and "--no-double" in off.args
+    for cell in (on, off):  # what a worker (or --print-commands) runs gives the same config
+        parsed = cli.build_parser().parse_args(cell.args)
+        values = flags.given(parsed, DQNConfig)
+        assert experiment.resolve_config("dqn", None, values) == cell.config
+
+
 def one_cell(tmp_path, **settings):
     grid = [(k, [(str(v), v)]) for k, v in settings.items()]
     return sweep.plan("dqn", dict(TINY), grid, [0], tmp_path)[0]

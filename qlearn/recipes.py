@@ -76,13 +76,13 @@ DQN = {
     "CartPole-v1": {},
     # RL-Zoo's Acrobot-v1 settings (lr 6.3e-4, batch 128, buffer 50k, one gradient step per
     # env step in bursts of 4, target sync every 250 steps, epsilon 1 -> 0.1 over 12% of
-    # 100k steps, Huber) on a 128-128 network instead of 256-256, one-step Double DQN
-    # targets. Median -79.7, worst -80.8 (RL-Zoo: -76.6); on seeds 5-9, which chose
-    # nothing, median -80.6, worst -82.7. The 64-64 net with plain targets gave -80.4,
-    # worst -91.1 (seeds 5-9: -80.8, worst -90.9); 64-64 with Double DQN -79.3 on seeds
-    # 0-4 but -84.8, worst -112.9 on 5-9. Tried on seeds 0-2 and dropped (median, against
-    # -80.9 for 64-64): epsilon to 0.01 (-83.7), the lr decaying to a tenth (-83.8), target
-    # sync every 500 (-83.9); 3-step targets were -83 on seed 0 on the previous network.
+    # 100k steps, Huber) on a 128-128 network instead of 256-256, one-step targets. Median
+    # -78.25, worst -81.45 (RL-Zoo: -76.6); seeds 5-9: median -77.6, worst -81.2. The 64-64
+    # net gave -80.4, worst -91.1 (seeds 5-9: -80.8, worst -90.9). Dropped, as seeds 0-4
+    # then 5-9: Double DQN on 64-64 (-79.3 then -84.8, worst -112.9) and on 128-128 (-79.7
+    # then -80.6); on seeds 0-2 of 64-64 (median; plain: -80.9) epsilon to 0.01 (-83.7),
+    # the lr decaying to a tenth (-83.8), target sync every 500 (-83.9); 3-step targets
+    # were -83 on seed 0 on the previous network.
     "Acrobot-v1": dict(
         steps=100_000,
         lr="6.3e-4",
@@ -94,7 +94,6 @@ DQN = {
         epsilon="linear(1.0, 0.1, 12000)",
         loss="huber",
         n_step=1,
-        double=True,
         hidden=[128, 128],
     ),
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8

@@ -76,9 +76,13 @@ DQN = {
     "CartPole-v1": {},
     # RL-Zoo's Acrobot-v1 settings (lr 6.3e-4, batch 128, buffer 50k, one gradient step per
     # env step in bursts of 4, target sync every 250 steps, epsilon 1 -> 0.1 over 12% of
-    # 100k steps, Huber) on a 64-64 network instead of 256-256, one-step targets. Median
-    # -79.0, worst -84.9 (RL-Zoo: -76.6). Tried on 1-3 seeds and dropped: 3-step targets
-    # (-83 on seed 0), an lr decaying to a tenth (-85 median of 3).
+    # 100k steps, Huber) on a 128-128 network instead of 256-256, one-step targets. Median
+    # -78.25, worst -81.45 (RL-Zoo: -76.6); seeds 5-9: median -77.6, worst -81.2. The 64-64
+    # net gave -80.4, worst -91.1 (seeds 5-9: -80.8, worst -90.9). Dropped, as seeds 0-4
+    # then 5-9: Double DQN on 64-64 (-79.3 then -84.8, worst -112.9) and on 128-128 (-79.7
+    # then -80.6); on seeds 0-2 of 64-64 (median; plain: -80.9) epsilon to 0.01 (-83.7),
+    # the lr decaying to a tenth (-83.8), target sync every 500 (-83.9); 3-step targets
+    # were -83 on seed 0 on the previous network.
     "Acrobot-v1": dict(
         steps=100_000,
         lr="6.3e-4",
@@ -90,13 +94,15 @@ DQN = {
         epsilon="linear(1.0, 0.1, 12000)",
         loss="huber",
         n_step=1,
+        hidden=[128, 128],
     ),
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
     # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
     # of 120k steps, Huber, 256-256) with 3-step returns and the lr decaying to a tenth.
-    # Median -100.0, worst -101.5 (RL-Zoo: -100.8). 256 units, not 64: with 64 the seeds
-    # ranged from -106 to -200 (one-step: -149 on seed 0; constant lr: -134 and -200 on
-    # seeds 1 and 2).
+    # Median -100.6, worst -101.8 (RL-Zoo: -100.8); seeds 5-9: median -100.5, worst -127.1.
+    # 256 units, not 64: with 64 the seeds ranged from -106 to -200 (one-step: -149 on seed
+    # 0; constant lr: -134 and -200 on seeds 1 and 2; these screens ran on the network
+    # before its faster update, whose rounding differed).
     "MountainCar-v0": dict(
         steps=120_000,
         lr="linear(4e-3, 4e-4, 120000)",

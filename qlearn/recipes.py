@@ -98,11 +98,12 @@ DQN = {
     ),
     # RL-Zoo's MountainCar-v0 settings (lr 4e-3, batch 128, buffer 10k, gamma 0.98, 8
     # gradient steps every 16 env steps, target sync every 600, epsilon 1 -> 0.07 over 20%
-    # of 120k steps, Huber, 256-256) with 3-step returns and the lr decaying to a tenth.
-    # Median -100.6, worst -101.8 (RL-Zoo: -100.8); seeds 5-9: median -100.5, worst -127.1.
-    # 256 units, not 64: with 64 the seeds ranged from -106 to -200 (one-step: -149 on seed
-    # 0; constant lr: -134 and -200 on seeds 1 and 2; these screens ran on the network
-    # before its faster update, whose rounding differed).
+    # of 120k steps, Huber, 256-256) with 3-step returns, the lr decaying to a tenth and a
+    # 128-128 network. Median -101.6, worst -104.1 (RL-Zoo: -100.8); seeds 5-9: median
+    # -99.7, worst -105.5. RL-Zoo's 256-256 scored the same (-100.6, worst -101.8; seeds
+    # 5-9: -100.5, worst -127.1) at 2.8x the time of a run. With 64 units the seeds ranged
+    # from -106 to -200 (one-step: -149 on seed 0; constant lr: -134 and -200 on seeds 1
+    # and 2; these screens ran on the network before its faster update).
     "MountainCar-v0": dict(
         steps=120_000,
         lr="linear(4e-3, 4e-4, 120000)",
@@ -116,7 +117,7 @@ DQN = {
         epsilon="linear(1.0, 0.07, 24000)",
         loss="huber",
         n_step=3,
-        hidden=[256, 256],
+        hidden=[128, 128],
     ),
     # RL-Zoo's LunarLander-v2 settings, run on v3 (lr 6.3e-4, batch 128, buffer 50k, one
     # gradient step per env step in bursts of 4, target sync every 250, epsilon 1 -> 0.1

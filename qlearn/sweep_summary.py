@@ -115,14 +115,18 @@ def plot_sweep(cells, window=20, ax=None, points=200):
             curves.setdefault(cell.setting, []).append(
                 (steps, moving_mean([float(r["return"]) for r in rows], window))
             )
+    banded = False  # the band is labelled once
     for setting, seed_curves in curves.items():
         x = np.linspace(0, max(s[-1] for s, _ in seed_curves), points)
         ys = np.stack([np.where(x <= s[-1], np.interp(x, s, y), np.nan) for s, y in seed_curves])
         keep = np.isfinite(ys).any(0) & (x >= min(s[0] for s, _ in seed_curves))
         with np.errstate(all="ignore"):
             mid, lo, hi = np.nanmedian(ys, 0), np.nanmin(ys, 0), np.nanmax(ys, 0)
-        (line,) = ax.plot(x[keep], mid[keep], label=f"{setting} ({len(seed_curves)} seeds)")
-        ax.fill_between(x[keep], lo[keep], hi[keep], color=line.get_color(), alpha=0.2)
+        label = f"{setting}: median of {len(seed_curves)} seeds"
+        (line,) = ax.plot(x[keep], mid[keep], label=label)
+        band = None if banded else "lowest to highest seed"
+        ax.fill_between(x[keep], lo[keep], hi[keep], color=line.get_color(), alpha=0.2, label=band)
+        banded = True
     ax.set(xlabel="env steps", ylabel=f"return ({window}-episode mean)")
     if curves:
         ax.legend(loc="lower right", fontsize="small")

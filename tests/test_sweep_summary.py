@@ -3,6 +3,8 @@ quartiles worked by hand, read from hand-made run folders."""
 
 import csv
 
+import numpy as np
+
 from qlearn import flags, runs, sweep, sweep_summary
 from qlearn.config import to_dict
 from qlearn.dqn import DQNConfig
@@ -59,3 +61,27 @@ def test_summary_statistics_against_hand_worked_quartiles(tmp_path):
     with open(tmp_path / "summary.csv") as f:
         rows = list(csv.DictReader(f))
     assert [float(r["median"]) for r in rows] == [3.0, 15.0], rows
+
+
+def test_the_curves_are_the_median_over_seeds_with_a_band_from_lowest_to_highest(tmp_path):
+    from types import SimpleNamespace
+
+    # Two seeds, three 10-step episodes each; with window=1 the curve is the returns
+    # themselves, at env steps 10, 20, 30: seed A 1, 2, 3 and seed B 3, 4, 5.
+    cells = []
+    for seed, returns in ((0, [1.0, 2.0, 3.0]), (1, [3.0, 4.0, 5.0])):
+        out = tmp_path / f"seed{seed}"
+        out.mkdir()
+        runs.write_returns_csv(out / "returns.csv", returns, [10, 10, 10])
+        cells.append(SimpleNamespace(setting="lr=1e-3", out=out))
+    cells.append(SimpleNamespace(setting="lr=1e-3", out=tmp_path / "never-ran"))  # no file
+    ax = sweep_summary.plot_sweep(cells, window=1, points=4).axes[0]  # x = 0, 10, 20, 30
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_xdata(), [10, 20, 30])
+    np.testing.assert_allclose(line.get_ydata(), [2, 3, 4])  # the median of A and B
+    (band,) = ax.collections
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert (ys.min(), ys.max()) == (1.0, 5.0)  # seed A's lowest, seed B's highest
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["lr=1e-3: median of 2 seeds", "lowest to highest seed"], labels
+    assert ax.get_xlabel() == "env steps" and ax.get_ylabel() == "return (1-episode mean)"

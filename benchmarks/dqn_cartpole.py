@@ -18,25 +18,13 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from dqn_suite import SUITE  # this folder's script: RL-Zoo's settings per env
 
 from qlearn.dqn import DQNConfig, train
 from qlearn.rollout import evaluate
 
 STEPS, EVAL_EVERY = 50_000, 2_500
-# rl-baselines3-zoo, hyperparams/dqn.yml, CartPole-v1
-SB3_ZOO = dict(
-    learning_rate=2.3e-3,
-    batch_size=64,
-    buffer_size=100_000,
-    learning_starts=1000,
-    gamma=0.99,
-    target_update_interval=10,
-    train_freq=256,
-    gradient_steps=128,
-    exploration_fraction=0.16,
-    exploration_final_eps=0.04,
-    policy_kwargs=dict(net_arch=[256, 256]),
-)
+SB3_ZOO = SUITE["CartPole-v1"][1]  # RL-Zoo's CartPole-v1 entry, as dqn_suite.py runs it
 
 
 class PeriodicEval:

@@ -92,8 +92,9 @@ show(fig, "07_optimizers.png")
 
 # %% [markdown]
 # ## How `qlearn.optim.Adam` is fast without changing Algorithm 1
-# The four lines above are all `Adam.step` computes. Three things make it cheap, none of
-# them changes a number:
+# The four lines above are all `Adam.step` computes. Three things make it cheap; the first
+# two change no number, the third only the last bits of float rounding (the same
+# algebra in another order):
 #
 # - **Flat vectors.** `m` and `v` are each one 1-D array over all parameters, and a
 #   network's parameters are views into one flat vector too (Lesson 6), so each line of

@@ -207,13 +207,14 @@ def train(
         # len(buffer): with n-step returns the first transition arrives n steps late
         if step >= config.learning_starts and step % config.train_every == 0 and len(buffer):
             beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps  # PER: -> 1
+            step_lr = lr(step)  # one value per burst: the schedule is of the env step
             for _ in range(config.gradient_steps):
                 batch = (
                     buffer.sample(config.batch_size, beta)
                     if config.prioritized
                     else buffer.sample(config.batch_size)
                 )
-                loss, td_errors = agent.update(batch, lr(step))
+                loss, td_errors = agent.update(batch, step_lr)
                 run.record_loss(loss, hint)
                 if config.prioritized:
                     buffer.update_priorities(batch.indices, td_errors)

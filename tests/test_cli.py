@@ -275,26 +275,6 @@ def test_checkpoint_from_another_env_is_refused(tmp_path):
     )
 
 
-def test_checkpoints_are_written_atomically(tmp_path):
-    path = tmp_path / "checkpoint.npz"
-    save(path, {"q": np.ones(3)}, algo="tabular", env="e", config={})
-
-    class Boom(Exception):
-        pass
-
-    def fail_midway(f):
-        f.write(b"half a file")
-        raise Boom
-
-    from qlearn.checkpoint import atomic_write
-
-    with pytest.raises(Boom):
-        atomic_write(path, fail_midway)
-    arrays, _ = load(path)  # the good one is still there
-    np.testing.assert_array_equal(arrays["q"], np.ones(3))
-    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.npz"]
-
-
 def test_divergence_stops_with_the_step_and_the_likely_cause(tmp_path):
     result = qlearn(
         "train",

@@ -50,6 +50,14 @@ def _not_yet(layer):
     )
 
 
+def _kept(array, shape, dtype, fill):
+    """A constant array kept between calls: ``array`` while it has this shape and dtype,
+    else a new one filled with ``fill`` (a layer sees one batch shape for many calls)."""
+    if array.shape == shape and array.dtype == dtype:
+        return array
+    return np.full(shape, fill, dtype)
+
+
 class Dense:
     """``y = x @ W + b``.
 
@@ -107,15 +115,11 @@ class Dense:
         if self.x is None:
             raise _not_yet(self)
         np.matmul(self.x.T, dy, out=self.dW)  # (in, out); matmul casts into out, dot won't
-        np.matmul(self._ones(dy), dy, out=self.db)  # (out,) = dy.sum(0)
+        # ones @ dy is dy.sum(0) as one BLAS call, several times faster than NumPy's
+        # column sum at these sizes
+        self._1 = _kept(self._1, dy.shape[:1], dy.dtype, 1.0)  # (B,) ones
+        np.matmul(self._1, dy, out=self.db)  # (out,) = dy.sum(0)
         return np.dot(dy, self.W.T)  # (B, in)
-
-    def _ones(self, dy):
-        """A (B,) vector of ones, kept between calls: ``ones @ dy`` is ``dy.sum(0)`` as one
-        BLAS call, several times faster than NumPy's column sum at these sizes."""
-        if self._1.shape != dy.shape[:1] or self._1.dtype != dy.dtype:
-            self._1 = np.ones(dy.shape[:1], dy.dtype)
-        return self._1
 
 
 class ReLU:
@@ -135,20 +139,15 @@ class ReLU:
         return self.y
 
     def predict(self, x):
-        return np.maximum(x, self._zeros(x))  # (B, H): max(x, 0)
+        # max(x, 0) against an array of zeros: NumPy 2 takes a slower loop for the scalar
+        # 0, ~3.5 against ~1.3 us at (64, 64), for the same result
+        self._0 = _kept(self._0, x.shape, x.dtype, 0.0)
+        return np.maximum(x, self._0)  # (B, H)
 
     def backward(self, dy):
         if self.y is None:
             raise _not_yet(self)
         return dy * (self.y > 0)
-
-    def _zeros(self, x):
-        """An array of zeros shaped like ``x``, kept between calls: NumPy 2 takes a
-        slower loop for ``np.maximum(x, 0)`` against the scalar 0 than against an array,
-        ~3.5 against ~1.3 us at (64, 64), for the same result."""
-        if self._0.shape != x.shape or self._0.dtype != x.dtype:
-            self._0 = np.zeros(x.shape, x.dtype)
-        return self._0
 
 
 class DuelingHead:

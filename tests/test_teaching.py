@@ -95,7 +95,7 @@ MISTAKES = {
             "write into the existing array",
         ),
         (
-            "np.matmul(self._ones(dy), dy, out=self.db)",
+            "np.matmul(self._1, dy, out=self.db)",
             "self.db += dy.sum(0)",
             "must not add to them",
         ),

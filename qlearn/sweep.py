@@ -108,8 +108,9 @@ def command(cell, status):
 
 def run(cells, jobs, log_dir, stream=None):
     """Run the unfinished cells, ``jobs`` processes at a time, printing progress. Returns
-    ``{index: error message}`` of the cells that failed in this call, and whether it was
-    stopped (Ctrl-C / SIGTERM: the running cells save themselves, the rest wait)."""
+    ``{index: error message}`` of the cells that failed, in this call or in an earlier one
+    (a diverged run stays failed), and whether it was stopped (Ctrl-C / SIGTERM: the
+    running cells save themselves, the rest wait)."""
     todo, errors, durations, stream = [], {}, [], stream or sys.stdout
     for i, cell in enumerate(cells):
         status, message = state(cell)
@@ -117,7 +118,7 @@ def run(cells, jobs, log_dir, stream=None):
             errors[i] = message
         elif status != "done":
             todo.append((i, status))
-    running, stopped, total = {}, False, len(cells)
+    running, stopped, total = {}, False, len(cells)  # stopped: set by Ctrl-C / SIGTERM
     resumed = sum(status == "resume" for _, status in todo)
     print(
         f"{total - len(todo)} of {total} runs already finished; {resumed} to resume, "
@@ -134,7 +135,7 @@ def run(cells, jobs, log_dir, stream=None):
     Path(log_dir).mkdir(parents=True, exist_ok=True)
     try:
         while todo or running:
-            while todo and len(running) < jobs and not stopped:
+            while todo and len(running) < jobs:
                 i, status = todo.pop(0)
                 log = open(
                     Path(log_dir) / f"{cells[i].out.parent.name}-seed{cells[i].seed}.log", "ab"
@@ -201,9 +202,9 @@ def _clock(seconds):
 
 def print_commands(cells, stream=None):
     """The command line of every unfinished cell, one per line."""
+    stream = stream or sys.stdout
     for cell in cells:
         status, _ = state(cell)
-        stream = stream or sys.stdout
         if status not in ("done", "failed"):
             print(shlex.join(["python", "-m", "qlearn", *command(cell, status)]), file=stream)
 
@@ -221,11 +222,14 @@ def main(
     jobs = len(os.sched_getaffinity(0)) if jobs is None else jobs
     if jobs < 1 or window < 1:
         raise ValueError(f"--jobs {jobs} and --window {window} must be positive integers")
-    env_id = experiment.resolve_config(algo, None, settings).env
-    out = Path(out or f"runs/sweep-{algo}-{env_id.replace('/', '_')}")
     grid = parse_grid(algorithm(algo).config, grid)
+    envs = [v for name, values in grid if name == "env" for _, v in values] or [
+        experiment.resolve_config(algo, None, settings).env
+    ]  # --grid may vary the env too
+    out = Path(out or f"runs/sweep-{algo}-{'+'.join(envs).replace('/', '_')}")
     cells = plan(algo, settings, grid, parse_seeds(seeds), out, save_every)
-    algorithm(algo).make_env(cells[0].config)  # a bad env id: one line, now
+    for env_id in envs:  # a bad env id: one line, now (a cell's own bad setting: its run)
+        algorithm(algo).make_env(next(c.config for c in cells if c.config.env == env_id))
     if print_only:
         print_commands(cells)
         return 0
@@ -236,7 +240,7 @@ def main(
         flush=True,
     )
     errors, stopped = run(cells, jobs, out / "logs")
-    text = sweep_summary.report(out, cells, errors, window, f"{algo} on {env_id}")
+    text = sweep_summary.report(out, cells, errors, window, f"{algo} on {', '.join(envs)}")
     print(text + f"wrote {out}/summary.csv, summary.md, curves.png")
     if stopped:
         print("stopped; give the same command again to continue")

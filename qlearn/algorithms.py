@@ -37,29 +37,17 @@ class Algorithm:
     after_load: Callable = lambda result, arrays: None
 
 
+NO_LIMIT_STEPS = 10_000  # a greedy policy that walks into a wall must still end
+MAX_BYTES = 4 * 2**30  # refuse a replay buffer or network larger than this
+
+
 def _tabular_env(config, render_mode=None):
-    try:
-        env = make(
-            config.env,
-            config.env_kwargs,
-            render_mode=render_mode,
-            bins=config.bins,
-            low=config.low,
-            high=config.high,
-        )
-    except (KeyError, IndexError) as e:  # e.g. FrozenLake's map_name="5x5"
-        raise ValueError(
-            f"env {config.env!r} cannot be built with env_kwargs="
-            f"{config.env_kwargs}: {type(e).__name__} {e}"
-        ) from None
+    kwargs = dict(bins=config.bins, low=config.low, high=config.high)
+    env = make(config.env, config.env_kwargs, render_mode=render_mode, **kwargs)
     if env.spec is not None and env.spec.max_episode_steps is None:
         env = TimeLimit(env, NO_LIMIT_STEPS)  # CliffWalking-v1 registers no time limit
     q_table_shape(env)
     return env
-
-
-NO_LIMIT_STEPS = 10_000  # a greedy policy that walks into a wall must still end
-MAX_BYTES = 4 * 2**30  # refuse a replay buffer or network larger than this
 
 
 def _dqn_env(config, render_mode=None):
@@ -71,11 +59,14 @@ def _dqn_env(config, render_mode=None):
     env = make(config.env, config.env_kwargs, render_mode=render_mode)
     obs_dim, n_actions = dqn.check_spaces(env)
     sizes = [obs_dim, *config.hidden, n_actions]
+    weights = sum(a * b + b for a, b in zip(sizes, sizes[1:]))
     for what, flag, n_bytes in (
+        # float32 obs and next_obs, then ~24 bytes of action, reward, terminated, discount
         ("replay buffer", "--buffer-size", config.buffer_size * (8 * obs_dim + 24)),
-        ("network", "--hidden", 20 * sum(a * b + b for a, b in zip(sizes, sizes[1:]))),
+        # 4 bytes x (online, target, gradients, Adam's m and v)
+        ("network", "--hidden", 20 * weights),
     ):
-        if n_bytes > MAX_BYTES:  # float32 weights x (online, target, grads, Adam m, v)
+        if n_bytes > MAX_BYTES:
             raise ValueError(
                 f"the {what} would need {n_bytes / 1e9:.1f} GB of memory; make it smaller ({flag})"
             )

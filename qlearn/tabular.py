@@ -79,7 +79,7 @@ class TabularConfig:
         "episode",
         "what alpha's schedule counts: the episode, or "
         "visits, the updates N(s, a) of the entry being updated (each "
-        "state-action then decays on its own)",
+        "state-action then decays on its own; Double Q-learning counts both tables' updates)",
         choices=("episode", "visits"),
     )
     gamma: float = doc(0.9, "discount factor in [0, 1]", low=0, high=1)

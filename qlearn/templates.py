@@ -17,7 +17,9 @@ from qlearn.teaching import exercise, library_answers, what_to_write
 
 TEMPLATE_IMPORTS = {
     "q_update": "from qlearn.bellman import td_target",
-    "value_iteration": "from qlearn.bellman import td_target",
+    "value_iteration": "from qlearn.bellman import td_target\n"
+    "from qlearn.dynamic_programming import tabular_model",
+    "policy_evaluation": "from qlearn.dynamic_programming import tabular_model",
     "dqn_targets": "from qlearn.bellman import double_td_target, td_target",
 }
 METHOD_DOCS = {  # what a method must do, where the library's own docstring is silent

@@ -28,6 +28,10 @@ def make(env_id, env_kwargs=None, *, render_mode=None, bins=(), low=(), high=())
         ) from None
     except TypeError as e:
         raise ValueError(f"env {env_id!r} does not take env_kwargs={kwargs}: {e}") from None
+    except (KeyError, IndexError) as e:  # e.g. FrozenLake's map_name="5x5"
+        raise ValueError(
+            f"env {env_id!r} cannot be built with env_kwargs={kwargs}: {type(e).__name__} {e}"
+        ) from None
     if len(bins):
         env = DiscretizeObservation(env, bins, low, high)
     return env

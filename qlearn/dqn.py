@@ -86,7 +86,8 @@ class DQNAgent:
         return int(self.online.predict(obs).argmax())  # .argmax(): np.argmax costs more
 
     def targets(self, batch):
-        """The TD targets ``y`` (B,) the update regresses Q(s, a) on, from the target net."""
+        """The TD targets ``y`` (B,) the update regresses Q(s, a) on, from the target net
+        (for any number of rows: :func:`burst` asks for several batches' at once)."""
         gamma = self.config.gamma if batch.discount is None else batch.discount  # n-step: gamma^m
         next_q_target = self.target.predict(batch.next_obs)  # (B, A)
         if self.config.double:
@@ -96,10 +97,11 @@ class DQNAgent:
             )
         return td_target(batch.reward, next_q_target, batch.terminated, gamma)
 
-    def update(self, batch, lr=None):
+    def update(self, batch, lr=None, y=None):
         """One gradient step on the batch (at learning rate ``lr``, if given); returns
-        ``(loss, td_errors)``, the TD errors ``y - Q(s, a)`` (B,) for prioritized replay."""
-        y = self.targets(batch)  # (B,)
+        ``(loss, td_errors)``, the TD errors ``y - Q(s, a)`` (B,) for prioritized replay.
+        ``y``: the batch's TD targets when they are already known (see :func:`train`)."""
+        y = self.targets(batch) if y is None else y  # (B,)
         q = self.online.forward(batch.obs)  # (B, A)
         rows = np.arange(len(y))
         q_sa = q[rows, batch.action]  # (B,)
@@ -208,16 +210,14 @@ def train(
         if step >= config.learning_starts and step % config.train_every == 0 and len(buffer):
             beta = config.per_beta0 + (1.0 - config.per_beta0) * step / config.steps  # PER: -> 1
             step_lr = lr(step)  # one value per burst: the schedule is of the env step
-            for _ in range(config.gradient_steps):
-                batch = (
-                    buffer.sample(config.batch_size, beta)
-                    if config.prioritized
-                    else buffer.sample(config.batch_size)
-                )
-                loss, td_errors = agent.update(batch, step_lr)
-                run.record_loss(loss, hint)
-                if config.prioritized:
+            if config.prioritized:  # each batch's draw depends on the priorities so far
+                for _ in range(config.gradient_steps):
+                    batch = buffer.sample(config.batch_size, beta)
+                    loss, td_errors = agent.update(batch, step_lr)
+                    run.record_loss(loss, hint)
                     buffer.update_priorities(batch.indices, td_errors)
+            else:
+                burst(agent, buffer, config, step_lr, run, hint)
         if (step + 1) % config.target_update_every == 0:
             agent.sync_target()
         if run.should_stop():
@@ -232,6 +232,30 @@ def train(
         time.perf_counter() - t0,
         run.snapshot,
     )
+
+
+def burst(agent, buffer, config, lr, run, hint):
+    """``config.gradient_steps`` updates on uniform replay, their batches drawn first.
+
+    Neither the buffer nor the target network changes during a burst, so the TD targets
+    of several batches can come from one target-network forward and one ``td_target``
+    call instead of one per batch: the same targets for less Python and NumPy overhead.
+    Double DQN's targets also need the online network, which every update changes, so
+    they stay one batch at a time.
+    """
+    n, b = config.gradient_steps, config.batch_size
+    batches = buffer.sample(b, n_batches=n)  # rows k*b on are batch k
+    # Pieces of whole batches with at most 2**15 activations per layer (128 KB of
+    # float32): glibc takes bigger blocks straight from the OS and gives them back on
+    # free, so a bigger piece pays fresh memory pages on every call, more than it saves.
+    piece = b * max(1, 2**15 // (b * max(config.hidden, default=1)))
+    y = None
+    if not config.double:
+        y = [agent.targets(batches.rows(i, i + piece)) for i in range(0, n * b, piece)]
+        y = np.concatenate(y)  # (n * b,)
+    for k in range(0, n * b, b):
+        loss, _ = agent.update(batches.rows(k, k + b), lr, None if y is None else y[k : k + b])
+        run.record_loss(loss, hint)
 
 
 def make_buffer(config, obs_dim, rng):

@@ -38,6 +38,10 @@ class Batch(NamedTuple):
     weights: np.ndarray | None = None  # (B,) importance weights, prioritized replay only
     discount: np.ndarray | None = None  # (B,) gamma^m of an m-step transition (None: 1 step)
 
+    def rows(self, start, stop):
+        """Rows ``start:stop`` of every array, as views: one batch out of a burst's."""
+        return Batch(*(None if a is None else a[start:stop] for a in self))
+
 
 class ReplayBuffer:
     """Uniform replay over the last ``capacity`` transitions, sampled with ``rng``. With
@@ -77,12 +81,14 @@ class ReplayBuffer:
         self.size = min(self.size + 1, self.capacity)
         return i
 
-    def sample(self, batch_size):
+    def sample(self, batch_size, n_batches=1):
         """``batch_size`` transitions drawn uniformly, with replacement, from the filled
-        slots only."""
+        slots only. With ``n_batches``, that many batches back to back, rows ``k *
+        batch_size`` on being batch ``k``: the same draws as ``n_batches`` calls would make."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
-        return self._batch(self.rng.integers(self.size, size=batch_size))
+        draws = [self.rng.integers(self.size, size=batch_size) for _ in range(n_batches)]
+        return self._batch(draws[0] if n_batches == 1 else np.concatenate(draws))
 
     def _batch(self, idx, weights=None):
         # .take(idx, axis=0) is row fancy-indexing, ~5x faster on (N, obs_dim) arrays

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from qlearn.bellman import td_target
-from qlearn.dqn import DQNAgent, DQNConfig, greedy_evaluate, train
+from qlearn.dqn import DQNAgent, DQNConfig, burst, greedy_evaluate, make_buffer, train
 from qlearn.dynamic_programming import value_iteration
 from qlearn.envs import OneHotObservation, RobotArmEnv
 from qlearn.replay import Batch
+from qlearn.run import Run
 
 VARIANTS = {
     "dqn": {},
@@ -56,6 +57,41 @@ def test_targets_equal_td_target_from_the_target_network():
     np.testing.assert_allclose(agent.targets(batch), expected, rtol=1e-5)
     np.testing.assert_allclose(
         agent.targets(batch), td_target(batch.reward, next_q, batch.terminated, 0.99), rtol=1e-5
+    )
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_a_burst_is_its_updates_one_after_another(double):
+    """burst() draws all batches first and computes their targets in pieces; the plain
+    loop (draw a batch, update on it, repeat) must give the same network. 5 batches of
+    64 rows at 256 units make pieces of 2, 2 and 1 batches."""
+    config = DQNConfig(hidden=[256, 256], batch_size=64, gradient_steps=5, double=double)
+    agents, buffers = [], []
+    for _ in range(2):
+        rng = np.random.default_rng(0)
+        agents.append(DQNAgent(4, 2, config, rng))
+        buffers.append(make_buffer(config, 4, rng))
+        data = np.random.default_rng(1)
+        for _ in range(300):
+            buffers[-1].add(
+                data.normal(size=4),
+                data.integers(2),
+                data.normal(),
+                data.normal(size=4),
+                data.random() < 0.1,
+                0.99,
+            )
+    for p in agents[0].target.params + agents[1].target.params:  # target != online
+        p *= 0.5
+    losses = []
+    for _ in range(5):
+        loss, _ = agents[0].update(buffers[0].sample(64), lr=1e-3)
+        losses.append(loss)
+    run = Run()
+    burst(agents[1], buffers[1], config, 1e-3, run, hint="")
+    np.testing.assert_allclose(run.losses, losses, rtol=1e-5)
+    np.testing.assert_allclose(
+        agents[1].online.flat_params, agents[0].online.flat_params, rtol=1e-5, atol=1e-7
     )
 
 

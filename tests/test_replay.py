@@ -67,6 +67,25 @@ def test_seeded_sampling_is_reproducible():
     assert not np.array_equal(draw(3), draw(4))
 
 
+def test_several_batches_at_once_are_the_draws_of_as_many_calls_back_to_back():
+    one, many = (ReplayBuffer(50, (2,), rng=np.random.default_rng(7)) for _ in range(2))
+    fill(one, 50)
+    fill(many, 50)
+    singles = [one.sample(16) for _ in range(3)]
+    burst = many.sample(16, n_batches=3)
+    assert burst.obs.shape == (48, 2)
+    for k, single in enumerate(singles):
+        rows = burst.rows(16 * k, 16 * (k + 1))
+        for name, column in single._asdict().items():
+            if column is None:
+                assert getattr(rows, name) is None
+            else:
+                np.testing.assert_array_equal(getattr(rows, name), column, err_msg=name)
+        assert np.shares_memory(rows.obs, burst.obs)  # views, not copies
+    # the generators are left in the same state: what comes next is the same too
+    np.testing.assert_array_equal(one.sample(4).indices, many.sample(4).indices)
+
+
 def test_state_round_trip_restores_every_column_and_counter():
     # A buffer whose columns all differ from a fresh one's zeros; after load_state every
     # array of state() and every later draw must be the original's.

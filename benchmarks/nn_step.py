@@ -41,15 +41,15 @@ def numpy_case(sizes, batch, rng):
     x = rng.normal(size=(batch, sizes[0])).astype(np.float32)
     actions = rng.integers(sizes[-1], size=batch)
     target = rng.normal(size=batch).astype(np.float32)
-    rows = np.arange(batch)
     obs = x[0].copy()
     predict = getattr(net, "predict", net.forward)
 
-    def update():
+    def update():  # as DQNAgent.update
         q = net.forward(x)  # (B, A)
-        _, dq_sa = mse_loss(q[rows, actions], target)  # (B,)
-        dq = np.zeros_like(q)
-        dq[rows, actions] = dq_sa  # only the taken actions
+        taken = np.arange(0, q.size, q.shape[1]) + actions  # q[rows, actions], flat
+        _, dq_sa = mse_loss(q.take(taken), target)  # (B,)
+        dq = np.zeros(q.shape, q.dtype)
+        dq.put(taken, dq_sa)  # only the taken actions
         net.backward(dq)
         clip_grad_norm(grads, MAX_NORM)
         opt.step(grads)

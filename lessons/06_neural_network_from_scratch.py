@@ -118,7 +118,10 @@ assert max(errs.values()) < 1e-6
 # with less overhead per call (~0.8 against ~1.3 us for one observation, and DQN acts
 # once per env step). `ReLU` computes `np.maximum(x, zeros)` against an array of zeros it
 # keeps, not against the scalar `0`: NumPy 2 runs a slower loop for the scalar, ~3.5
-# against ~1.3 us at (64, 64). Neither changes a number; the cell below checks it.
+# against ~1.3 us at (64, 64). Neither changes a number; the cell below checks it. The
+# same reason explains the backward pass's `np.dot(x.T, dy, out=dW)` (np.matmul would
+# do, ~0.4 us slower a call) and its `y > zero` against a 0-d array kept for it: NumPy
+# turns a Python number into an array on every call it is passed to.
 
 # %%
 W2 = big.params[2]  # (16, 16), layer 2's W

@@ -92,9 +92,9 @@ show(fig, "07_optimizers.png")
 
 # %% [markdown]
 # ## How `qlearn.optim.Adam` is fast without changing Algorithm 1
-# The four lines above are all `Adam.step` computes. Three things make it cheap; the first
-# two change no number, the third only the last bits of float rounding (the same
-# algebra in another order):
+# The four lines above are all `Adam.step` computes. Four things make it cheap; only the
+# third changes a number, and only in the last bits of float rounding (the same algebra
+# in another order):
 #
 # - **Flat vectors.** `m` and `v` are each one 1-D array over all parameters, and a
 #   network's parameters are views into one flat vector too (Lesson 6), so each line of
@@ -110,6 +110,10 @@ show(fig, "07_optimizers.png")
 #   equals `step_size * m / (sqrt(v) + eps_hat)` with `step_size = lr * sqrt(1 - beta2^t)
 #   / (1 - beta1^t)` and `eps_hat = eps * sqrt(1 - beta2^t)`: two scalars per step
 #   instead of two more passes over the arrays (Kingma & Ba, end of section 2).
+# - **Constants made once.** `beta1`, `1 - beta1`, `beta2`, `1 - beta2` (and the two
+#   scalars above, rewritten each step) are 0-d arrays made in `__init__`: NumPy turns
+#   a Python float into an array on every call it is passed to, ~0.4 us, a third of a
+#   call on a 64-unit network's 4,610 numbers.
 #
 # A textbook `step` that loops over `zip(self.params, grads)` and applies the four lines
 # to each array is just as correct; it passes the same tests, only with more calls.

@@ -152,7 +152,11 @@ print(
 #   `train_every` = 256 env steps the agent stops and takes `gradient_steps` = 128
 #   gradient steps in a row (0.5 updates per env step on average), then syncs the target
 #   network (`target_update_every` = 256: once per burst). So one burst is exactly one
-#   "ordinary regression onto a fixed target" of the previous section.
+#   "ordinary regression onto a fixed target" of the previous section. It is also why a
+#   burst is cheap: with the buffer and the target network both fixed, `train` draws all
+#   128 batches first and computes their TD targets a few batches per target-network
+#   forward, the same numbers for far fewer calls (the tutorial called `predict` once
+#   per sample).
 # - **n-step returns** (`n_step` = 20) matter most: with one-step targets, most failing
 #   runs balanced the pole but let the cart drift off the track: each target sync moves
 #   the news of an episode's end back by one step, and 200 syncs were not enough to reach
@@ -161,7 +165,7 @@ print(
 #   from epsilon-greedy data are biased toward the exploring policy's values (the
 #   exact-optimum tests use `n_step=1`).
 #
-# 50,000 env steps take about 10 s in NumPy. (`QLEARN_FAST=1` trains 12,000: enough to
+# 50,000 env steps take about 3 s in NumPy. (`QLEARN_FAST=1` trains 12,000: enough to
 # see the returns start to rise, not always enough to reach 475.)
 
 # %%

@@ -103,11 +103,12 @@ class DQNAgent:
         ``y``: the batch's TD targets when they are already known (see :func:`train`)."""
         y = self.targets(batch) if y is None else y  # (B,)
         q = self.online.forward(batch.obs)  # (B, A)
-        rows = np.arange(len(y))
-        q_sa = q[rows, batch.action]  # (B,)
+        # Q(s_i, a_i) is entry i * A + a_i of the flat q: one index array, not a pair
+        taken = np.arange(0, q.size, q.shape[1]) + batch.action  # (B,)
+        q_sa = q.take(taken)  # (B,) = q[rows, batch.action]
         loss, dq_sa = self.loss_fn(q_sa, y, weights=batch.weights)
         dq = np.zeros(q.shape, q.dtype)  # np.zeros_like is a Python wrapper around this
-        dq[rows, batch.action] = dq_sa  # only the taken actions get a gradient
+        dq.put(taken, dq_sa)  # only the taken actions get a gradient
         self.online.backward(dq)
         if self.config.grad_clip > 0:
             clip_grad_norm([self.online.flat_grads], self.config.grad_clip)

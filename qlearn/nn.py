@@ -114,11 +114,14 @@ class Dense:
     def backward(self, dy):
         if self.x is None:
             raise _not_yet(self)
-        np.matmul(self.x.T, dy, out=self.dW)  # (in, out); matmul casts into out, dot won't
+        # np.dot writes into out= ~0.4 us faster than np.matmul, but only when the dtypes
+        # already match; np.matmul casts (a float64 x into float32 gradients, say)
+        product = np.dot if self.x.dtype == dy.dtype == self.dW.dtype else np.matmul
+        product(self.x.T, dy, out=self.dW)  # (in, out)
         # ones @ dy is dy.sum(0) as one BLAS call, several times faster than NumPy's
         # column sum at these sizes
         self._1 = _kept(self._1, dy.shape[:1], dy.dtype, 1.0)  # (B,) ones
-        np.matmul(self._1, dy, out=self.db)  # (out,) = dy.sum(0)
+        product(self._1, dy, out=self.db)  # (out,) = dy.sum(0)
         return np.dot(dy, self.W.T)  # (B, in)
 
 
@@ -129,7 +132,7 @@ class ReLU:
 
     def __init__(self):
         self.params, self.grads = [], []
-        self.y, self._0 = None, np.zeros(0, np.float32)
+        self.y, self._0, self._zero = None, np.zeros(0, np.float32), np.zeros((), np.float32)
 
     def bind(self, params, grads):
         pass  # nothing to learn
@@ -147,7 +150,8 @@ class ReLU:
     def backward(self, dy):
         if self.y is None:
             raise _not_yet(self)
-        return dy * (self.y > 0)
+        # against a 0-d zero made once: the Python 0 would be made an array every call
+        return dy * (self.y > self._zero)
 
 
 class DuelingHead:

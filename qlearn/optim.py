@@ -107,6 +107,12 @@ class Adam:
         # updated in a single call.
         self._g, self._tmp = np.empty_like(self.m), np.empty_like(self.m)
         self._flat = flat_view(params)
+        # Every scalar as a 0-d array of m's dtype, made once: NumPy turns a Python float
+        # into an array on every call, ~0.4 us, a third of a call at 64 hidden units. The
+        # betas are read here, once; step_size and eps_hat are written into theirs below.
+        self._b1, self._b2, self._1_b1, self._1_b2, self._step_size, self._eps_hat = (
+            np.array(c, self.m.dtype) for c in (beta1, beta2, 1.0 - beta1, 1.0 - beta2, 0, 0)
+        )
 
     def step(self, grads):
         self.t += 1
@@ -116,22 +122,22 @@ class Adam:
             g = np.concatenate([g.ravel() for g in grads], out=self._g)
         if g.size != self.m.size:  # would broadcast silently
             raise ValueError(f"grads hold {g.size} numbers; params hold {self.m.size}")
-        m, v, b1, b2, tmp = self.m, self.v, self.beta1, self.beta2, self._tmp
-        m *= b1
-        m += np.multiply(g, 1.0 - b1, out=tmp)  # m = b1 m + (1 - b1) g
-        v *= b2
+        m, v, tmp = self.m, self.v, self._tmp
+        m *= self._b1
+        m += np.multiply(g, self._1_b1, out=tmp)  # m = b1 m + (1 - b1) g
+        v *= self._b2
         tmp = np.multiply(g, g, out=tmp)
-        tmp *= 1.0 - b2
+        tmp *= self._1_b2
         v += tmp  # v = b2 v + (1 - b2) g^2
         # The bias corrections folded into one step size (Kingma & Ba, end of section 2):
         # lr * m_hat / (sqrt(v_hat) + eps) == step_size * m / (sqrt(v) + eps_hat).
-        c1, c2 = 1.0 - b1**self.t, 1.0 - b2**self.t
-        # Python floats, not NumPy float64 scalars, so float32 arrays stay float32.
-        step_size, eps_hat = self.lr * math.sqrt(c2) / c1, self.eps * math.sqrt(c2)
+        c1, c2 = 1.0 - self.beta1**self.t, 1.0 - self.beta2**self.t
+        self._step_size[...] = self.lr * math.sqrt(c2) / c1
+        self._eps_hat[...] = self.eps * math.sqrt(c2)
         update = np.sqrt(v, out=tmp)
-        update += eps_hat
+        update += self._eps_hat
         np.divide(m, update, out=update)  # m / (sqrt(v) + eps_hat)
-        update *= step_size
+        update *= self._step_size
         if self._flat is not None:
             self._flat -= update  # every parameter at once
         else:

@@ -106,7 +106,8 @@ class Run:
     def record_loss(self, loss, hint=""):
         """Keep a gradient step's loss; a nan or infinite one stops the run (see
         :meth:`check_finite`)."""
-        self.check_finite(loss, hint=f" (gradient step {len(self.losses) + 1}){hint}")
+        if not math.isfinite(loss):  # the message only when needed: this runs every step
+            self.check_finite(loss, hint=f" (gradient step {len(self.losses) + 1}){hint}")
         self.losses.append(loss)
 
     def should_stop(self):

@@ -25,7 +25,7 @@
 # Sutton & Barto (2018), chapter 7 (n-step returns).
 
 #
-# **Time**: about 10 s on one CPU core (50,000 env steps); `QLEARN_FAST=1`: about 3 s (12,000).
+# **Time**: about 5 s on one CPU core (50,000 env steps); `QLEARN_FAST=1`: about 2 s (12,000).
 # %%
 import gymnasium as gym
 import matplotlib.pyplot as plt

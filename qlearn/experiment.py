@@ -166,13 +166,11 @@ def resume(out, log_every=None, save_every=60.0):
         saved = runs.read_json(out / "config.json")
     except (OSError, ValueError) as e:
         raise ValueError(f"--resume {out}: not a run folder ({e})") from None
-    if not isinstance(saved, dict):
-        saved = {}
-    differ = sorted(k for k, v in to_dict(config).items() if saved.get(k) != v)
-    if saved.get("algo") != algo or differ:
+    differ = settings_differ(saved, algo, config)
+    if differ:
         raise ValueError(
             f"--resume {out}: config.json disagrees with the checkpoint on "
-            f"{differ or ['algo']}; restore it or start a new run"
+            f"{differ}; restore it or start a new run"
         )
     if "resume" not in header:
         raise ValueError(
@@ -189,6 +187,13 @@ def resume(out, log_every=None, save_every=60.0):
         wall_before=header.get("wall_seconds", 0.0),
         save_every=save_every,
     )
+
+
+def settings_differ(saved, algo, config):
+    """The settings on which a run folder's ``config.json`` (``saved``, as read) and
+    ``algo`` with ``config`` disagree, sorted; ``[]`` when it is theirs."""
+    mine = {"algo": algo, **to_dict(config)}
+    return sorted(k for k, v in mine.items() if k not in saved or saved[k] != v)
 
 
 def _config_of(path, header):
@@ -211,8 +216,7 @@ def load_agent(path, render_mode=None):
     folder_algo = None
     if path.is_dir():
         if (path / "config.json").is_file():
-            saved = runs.read_json(path / "config.json")
-            folder_algo = saved.get("algo") if isinstance(saved, dict) else None
+            folder_algo = runs.read_json(path / "config.json").get("algo")
         path = path / "checkpoint.npz"
     arrays, header = checkpoint.load(path)
     algo, config = _config_of(path, header)

@@ -59,15 +59,22 @@ def write_json(path, obj):
 
 
 def read_json(path):
-    """The JSON in ``path``; malformed JSON is a ``ValueError`` naming the file."""
+    """The JSON object in ``path`` as a dict (every file qlearn writes holds one);
+    malformed JSON, or a list or number at the top, is a ``ValueError`` naming the file."""
     with open(path) as f:
         try:
-            return json.load(f)
+            value = json.load(f)
         except (json.JSONDecodeError, RecursionError, UnicodeDecodeError) as e:
             raise ValueError(
                 f"{path} is not valid JSON: "
                 f"{'nested too deeply' if isinstance(e, RecursionError) else e}"
             ) from None
+    if not isinstance(value, dict):
+        found = {list: "an array", str: "a string", bool: "true or false", type(None): "null"}
+        raise ValueError(
+            f"{path}: expected a JSON object, found {found.get(type(value), 'a number')}"
+        )
+    return value
 
 
 def read_config(path, algo):
@@ -77,8 +84,6 @@ def read_config(path, algo):
         values = read_json(path)
     except (OSError, ValueError) as e:
         raise ValueError(f"--config {path}: {e}") from None
-    if not isinstance(values, dict):
-        raise ValueError(f"--config {path}: expected a JSON object of settings")
     file_algo = values.pop("algo", algo)
     if file_algo != algo:
         raise ValueError(f"--config {path} is for algo={file_algo!r}, not {algo!r}")

@@ -28,7 +28,6 @@ import numpy as np
 
 from qlearn import checkpoint, experiment, runs, sweep_summary
 from qlearn.algorithms import algorithm
-from qlearn.config import to_dict
 from qlearn.flags import as_flag, parse_grid, parse_seeds
 
 
@@ -41,6 +40,7 @@ class Cell:
     out: Path  # its run folder
     args: list  # the arguments of ``python -m qlearn train`` that make it
     config: object  # the checked config it will run with
+    algo: str  # "tabular", "dqn", ...
 
 
 def plan(algo, flags, grid, seeds, out, save_every=None):
@@ -63,7 +63,7 @@ def plan(algo, flags, grid, seeds, out, save_every=None):
                 raise ValueError(f"{setting}: {e}") from None
             run_dir = Path(out) / folder / f"seed{seed}"
             args = ["train", algo, *base, *varied, "--seed", str(seed), "--out", str(run_dir)]
-            cells.append(Cell(setting, seed, run_dir, args + extra, config))
+            cells.append(Cell(setting, seed, run_dir, args + extra, config, algo))
     return cells
 
 
@@ -77,8 +77,7 @@ def state(cell):
         saved = runs.read_json(cell.out / "config.json")
     except (OSError, ValueError):
         return "restart", ""
-    mine = {"algo": saved.get("algo"), **to_dict(cell.config)}
-    differ = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
+    differ = experiment.settings_differ(saved, cell.algo, cell.config)
     if differ:
         raise ValueError(
             f"{cell.out} holds a run with other settings ({', '.join(differ)}); "

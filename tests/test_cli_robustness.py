@@ -222,7 +222,11 @@ def test_a_signal_saves_and_resume_continues_bit_for_bit(sig, uninterrupted, tmp
 
 def test_kill_9_loses_at_most_the_save_interval(uninterrupted, tmp_path):
     proc = start_and_wait_for_progress(tmp_path, "--save-every", "0.2")
-    time.sleep(0.5)
+    # kill as soon as the first periodic checkpoint is there (a fixed sleep would let a
+    # fast machine finish the run first)
+    saved, deadline = tmp_path / "cut" / "checkpoint.npz", time.monotonic() + 120
+    while not saved.exists() and time.monotonic() < deadline:
+        time.sleep(0.005)
     proc.kill()
     proc.communicate()
     _, header = load(tmp_path / "cut" / "checkpoint.npz")

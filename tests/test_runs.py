@@ -48,7 +48,7 @@ def test_read_config_takes_a_runs_own_config_json_or_a_plain_object(tmp_path):
     with pytest.raises(ValueError, match="is for algo='dqn', not 'tabular'"):
         runs.read_config(tmp_path / "run.json", "tabular")
     (tmp_path / "list.json").write_text("[1, 2]")
-    with pytest.raises(ValueError, match="expected a JSON object of settings"):
+    with pytest.raises(ValueError, match="list.json: expected a JSON object, found an array"):
         runs.read_config(tmp_path / "list.json", "dqn")
     (tmp_path / "bad.json").write_text("{lr: 1}")
     with pytest.raises(ValueError, match="bad.json is not valid JSON"):

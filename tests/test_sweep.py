@@ -97,6 +97,22 @@ def test_state_of_hand_made_run_folders(tmp_path):
     other = dataclasses.replace(cell, config=dataclasses.replace(cell.config, steps=400))
     with pytest.raises(ValueError, match=r"other settings \(steps\)"):
         sweep.state(other)
+    with pytest.raises(ValueError, match=r"other settings \(algo\)"):
+        sweep.state(dataclasses.replace(cell, algo="tabular"))
+
+
+@pytest.mark.parametrize(
+    "text, found", [("[1, 2]", "an array"), ("null", "null"), ("7", "a number")]
+)
+def test_a_folder_whose_config_json_is_not_an_object_is_restarted_not_a_crash(
+    tmp_path, text, found
+):
+    cell = one_cell(tmp_path, n_step=1)
+    write_run(cell)
+    (cell.out / "config.json").write_text(text)  # like malformed JSON: not a run of ours
+    assert sweep.state(cell) == ("restart", "")
+    with pytest.raises(ValueError, match=f"config.json: expected a JSON object, found {found}"):
+        runs.read_json(cell.out / "config.json")
 
 
 def test_finished_and_failed_cells_are_not_run_again(tmp_path, monkeypatch):

@@ -10,12 +10,14 @@ for memory, is refused before any learning, with the wrapper that would fix it.
 import numpy as np
 from gymnasium import spaces
 
-MAX_TABLE_BYTES = 2**30  # Q-table + visit counts; beyond this, refuse up front
+MAX_TABLE_BYTES = 2**30  # Q-table(s) + visit counts; beyond this, refuse up front
 
 
-def q_table_shape(env):
+def q_table_shape(env, tables=1):
     """``(*n_states_per_axis, n_actions)`` for a ``Discrete``, ``MultiDiscrete`` or
-    ``Tuple``-of-``Discrete`` observation space and ``Discrete`` actions."""
+    ``Tuple``-of-``Discrete`` observation space and ``Discrete`` actions; refused if
+    ``tables`` float64 tables of it (Double Q-learning keeps 2) and the visit counts would
+    not fit in ``MAX_TABLE_BYTES``."""
     obs, act = env.observation_space, env.action_space
     if not isinstance(act, spaces.Discrete):
         raise ValueError(f"tabular Q-learning needs a Discrete action space; got {act}")
@@ -39,10 +41,11 @@ def q_table_shape(env):
             f"Discrete observation space (starting at 0); got {obs}: {hint}"
         )
     shape += (int(act.n),)
-    gb = 16 * np.prod(shape, dtype=np.float64) / 1e9  # Q (float64) + visits
-    if gb * 1e9 > MAX_TABLE_BYTES:
+    n_bytes = (8 * tables + 8) * np.prod(shape, dtype=np.float64)  # float64 Q(s), int64 visits
+    if n_bytes > MAX_TABLE_BYTES:
+        what = "a Q-table" if tables == 1 else f"{tables} Q-tables"
         raise ValueError(
-            f"a Q-table of shape {shape} would need {gb:.1f} GB of memory; "
+            f"{what} of shape {shape} would need {n_bytes / 1e9:.1f} GB of memory; "
             "use fewer bins (--bins) or a smaller observation space"
         )
     return shape

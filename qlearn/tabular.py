@@ -144,7 +144,7 @@ def train(
     alpha, epsilon = parse(config.alpha), parse(config.epsilon)
     gamma, algo = config.gamma, config.algorithm
     rng = np.random.default_rng(seed)
-    q = np.zeros(q_table_shape(env))  # (*S, A)
+    q = np.zeros(q_table_shape(env, tables=2 if algo == "double_q_learning" else 1))  # (*S, A)
     q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)  # Double's 2nd table
     visits = np.zeros(q.shape, np.int64)
     next_action = np.array([-1])  # SARSA's a', chosen before the update; -1: none

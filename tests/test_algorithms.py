@@ -27,6 +27,19 @@ def test_a_tabular_env_registered_without_a_time_limit_gets_one():
     assert frozen.spec.max_episode_steps == 100  # its own limit is kept
 
 
+def test_double_q_learnings_two_tables_are_counted_before_the_env_is_used():
+    # CartPole binned 70 ways per dimension: 70^4 x 2 actions = 48M entries. One float64
+    # table + visits is 16 bytes an entry (0.77 GB, allowed); Double's two, 24 (1.15 GB).
+    binned = dict(
+        env="CartPole-v1", bins=[70] * 4, low=[-2.4, -3, -0.21, -3], high=[2.4, 3, 0.21, 3]
+    )
+    algorithm("tabular").make_env(TabularConfig(**binned))
+    with pytest.raises(
+        ValueError, match=r"^2 Q-tables of shape \(70, 70, 70, 70, 2\) would need 1.2 GB"
+    ):
+        algorithm("tabular").make_env(TabularConfig(**binned, algorithm="double_q_learning"))
+
+
 def test_a_replay_buffer_over_4_gib_is_refused_before_it_is_allocated():
     # CartPole: obs_dim 4, so (8 * 4 + 24) = 56 bytes a transition; 4 GiB / 56 = 76,695,844.6.
     assert MAX_BYTES == 4 * 2**30

@@ -40,6 +40,16 @@ def test_a_table_of_exactly_the_memory_limit_is_allowed():
         q_table_shape(Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(5)))
 
 
+def test_double_q_learnings_second_table_counts_against_the_limit():
+    # 8192 x 2048 x 4 entries x 24 bytes (two float64 tables + visits) = 1.5 * 2^30 bytes
+    space = Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))
+    with pytest.raises(
+        ValueError, match=r"^2 Q-tables of shape \(8192, 2048, 4\) would need 1.6 GB"
+    ):
+        q_table_shape(space, tables=2)
+    assert q_table_shape(Spaces(spaces.MultiDiscrete([4096, 2048]), spaces.Discrete(4)), tables=2)
+
+
 @pytest.mark.parametrize(
     "obs_space, action_space, fragment",
     [

@@ -76,9 +76,7 @@ def main(folders, out, window=100):
     reference = None
     if len({c.get("env") for c in configs}) == 1:  # draw what good is
         c = configs[0]
-        gammas = {x.get("gamma") for x in configs}
-        env = make(c["env"], c.get("env_kwargs") or {})
-        reference = reference_lines(c["env"], env, gammas.pop() if len(gammas) == 1 else None)
+        reference = reference_lines(c["env"], make(c["env"], c.get("env_kwargs") or {}))
     fig = plot_runs(grouped, window=window, title=title, reference=reference)
     try:
         atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))

@@ -137,7 +137,7 @@ def _write_history(out, algo, config, result, metrics, wall, env):
         algo=algo,
         seed=config.seed,
         variants=[f for f in VARIANT_FLAGS if getattr(config, f, False)],
-        reference=reference_lines(config.env, env, config.gamma),
+        reference=reference_lines(config.env, env),
     )
     checkpoint.atomic_write(
         out / "learning_curve.png", lambda f: fig.savefig(f, format="png", dpi=100)

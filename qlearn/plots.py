@@ -17,9 +17,8 @@ import gymnasium as gym
 import numpy as np
 from matplotlib.figure import Figure
 
-from qlearn.dynamic_programming import value_iteration
 from qlearn.rollout import evaluate
-from qlearn.tabular import greedy_policy
+from qlearn.tabular import optimal_policy
 
 
 def moving_mean(x, window=100):
@@ -50,21 +49,21 @@ REFERENCE_RETURNS = {  # env id: [(return, what it means)], from Gymnasium's doc
 VARIANT_FLAGS = ("double", "dueling", "prioritized")
 
 
-def model_optimum(env, gamma, episodes=100, seed=0):
-    """The mean undiscounted return of the optimal greedy policy (value iteration's Q*) on
-    an env with a model, e.g. RobotArm: the line a learning curve should approach."""
-    q_star = value_iteration(env, gamma)
-    return float(np.mean(evaluate(greedy_policy(q_star), env, episodes, seed)))
+def model_optimum(env, episodes=100, seed=0):
+    """The mean undiscounted return of the optimal policy (:func:`qlearn.tabular.optimal_policy`,
+    from value iteration, the one a run's metrics compare against) on an env with a model,
+    e.g. RobotArm: the line a learning curve should approach."""
+    return float(np.mean(evaluate(optimal_policy(env), env, episodes, seed)))
 
 
-def reference_lines(env_id, env=None, gamma=None):
+def reference_lines(env_id, env=None):
     """``[(return, label)]`` worth drawing on ``env_id``'s learning curve: the known maximum
-    and solved threshold; else, given ``env`` with a model and ``gamma``, the optimum; else
-    the ``reward_threshold`` of the env's gymnasium spec, if it has one."""
+    and solved threshold; else, given ``env`` with a model, the optimum; else the
+    ``reward_threshold`` of the env's gymnasium spec, if it has one."""
     if env_id in REFERENCE_RETURNS:
         return list(REFERENCE_RETURNS[env_id])
-    if env is not None and gamma is not None and hasattr(env.unwrapped, "model"):
-        y = model_optimum(env, gamma)
+    if env is not None and hasattr(env.unwrapped, "model"):
+        y = model_optimum(env)
         return [(y, f"optimal policy ({y:.2f}, value iteration)")]
     spec = gym.registry.get(env_id)  # other envs: their own threshold
     if spec is not None and spec.reward_threshold is not None:

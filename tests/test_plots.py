@@ -87,7 +87,7 @@ def test_robot_arm_reference_is_the_optimal_return_worked_by_hand():
     # From (0, 0) to (5, 5), up and right in turn: each step's reward is -distance left.
     cells = [(1, 0), (1, 1), (2, 1), (2, 2), (3, 2), (3, 3), (4, 3), (4, 4), (5, 4), (5, 5)]
     by_hand = -sum(np.hypot(5 - x, 5 - y) for x, y in cells)  # -32.387
-    ((y, label),) = reference_lines("qlearn/RobotArm-v0", RobotArmEnv(), gamma=0.9)
+    ((y, label),) = reference_lines("qlearn/RobotArm-v0", RobotArmEnv())
     assert y == pytest.approx(by_hand), (y, by_hand)
     ax = plot_learning_curve([-60.0, -40.0], reference=[(y, label)]).axes[0]
     assert horizontal_lines(ax) == {label: pytest.approx(by_hand)}

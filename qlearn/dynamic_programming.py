@@ -55,6 +55,11 @@ def tabular_model(env):
             reward.reshape(n_s, -1, 1).astype(np.float64),
             terminated.reshape(n_s, -1, 1).astype(bool),
         )
+    if getattr(u, "fickle_passenger", False):
+        raise ValueError(
+            "Taxi with fickle_passenger=True changes the destination inside step(), which "
+            "its P[s][a] does not say: value iteration would solve another MDP"
+        )
     if hasattr(u, "P"):
         return _from_toy_text(u.P, int(u.observation_space.n), int(u.action_space.n))
     if type(u).__name__ == "BlackjackEnv":

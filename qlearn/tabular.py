@@ -227,13 +227,10 @@ def optimal_policy(env):
     prefers (the sooner way). Without that tie-break, first-argmax on a deterministic
     FrozenLake picks "left" into the wall forever: every path reaches the goal eventually,
     so at gamma = 1 they all look alike."""
-    u = env.unwrapped
-    if getattr(u, "fickle_passenger", False):  # Taxi's fickle passenger is not in its P
-        return None
-    if not (hasattr(u, "model") or hasattr(u, "P") or type(u).__name__ == "BlackjackEnv"):
-        return None
     try:
         q, q_soon = value_iteration(env, 1.0, max_iterations=20_000), value_iteration(env, 0.999)
+    except ValueError:  # no model (or not a faithful one): tabular_model says which
+        return None
     except RuntimeError:  # gamma = 1 diverges: no undiscounted optimum
         return None
     best = q >= q.max(axis=-1, keepdims=True) - 1e-9  # (*S, A)

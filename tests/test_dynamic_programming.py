@@ -307,6 +307,13 @@ def test_an_env_without_a_model_is_refused_in_one_line():
         value_iteration(gymnasium.make("CartPole-v1"), 0.9)
 
 
+def test_taxi_with_a_fickle_passenger_is_refused_its_p_leaves_that_out():
+    plain, fickle = (gymnasium.make("Taxi-v4", fickle_passenger=f) for f in (False, True))
+    assert value_iteration(plain, 0.9).shape == (500, 6)
+    with pytest.raises(ValueError, match=r"fickle_passenger=True .* P\[s\]\[a\] does not say"):
+        value_iteration(fickle, 0.9)
+
+
 @pytest.mark.parametrize("gamma", [1.5, -0.1, float("nan")])
 def test_gamma_outside_0_1_is_refused(gamma):
     with pytest.raises(ValueError, match=r"gamma=.* must be in \[0, 1\]"):

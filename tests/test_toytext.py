@@ -129,6 +129,8 @@ def test_optimal_policy_scores_the_known_optima():
         mine = evaluate(optimal_policy(env), env, episodes, seed=0).mean()
         assert abs(mine - reference) <= tol, f"{env_id} {kwargs}: {mine} vs {reference}"
     assert optimal_policy(make("CartPole-v1")) is None
+    # a fickle passenger changes its destination inside step(), which Taxi's P omits
+    assert optimal_policy(make("Taxi-v4", {"fickle_passenger": True})) is None
 
 
 def test_cli_trains_frozen_lake_and_prints_the_optimum_beside_the_greedy_figure(tmp_path):

@@ -66,7 +66,7 @@ def main(folders, out, window=100):
     for run in map(Path, folders):
         try:
             configs.append(read_json(run / "config.json"))
-            curves.append(read_returns_csv(run / "returns.csv"))
+            curves.append(read_returns_csv(run / "returns.csv")[0])
         except (OSError, KeyError, ValueError) as e:
             raise ValueError(f"{run} is not a readable run folder ({e})") from None
     labels, title = describe_runs(configs, [Path(r).name or r for r in folders])

@@ -100,5 +100,7 @@ def write_returns_csv(path, returns, lengths):
 
 
 def read_returns_csv(path):
+    """``(returns, lengths)``: every episode's return and length, as written."""
     with open(path) as f:
-        return [float(row["return"]) for row in csv.DictReader(f)]
+        rows = list(csv.DictReader(f))
+    return [float(row["return"]) for row in rows], [int(row["length"]) for row in rows]

@@ -13,10 +13,9 @@ import io
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from qlearn import checkpoint, runs
-from qlearn.plots import moving_mean
+from qlearn.plots import figure_and_axes, moving_mean
 
 
 def summarize(cells, errors=None):
@@ -100,20 +99,16 @@ def write_summary(out, table):
 def plot_sweep(cells, window=20, ax=None, points=200):
     """Learning curves against env steps: per setting the median over seeds of the
     ``window``-episode moving mean, and a band from the lowest to the highest seed."""
-    if ax is None:
-        fig = Figure(figsize=(7, 4), layout="constrained")
-        ax = fig.subplots()
+    _, ax = figure_and_axes(ax, figsize=(7, 4), layout="constrained")
     curves = {}
     for cell in cells:
         try:
-            with open(cell.out / "returns.csv") as f:
-                rows = list(csv.DictReader(f))
+            returns, lengths = runs.read_returns_csv(cell.out / "returns.csv")
         except OSError:
             continue
-        if rows:
-            steps = np.cumsum([int(r["length"]) for r in rows])
+        if returns:
             curves.setdefault(cell.setting, []).append(
-                (steps, moving_mean([float(r["return"]) for r in rows], window))
+                (np.cumsum(lengths), moving_mean(returns, window))
             )
     banded = False  # the band is labelled once
     for setting, seed_curves in curves.items():

@@ -33,7 +33,7 @@ def test_fresh_folders_name_the_run_and_never_collide(tmp_path):
 def test_returns_csv_round_trips_every_bit(tmp_path):
     returns, lengths = [0.1 + 0.2, -1e-300, 500.0, 1 / 3], [3, 1, 500, 7]
     runs.write_returns_csv(tmp_path / "returns.csv", returns, lengths)
-    assert runs.read_returns_csv(tmp_path / "returns.csv") == returns
+    assert runs.read_returns_csv(tmp_path / "returns.csv") == (returns, lengths)
     assert (tmp_path / "returns.csv").read_text().splitlines()[:2] == [
         "episode,return,length",
         "1,0.30000000000000004,3",

@@ -171,6 +171,18 @@ BUGS = {
         'self.size = int(arrays["size"])',
         ["tests/test_replay.py::test_state_round_trip_restores_every_column_and_counter"],
     ),
+    "a burst regresses every batch on the first batch's targets": (
+        "qlearn/dqn.py",
+        "None if y is None else y[k : k + b]",
+        "None if y is None else y[:b]",
+        ["tests/test_dqn.py::test_a_burst_is_its_updates_one_after_another"],
+    ),
+    "a burst computes Double DQN's targets up front, from a stale online network": (
+        "qlearn/dqn.py",
+        "    if not config.double:",
+        "    if True:",
+        ["tests/test_dqn.py::test_a_burst_is_its_updates_one_after_another"],
+    ),
 }
 
 

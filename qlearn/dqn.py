@@ -100,7 +100,7 @@ class DQNAgent:
     def update(self, batch, lr=None, y=None):
         """One gradient step on the batch (at learning rate ``lr``, if given); returns
         ``(loss, td_errors)``, the TD errors ``y - Q(s, a)`` (B,) for prioritized replay.
-        ``y``: the batch's TD targets when they are already known (see :func:`train`)."""
+        ``y``: the batch's TD targets when they are already known (see :func:`burst`)."""
         y = self.targets(batch) if y is None else y  # (B,)
         q = self.online.forward(batch.obs)  # (B, A)
         # Q(s_i, a_i) is entry i * A + a_i of the flat q: one index array, not a pair
@@ -249,7 +249,7 @@ def burst(agent, buffer, config, lr, run, hint):
     # Pieces of whole batches with at most 2**15 activations per layer (128 KB of
     # float32): glibc takes bigger blocks straight from the OS and gives them back on
     # free, so a bigger piece pays fresh memory pages on every call, more than it saves.
-    piece = b * max(1, 2**15 // (b * max(config.hidden, default=1)))
+    piece = b * max(1, 2**15 // (b * max(config.hidden)))
     y = None
     if not config.double:
         y = [agent.targets(batches.rows(i, i + piece)) for i in range(0, n * b, piece)]

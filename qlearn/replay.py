@@ -88,7 +88,7 @@ class ReplayBuffer:
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         draws = [self.rng.integers(self.size, size=batch_size) for _ in range(n_batches)]
-        return self._batch(draws[0] if n_batches == 1 else np.concatenate(draws))
+        return self._batch(np.concatenate(draws))
 
     def _batch(self, idx, weights=None):
         # .take(idx, axis=0) is row fancy-indexing, ~5x faster on (N, obs_dim) arrays

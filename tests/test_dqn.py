@@ -87,8 +87,12 @@ def test_a_burst_is_its_updates_one_after_another(double):
     for _ in range(5):
         loss, _ = agents[0].update(buffers[0].sample(64), lr=1e-3)
         losses.append(loss)
-    run = Run()
+    run, rows_per_forward = Run(), []
+    predict = agents[1].target.predict
+    agents[1].target.predict = lambda x: rows_per_forward.append(len(x)) or predict(x)
     burst(agents[1], buffers[1], config, 1e-3, run, hint="")
+    # 2**15 activations per piece // (64 rows x 256 units) = 2 batches: 128 + 128 + 64 rows
+    assert rows_per_forward == ([64] * 5 if double else [128, 128, 64])
     np.testing.assert_allclose(run.losses, losses, rtol=1e-5)
     np.testing.assert_allclose(
         agents[1].online.flat_params, agents[0].online.flat_params, rtol=1e-5, atol=1e-7

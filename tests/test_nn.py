@@ -318,3 +318,19 @@ def test_float32_layers_keep_float32_gradients(make):
     if isinstance(layer, Dense):
         np.testing.assert_allclose(layer.grads[0], x.T @ np.ones((5, 2)), rtol=1e-5)
         np.testing.assert_allclose(layer.grads[1], [5.0, 5.0], rtol=1e-6)  # column sums
+
+
+@pytest.mark.parametrize("dy_dtype", [np.float64, np.float32])
+def test_a_float64_input_into_a_float32_layer_still_backpropagates(dy_dtype):
+    # np.ones((B, 4)) is float64: the forward then computes in float64, and backward must
+    # cast its gradients into the float32 arrays (np.dot(out=) would refuse them).
+    rng = np.random.default_rng(3)
+    layer = Dense(4, 3, rng=rng)
+    x = rng.normal(size=(6, 4))  # float64
+    assert layer.forward(x).dtype == np.float64
+    dy = rng.normal(size=(6, 3)).astype(dy_dtype)
+    dx = layer.backward(dy)
+    assert layer.dW.dtype == layer.db.dtype == np.float32
+    np.testing.assert_allclose(layer.dW, x.T @ dy.astype(np.float64), rtol=1e-6)
+    np.testing.assert_allclose(layer.db, dy.astype(np.float64).sum(0), rtol=1e-6)
+    np.testing.assert_allclose(dx, dy @ layer.W.T.astype(np.float64), rtol=1e-6)

@@ -60,12 +60,19 @@ def test_targets_equal_td_target_from_the_target_network():
     )
 
 
-@pytest.mark.parametrize("double", [False, True])
-def test_a_burst_is_its_updates_one_after_another(double):
+@pytest.mark.parametrize(
+    "double, batch, pieces",
+    [
+        # 2**15 activations // (64 rows x 256 units) = 2 batches a piece: 128 + 128 + 64 rows
+        (False, 64, [128, 128, 64]),
+        (False, 128, [128] * 5),  # 2**15 // (128 x 256) = 1: one batch a piece
+        (True, 64, [64] * 5),  # Double DQN: each batch's targets in its own update
+    ],
+)
+def test_a_burst_is_its_updates_one_after_another(double, batch, pieces):
     """burst() draws all batches first and computes their targets in pieces; the plain
-    loop (draw a batch, update on it, repeat) must give the same network. 5 batches of
-    64 rows at 256 units make pieces of 2, 2 and 1 batches."""
-    config = DQNConfig(hidden=[256, 256], batch_size=64, gradient_steps=5, double=double)
+    loop (draw a batch, update on it, repeat) must give the same network."""
+    config = DQNConfig(hidden=[256, 256], batch_size=batch, gradient_steps=5, double=double)
     agents, buffers = [], []
     for _ in range(2):
         rng = np.random.default_rng(0)
@@ -85,14 +92,13 @@ def test_a_burst_is_its_updates_one_after_another(double):
         p *= 0.5
     losses = []
     for _ in range(5):
-        loss, _ = agents[0].update(buffers[0].sample(64), lr=1e-3)
+        loss, _ = agents[0].update(buffers[0].sample(batch), lr=1e-3)
         losses.append(loss)
     run, rows_per_forward = Run(), []
     predict = agents[1].target.predict
     agents[1].target.predict = lambda x: rows_per_forward.append(len(x)) or predict(x)
     burst(agents[1], buffers[1], config, 1e-3, run, hint="")
-    # 2**15 activations per piece // (64 rows x 256 units) = 2 batches: 128 + 128 + 64 rows
-    assert rows_per_forward == ([64] * 5 if double else [128, 128, 64])
+    assert rows_per_forward == pieces  # the rows of every target-network forward
     np.testing.assert_allclose(run.losses, losses, rtol=1e-5)
     np.testing.assert_allclose(
         agents[1].online.flat_params, agents[0].online.flat_params, rtol=1e-5, atol=1e-7

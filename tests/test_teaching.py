@@ -85,25 +85,25 @@ MISTAKES = {
     ],
     "dense_backward": [
         (
-            "np.matmul(self.x.T, dy, out=self.dW)",
-            "np.matmul(self.x.T, dy, out=self.dW); self.dW *= 0.5",
+            "product(self.x.T, dy, out=self.dW)",
+            "product(self.x.T, dy, out=self.dW); self.dW *= 0.5",
             "grads for W",
         ),
         (
-            "np.matmul(self.x.T, dy, out=self.dW)",
+            "product(self.x.T, dy, out=self.dW)",
             "self.dW = self.x.T @ dy",
             "write into the existing array",
         ),
         (
-            "np.matmul(self._1, dy, out=self.db)",
+            "product(self._1, dy, out=self.db)",
             "self.db += dy.sum(0)",
             "must not add to them",
         ),
     ],
-    "relu_backward": [("return dy * (self.y > 0)", "return dy", "dx = dy * (x > 0)")],
+    "relu_backward": [("return dy * (self.y > self._zero)", "return dy", "dx = dy * (x > 0)")],
     "adam": [
         (
-            "c1, c2 = 1.0 - b1**self.t, 1.0 - b2**self.t",
+            "c1, c2 = 1.0 - self.beta1**self.t, 1.0 - self.beta2**self.t",
             "c1, c2 = 1.0, 1.0",
             "bias-correct m_hat",
         )

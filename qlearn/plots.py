@@ -78,7 +78,8 @@ def curve_title(env=None, algo=None, variants=(), seed=None):
     return (text + (f", seed {seed}" if seed is not None else "")).strip() or "Learning curve"
 
 
-def _draw_references(ax, reference):
+def draw_references(ax, reference):
+    """Draw ``reference`` (``[(return, label)]`` or one number) as horizontal lines."""
     if reference is None:
         return
     if np.isscalar(reference):
@@ -126,7 +127,7 @@ def plot_learning_curve(
         color=line.get_color(),
         label=label or f"mean of the last {window} episodes",
     )
-    _draw_references(ax, REFERENCE_RETURNS.get(env) if reference is None else reference)
+    draw_references(ax, REFERENCE_RETURNS.get(env) if reference is None else reference)
     ax.set(
         xlabel="episode",
         ylabel="return (undiscounted)",
@@ -158,7 +159,7 @@ def plot_runs(curves, ax=None, window=100, title=None, reference=None):
                 label=None if banded else "range over seeds",
             )
             banded = True
-    _draw_references(ax, reference)
+    draw_references(ax, reference)
     ax.set(
         xlabel="episode",
         ylabel=f"return (mean of the last {window} episodes)",

@@ -10,12 +10,14 @@ band from the lowest seed to the highest. Everything is read from the cells' run
 
 import csv
 import io
+import json
 from pathlib import Path
 
 import numpy as np
 
 from qlearn import checkpoint, runs
-from qlearn.plots import figure_and_axes, moving_mean
+from qlearn.envs import make
+from qlearn.plots import draw_references, figure_and_axes, moving_mean, reference_lines
 
 
 def summarize(cells, errors=None):
@@ -96,9 +98,10 @@ def write_summary(out, table):
     return text
 
 
-def plot_sweep(cells, window=20, ax=None, points=200):
+def plot_sweep(cells, window=20, ax=None, points=200, reference=None):
     """Learning curves against env steps: per setting the median over seeds of the
-    ``window``-episode moving mean, and a band from the lowest to the highest seed."""
+    ``window``-episode moving mean, and a band from the lowest to the highest seed; the
+    ``reference`` lines (:func:`qlearn.plots.reference_lines`) say what good is."""
     _, ax = figure_and_axes(ax, figsize=(7, 4), layout="constrained")
     curves = {}
     for cell in cells:
@@ -122,17 +125,28 @@ def plot_sweep(cells, window=20, ax=None, points=200):
         band = None if banded else "lowest to highest seed"
         ax.fill_between(x[keep], lo[keep], hi[keep], color=line.get_color(), alpha=0.2, label=band)
         banded = True
+    draw_references(ax, reference)
     ax.set(xlabel="env steps", ylabel=f"return ({window}-episode mean)")
-    if curves:
+    if curves or reference:
         ax.legend(loc="lower right", fontsize="small")
     ax.grid(alpha=0.3)
     return ax.figure
 
 
+def sweep_reference(cells):
+    """The reference lines of the one env (and env_kwargs) every cell runs on, as a single
+    run's plot draws them (:func:`qlearn.plots.reference_lines`); None over several envs."""
+    envs = {(c.config.env, json.dumps(c.config.env_kwargs, sort_keys=True)) for c in cells}
+    if len(envs) != 1:
+        return None
+    env = cells[0].config.env
+    return reference_lines(env, make(env, cells[0].config.env_kwargs))
+
+
 def report(out, cells, errors=None, window=20, title=""):
     """Write ``OUT/summary.csv``, ``summary.md`` and ``curves.png``; returns summary.md's text."""
     text = write_summary(out, summarize(cells, errors))
-    fig = plot_sweep(cells, window=window)
+    fig = plot_sweep(cells, window=window, reference=sweep_reference(cells))
     fig.axes[0].set_title(title)
     checkpoint.atomic_write(
         Path(out) / "curves.png", lambda f: fig.savefig(f, format="png", dpi=100)

@@ -4,6 +4,7 @@ quartiles worked by hand, read from hand-made run folders."""
 import csv
 
 import numpy as np
+import pytest
 
 from qlearn import flags, runs, sweep, sweep_summary
 from qlearn.config import to_dict
@@ -85,3 +86,24 @@ def test_the_curves_are_the_median_over_seeds_with_a_band_from_lowest_to_highest
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["lr=1e-3: median of 2 seeds", "lowest to highest seed"], labels
     assert ax.get_xlabel() == "env steps" and ax.get_ylabel() == "return (1-episode mean)"
+
+
+def test_a_one_env_sweeps_curves_show_what_good_is_there(tmp_path):
+    # RobotArm from (0, 0) to (5, 5): the optimum is -32.39 (tests/test_plots.py works it
+    # out by hand); a sweep over two envs draws no line (whose would it be?).
+    from qlearn.tabular import TabularConfig
+
+    def cells(setting, grid):
+        return sweep.plan("tabular", setting, flags.parse_grid(TabularConfig, grid), [0], tmp_path)
+
+    one = cells({"env": "qlearn/RobotArm-v0", "episodes": 5}, ["alpha=0.1,0.5"])
+    ((y, label),) = sweep_summary.sweep_reference(one)
+    assert y == pytest.approx(-32.387, abs=1e-3) and "optimal policy" in label
+    ax = sweep_summary.plot_sweep(one, reference=[(y, label)]).axes[0]
+    assert [(line.get_ydata()[0], line.get_label()) for line in ax.get_lines()] == [(y, label)]
+    assert sweep_summary.sweep_reference(cells({"env": "CartPole-v1"}, ["gamma=0.9"])) == [
+        (500.0, "maximum (500 steps)"),
+        (475.0, "solved (475)"),
+    ]
+    two = cells({"episodes": 5}, ["env=qlearn/RobotArm-v0,FrozenLake-v1"])
+    assert sweep_summary.sweep_reference(two) is None

@@ -110,10 +110,10 @@ show(fig, "07_optimizers.png")
 #   equals `step_size * m / (sqrt(v) + eps_hat)` with `step_size = lr * sqrt(1 - beta2^t)
 #   / (1 - beta1^t)` and `eps_hat = eps * sqrt(1 - beta2^t)`: two scalars per step
 #   instead of two more passes over the arrays (Kingma & Ba, end of section 2).
-# - **Constants made once.** `beta1`, `1 - beta1`, `beta2`, `1 - beta2` (and the two
-#   scalars above, rewritten each step) are 0-d arrays made in `__init__`: NumPy turns
+# - **Scalars in 0-d arrays.** `beta1`, `1 - beta1`, `beta2`, `1 - beta2` and the two
+#   scalars above are written each step into 0-d arrays made in `__init__`: NumPy turns
 #   a Python float into an array on every call it is passed to, ~0.4 us, a third of a
-#   call on a 64-unit network's 4,610 numbers.
+#   call on a 64-unit network's 4,610 numbers; a write into a 0-d array is ~0.05 us.
 #
 # A textbook `step` that loops over `zip(self.params, grads)` and applies the four lines
 # to each array is just as correct; it passes the same tests, only with more calls.

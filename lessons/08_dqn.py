@@ -165,8 +165,9 @@ print(
 #   from epsilon-greedy data are biased toward the exploring policy's values (the
 #   exact-optimum tests use `n_step=1`).
 #
-# 50,000 env steps take about 3 s in NumPy. (`QLEARN_FAST=1` trains 12,000: enough to
-# see the returns start to rise, not always enough to reach 475.)
+# Training's 50,000 env steps take about 3 s in NumPy (the whole lesson about 5 s).
+# (`QLEARN_FAST=1` trains 12,000: enough to see the returns start to rise, not always
+# enough to reach 475.)
 
 # %%
 result = train(gym.make("CartPole-v1"), recipe, seed=0)

@@ -142,7 +142,8 @@ table = sweep_summary.summarize(cells)
 print(sweep_summary.write_summary(out, table))
 
 fig, ax = plt.subplots(figsize=(7, 4))
-sweep_summary.plot_sweep(cells, window=5 if fast_mode() else 10, ax=ax)
+reference = sweep_summary.sweep_reference(cells)  # the env's "solved" line, as curves.png
+sweep_summary.plot_sweep(cells, window=5 if fast_mode() else 10, ax=ax, reference=reference)
 ax.set_title("Acrobot-v1: median of 3 seeds, band from lowest to highest")
 show(fig, "17_sweep.png")
 

@@ -8,6 +8,7 @@ the seed are one curve (their mean, with a band over the seeds:
 from the others (:func:`describe_runs`), and the title names what they share.
 """
 
+import json
 from pathlib import Path
 
 from qlearn.checkpoint import atomic_write
@@ -74,7 +75,8 @@ def main(folders, out, window=100):
     for label, returns in zip(labels, curves):
         grouped.setdefault(label, []).append(returns)
     reference = None
-    if len({c.get("env") for c in configs}) == 1:  # draw what good is
+    envs = {(c.get("env"), json.dumps(c.get("env_kwargs") or {}, sort_keys=True)) for c in configs}
+    if len(envs) == 1:  # one env, made the same way: draw what good is there
         c = configs[0]
         reference = reference_lines(c["env"], make(c["env"], c.get("env_kwargs") or {}))
     fig = plot_runs(grouped, window=window, title=title, reference=reference)

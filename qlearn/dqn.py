@@ -100,7 +100,9 @@ class DQNAgent:
     def update(self, batch, lr=None, y=None):
         """One gradient step on the batch (at learning rate ``lr``, if given); returns
         ``(loss, td_errors)``, the TD errors ``y - Q(s, a)`` (B,) for prioritized replay.
-        ``y``: the batch's TD targets when they are already known (see :func:`burst`)."""
+        ``y``: the batch's TD targets when they are already known (see :func:`burst`).
+        ``batch.action`` must hold actions in [0, n_actions): they index the flat q
+        unchecked, as every batch the replay buffer gives does."""
         y = self.targets(batch) if y is None else y  # (B,)
         q = self.online.forward(batch.obs)  # (B, A)
         # Q(s_i, a_i) is entry i * A + a_i of the flat q: one index array, not a pair
@@ -247,8 +249,10 @@ def burst(agent, buffer, config, lr, run, hint):
     n, b = config.gradient_steps, config.batch_size
     batches = buffer.sample(b, n_batches=n)  # rows k*b on are batch k
     # Pieces of whole batches with at most 2**15 activations per layer (128 KB of
-    # float32): glibc takes bigger blocks straight from the OS and gives them back on
-    # free, so a bigger piece pays fresh memory pages on every call, more than it saves.
+    # float32). In whole CartPole runs bigger pieces were slower (3.0 s at 512 rows a
+    # forward, 3.3 s at 2,048, 3.5 s at 8,192; timed alone they are not, so the cache
+    # they crowd is the likely cause), and from ~4,096 rows BLAS may switch to kernels
+    # that round the last bit differently from one batch's.
     piece = b * max(1, 2**15 // (b * max(config.hidden)))
     y = None
     if not config.double:

@@ -191,7 +191,8 @@ def resume(out, log_every=None, save_every=60.0):
 
 def settings_differ(saved, algo, config):
     """The settings on which a run folder's ``config.json`` (``saved``, as read) and
-    ``algo`` with ``config`` disagree, sorted; ``[]`` when it is theirs."""
+    ``algo`` with ``config`` disagree, sorted; ``[]`` when it is theirs. Keys that
+    ``config.json`` holds beyond ``algo`` and the config's fields are not compared."""
     mine = {"algo": algo, **to_dict(config)}
     return sorted(k for k, v in mine.items() if k not in saved or saved[k] != v)
 

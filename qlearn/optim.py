@@ -107,12 +107,11 @@ class Adam:
         # updated in a single call.
         self._g, self._tmp = np.empty_like(self.m), np.empty_like(self.m)
         self._flat = flat_view(params)
-        # Every scalar as a 0-d array of m's dtype, made once: NumPy turns a Python float
-        # into an array on every call, ~0.4 us, a third of a call at 64 hidden units. The
-        # betas are read here, once; step_size and eps_hat are written into theirs below.
-        self._b1, self._b2, self._1_b1, self._1_b2, self._step_size, self._eps_hat = (
-            np.array(c, self.m.dtype) for c in (beta1, beta2, 1.0 - beta1, 1.0 - beta2, 0, 0)
-        )
+        # Six 0-d arrays of m's dtype for the scalars of a step (beta1, beta2, 1 - beta1,
+        # 1 - beta2, step_size, eps_hat): NumPy turns a Python float into an array on every
+        # call it is passed to (~0.4 us, a third of a call at 64 hidden units); writing
+        # the numbers into arrays made once costs ~0.05 us each.
+        self._scalars = tuple(np.zeros((), self.m.dtype) for _ in range(6))
 
     def step(self, grads):
         self.t += 1
@@ -123,21 +122,24 @@ class Adam:
         if g.size != self.m.size:  # would broadcast silently
             raise ValueError(f"grads hold {g.size} numbers; params hold {self.m.size}")
         m, v, tmp = self.m, self.v, self._tmp
-        m *= self._b1
-        m += np.multiply(g, self._1_b1, out=tmp)  # m = b1 m + (1 - b1) g
-        v *= self._b2
+        b1, b2, one_minus_b1, one_minus_b2, step_size, eps_hat = self._scalars  # 0-d arrays
+        b1[...], one_minus_b1[...] = self.beta1, 1.0 - self.beta1  # read every step
+        b2[...], one_minus_b2[...] = self.beta2, 1.0 - self.beta2
+        m *= b1
+        m += np.multiply(g, one_minus_b1, out=tmp)  # m = b1 m + (1 - b1) g
+        v *= b2
         tmp = np.multiply(g, g, out=tmp)
-        tmp *= self._1_b2
+        tmp *= one_minus_b2
         v += tmp  # v = b2 v + (1 - b2) g^2
         # The bias corrections folded into one step size (Kingma & Ba, end of section 2):
         # lr * m_hat / (sqrt(v_hat) + eps) == step_size * m / (sqrt(v) + eps_hat).
         c1, c2 = 1.0 - self.beta1**self.t, 1.0 - self.beta2**self.t
-        self._step_size[...] = self.lr * math.sqrt(c2) / c1
-        self._eps_hat[...] = self.eps * math.sqrt(c2)
+        step_size[...] = self.lr * math.sqrt(c2) / c1
+        eps_hat[...] = self.eps * math.sqrt(c2)
         update = np.sqrt(v, out=tmp)
-        update += self._eps_hat
+        update += eps_hat
         np.divide(m, update, out=update)  # m / (sqrt(v) + eps_hat)
-        update *= self._step_size
+        update *= step_size
         if self._flat is not None:
             self._flat -= update  # every parameter at once
         else:

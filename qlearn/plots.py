@@ -52,8 +52,9 @@ VARIANT_FLAGS = ("double", "dueling", "prioritized")
 def model_optimum(env, episodes=100, seed=0):
     """The mean undiscounted return of the optimal policy (:func:`qlearn.tabular.optimal_policy`,
     from value iteration, the one a run's metrics compare against) on an env with a model,
-    e.g. RobotArm: the line a learning curve should approach."""
-    return float(np.mean(evaluate(optimal_policy(env), env, episodes, seed)))
+    e.g. RobotArm: the line a learning curve should approach; None where there is none."""
+    policy = optimal_policy(env)  # None: value iteration found no undiscounted optimum
+    return None if policy is None else float(np.mean(evaluate(policy, env, episodes, seed)))
 
 
 def reference_lines(env_id, env=None):
@@ -62,8 +63,8 @@ def reference_lines(env_id, env=None):
     ``reward_threshold`` of the env's gymnasium spec, if it has one."""
     if env_id in REFERENCE_RETURNS:
         return list(REFERENCE_RETURNS[env_id])
-    if env is not None and hasattr(env.unwrapped, "model"):
-        y = model_optimum(env)
+    y = model_optimum(env) if env is not None and hasattr(env.unwrapped, "model") else None
+    if y is not None:
         return [(y, f"optimal policy ({y:.2f}, value iteration)")]
     spec = gym.registry.get(env_id)  # other envs: their own threshold
     if spec is not None and spec.reward_threshold is not None:

@@ -87,6 +87,8 @@ class ReplayBuffer:
         batch_size`` on being batch ``k``: the same draws as ``n_batches`` calls would make."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
+        if not isinstance(n_batches, (int, np.integer)) or n_batches < 1:
+            raise ValueError(f"n_batches={n_batches!r} must be a positive integer")
         draws = [self.rng.integers(self.size, size=batch_size) for _ in range(n_batches)]
         return self._batch(np.concatenate(draws))
 

@@ -105,6 +105,23 @@ def test_a_burst_is_its_updates_one_after_another(double, batch, pieces):
     )
 
 
+def test_the_update_sets_the_gradients_of_mse_on_the_taken_actions_bit_for_bit():
+    # By hand: dL/dQ(s_i, a_i) = 2 (Q(s_i, a_i) - y_i) / B on the taken actions, 0 elsewhere,
+    # in float32, backpropagated through an identical network (grad_clip=0: left as set).
+    rng = np.random.default_rng(11)
+    agent, reference = make_agent(grad_clip=0.0), make_agent(grad_clip=0.0)
+    batch = make_batch(rng, n=8)
+    y = agent.targets(batch)
+    q = reference.online.forward(batch.obs)
+    rows = np.arange(8)
+    dq = np.zeros_like(q)
+    dq[rows, batch.action] = 2 * (q[rows, batch.action] - y) / 8
+    reference.online.backward(dq)
+    agent.update(batch)
+    assert agent.online.flat_grads.dtype == np.float32
+    np.testing.assert_array_equal(agent.online.flat_grads, reference.online.flat_grads)
+
+
 def test_terminal_rows_do_not_bootstrap_and_truncated_rows_do():
     rng = np.random.default_rng(1)
     agent = make_agent()

@@ -305,3 +305,19 @@ def test_flat_view_finds_the_vector_that_the_arrays_tile_and_nothing_else():
     assert flat_view([two[0], two[1]]) is None  # rows of an array that is 2-D itself
     assert flat_view([np.zeros(2), np.zeros(3)]) is None  # separate arrays
     assert flat_view([x[0:4], np.arange(8.0)[4:8]]) is None  # two different bases
+
+
+def test_betas_changed_after_construction_are_used_in_every_line():
+    # m, v and the bias corrections must all use the betas of the step, not a copy made
+    # in __init__ (lesson 7's exercise changes beta2)
+    rng = np.random.default_rng(5)
+    grads = [rng.normal(size=7).astype(np.float32) for _ in range(3)]
+    a, b = ([np.ones(7, np.float32)] for _ in range(2))
+    built = Adam(a, lr=0.01, beta1=0.5, beta2=0.9)
+    changed = Adam(b, lr=0.01)
+    changed.beta1, changed.beta2 = 0.5, 0.9
+    for g in grads:
+        built.step([g])
+        changed.step([g])
+    np.testing.assert_array_equal(b[0], a[0])
+    np.testing.assert_array_equal(changed.v, built.v)

@@ -144,6 +144,11 @@ def test_bad_capacity_and_empty_sample():
             ReplayBuffer(bad, (2,), rng=np.random.default_rng(0))
     with pytest.raises(ValueError, match="^cannot sample from an empty replay buffer$"):
         ReplayBuffer(3, (2,), rng=np.random.default_rng(0)).sample(1)
+    buf = ReplayBuffer(3, (2,), rng=np.random.default_rng(0))
+    fill(buf, 3)
+    for bad in (0, -1, 1.5):
+        with pytest.raises(ValueError, match=rf"^n_batches={bad!r} must be a positive integer$"):
+            buf.sample(2, n_batches=bad)
 
 
 def test_n_step_buffers_store_a_discount_per_transition_and_others_refuse_one():

@@ -34,7 +34,7 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-from qlearn import flags, runs, sweep, sweep_summary
+from qlearn import flags, plots, runs, sweep, sweep_summary
 from qlearn.dqn import RECIPES, DQNConfig
 from qlearn.teaching import fast_mode, show
 
@@ -142,7 +142,7 @@ table = sweep_summary.summarize(cells)
 print(sweep_summary.write_summary(out, table))
 
 fig, ax = plt.subplots(figsize=(7, 4))
-reference = sweep_summary.sweep_reference(cells)  # the env's "solved" line, as curves.png
+reference = plots.common_reference([(c.config.env, c.config.env_kwargs) for c in cells])
 sweep_summary.plot_sweep(cells, window=5 if fast_mode() else 10, ax=ax, reference=reference)
 ax.set_title("Acrobot-v1: median of 3 seeds, band from lowest to highest")
 show(fig, "17_sweep.png")

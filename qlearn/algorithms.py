@@ -46,7 +46,7 @@ def _tabular_env(config, render_mode=None):
     env = make(config.env, config.env_kwargs, render_mode=render_mode, **kwargs)
     if env.spec is not None and env.spec.max_episode_steps is None:
         env = TimeLimit(env, NO_LIMIT_STEPS)  # CliffWalking-v1 registers no time limit
-    q_table_shape(env, tables=2 if config.algorithm == "double_q_learning" else 1)
+    q_table_shape(env, tables=config.n_tables)
     return env
 
 

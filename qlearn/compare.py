@@ -8,12 +8,10 @@ the seed are one curve (their mean, with a band over the seeds:
 from the others (:func:`describe_runs`), and the title names what they share.
 """
 
-import json
 from pathlib import Path
 
 from qlearn.checkpoint import atomic_write
-from qlearn.envs import make
-from qlearn.plots import VARIANT_FLAGS, check_output_path, plot_runs, reference_lines
+from qlearn.plots import VARIANT_FLAGS, check_output_path, common_reference, plot_runs
 from qlearn.runs import read_json, read_returns_csv
 
 
@@ -74,11 +72,7 @@ def main(folders, out, window=100):
     grouped = {}
     for label, returns in zip(labels, curves):
         grouped.setdefault(label, []).append(returns)
-    reference = None
-    envs = {(c.get("env"), json.dumps(c.get("env_kwargs") or {}, sort_keys=True)) for c in configs}
-    if len(envs) == 1:  # one env, made the same way: draw what good is there
-        c = configs[0]
-        reference = reference_lines(c["env"], make(c["env"], c.get("env_kwargs") or {}))
+    reference = common_reference([(c.get("env"), c.get("env_kwargs")) for c in configs])
     fig = plot_runs(grouped, window=window, title=title, reference=reference)
     try:
         atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=100))

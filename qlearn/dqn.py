@@ -254,10 +254,10 @@ def burst(agent, buffer, config, lr, run, hint):
     # they crowd is the likely cause), and from ~4,096 rows BLAS may switch to kernels
     # that round the last bit differently from one batch's.
     piece = b * max(1, 2**15 // (b * max(config.hidden)))
-    y = None
+    y = None  # Double DQN: each update computes its own batch's targets
     if not config.double:
-        y = [agent.targets(batches.rows(i, i + piece)) for i in range(0, n * b, piece)]
-        y = np.concatenate(y)  # (n * b,)
+        pieces = range(0, n * b, piece)
+        y = np.concatenate([agent.targets(batches.rows(i, i + piece)) for i in pieces])
     for k in range(0, n * b, b):
         loss, _ = agent.update(batches.rows(k, k + b), lr, None if y is None else y[k : k + b])
         run.record_loss(loss, hint)

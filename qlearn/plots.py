@@ -10,6 +10,7 @@ figures) or on a new :class:`matplotlib.figure.Figure` that needs no display: sa
 figure works on a headless machine and never touches pyplot's global state.
 """
 
+import json
 import tempfile
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 from matplotlib.figure import Figure
 
+from qlearn.envs import make
 from qlearn.rollout import evaluate
 from qlearn.tabular import optimal_policy
 
@@ -70,6 +72,17 @@ def reference_lines(env_id, env=None):
     if spec is not None and spec.reward_threshold is not None:
         return [(float(spec.reward_threshold), f"solved ({spec.reward_threshold:g})")]
     return []
+
+
+def common_reference(envs):
+    """The reference lines (:func:`reference_lines`) of the one env that several runs share,
+    given each run's ``(env id, env_kwargs)``; None when they do not all run the same env
+    made the same way (whose lines would they be?)."""
+    made = {(env_id, json.dumps(kwargs or {}, sort_keys=True)) for env_id, kwargs in envs}
+    if len(made) != 1:
+        return None
+    env_id, kwargs = envs[0]
+    return reference_lines(env_id, make(env_id, kwargs or {}))
 
 
 def curve_title(env=None, algo=None, variants=(), seed=None):

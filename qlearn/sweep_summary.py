@@ -10,14 +10,12 @@ band from the lowest seed to the highest. Everything is read from the cells' run
 
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
 from qlearn import checkpoint, runs
-from qlearn.envs import make
-from qlearn.plots import draw_references, figure_and_axes, moving_mean, reference_lines
+from qlearn.plots import common_reference, draw_references, figure_and_axes, moving_mean
 
 
 def summarize(cells, errors=None):
@@ -133,20 +131,11 @@ def plot_sweep(cells, window=20, ax=None, points=200, reference=None):
     return ax.figure
 
 
-def sweep_reference(cells):
-    """The reference lines of the one env (and env_kwargs) every cell runs on, as a single
-    run's plot draws them (:func:`qlearn.plots.reference_lines`); None over several envs."""
-    envs = {(c.config.env, json.dumps(c.config.env_kwargs, sort_keys=True)) for c in cells}
-    if len(envs) != 1:
-        return None
-    env = cells[0].config.env
-    return reference_lines(env, make(env, cells[0].config.env_kwargs))
-
-
 def report(out, cells, errors=None, window=20, title=""):
     """Write ``OUT/summary.csv``, ``summary.md`` and ``curves.png``; returns summary.md's text."""
     text = write_summary(out, summarize(cells, errors))
-    fig = plot_sweep(cells, window=window, reference=sweep_reference(cells))
+    reference = common_reference([(c.config.env, c.config.env_kwargs) for c in cells])
+    fig = plot_sweep(cells, window=window, reference=reference)
     fig.axes[0].set_title(title)
     checkpoint.atomic_write(
         Path(out) / "curves.png", lambda f: fig.savefig(f, format="png", dpi=100)

@@ -102,6 +102,11 @@ class TabularConfig:
     def __post_init__(self):
         check_fields(self, horizon=self.episodes if isinstance(self.episodes, int) else 1)
 
+    @property
+    def n_tables(self):
+        """Q-tables the algorithm keeps: 2 for Double Q-learning, else 1."""
+        return 2 if self.algorithm == "double_q_learning" else 1
+
 
 @dataclass
 class TabularResult:
@@ -144,7 +149,7 @@ def train(
     alpha, epsilon = parse(config.alpha), parse(config.epsilon)
     gamma, algo = config.gamma, config.algorithm
     rng = np.random.default_rng(seed)
-    q = np.zeros(q_table_shape(env, tables=2 if algo == "double_q_learning" else 1))  # (*S, A)
+    q = np.zeros(q_table_shape(env, tables=config.n_tables))  # (*S, A)
     q2 = np.zeros(q.shape if algo == "double_q_learning" else 0)  # Double's 2nd table
     visits = np.zeros(q.shape, np.int64)
     next_action = np.array([-1])  # SARSA's a', chosen before the update; -1: none

@@ -167,15 +167,7 @@ def test_one_small_update_moves_q_toward_its_target_and_not_the_target_net():
 
 def test_target_network_changes_only_at_its_sync():
     env = gym.make("CartPole-v1")
-    config = DQNConfig(
-        steps=120,
-        learning_starts=10,
-        train_every=1,
-        gradient_steps=1,
-        target_update_every=50,
-        hidden=[8],
-        batch_size=8,
-    )
+    config = short_config(learning_starts=10, target_update_every=50, n_step=DQNConfig.n_step)
     snapshots = {}
 
     def record(step, agent):

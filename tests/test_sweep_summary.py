@@ -6,7 +6,7 @@ import csv
 import numpy as np
 import pytest
 
-from qlearn import flags, runs, sweep, sweep_summary
+from qlearn import flags, plots, runs, sweep, sweep_summary
 from qlearn.config import to_dict
 from qlearn.dqn import DQNConfig
 
@@ -96,14 +96,17 @@ def test_a_one_env_sweeps_curves_show_what_good_is_there(tmp_path):
     def cells(setting, grid):
         return sweep.plan("tabular", setting, flags.parse_grid(TabularConfig, grid), [0], tmp_path)
 
+    def reference(cells):
+        return plots.common_reference([(c.config.env, c.config.env_kwargs) for c in cells])
+
     one = cells({"env": "qlearn/RobotArm-v0", "episodes": 5}, ["alpha=0.1,0.5"])
-    ((y, label),) = sweep_summary.sweep_reference(one)
+    ((y, label),) = reference(one)
     assert y == pytest.approx(-32.387, abs=1e-3) and "optimal policy" in label
     ax = sweep_summary.plot_sweep(one, reference=[(y, label)]).axes[0]
     assert [(line.get_ydata()[0], line.get_label()) for line in ax.get_lines()] == [(y, label)]
-    assert sweep_summary.sweep_reference(cells({"env": "CartPole-v1"}, ["gamma=0.9"])) == [
+    assert reference(cells({"env": "CartPole-v1"}, ["gamma=0.9"])) == [
         (500.0, "maximum (500 steps)"),
         (475.0, "solved (475)"),
     ]
     two = cells({"episodes": 5}, ["env=qlearn/RobotArm-v0,FrozenLake-v1"])
-    assert sweep_summary.sweep_reference(two) is None
+    assert reference(two) is None

@@ -23,6 +23,8 @@ RUNS = [  # (agent, env id): the default DQN run, and tabular recipes
     ("dqn", "CartPole-v1"),
     ("tabular", "CartPole-v1"),
     ("tabular", "FrozenLake-v1"),
+    ("linear", "MountainCar-v0"),
+    ("linear", "CartPole-v1"),
 ]
 
 
@@ -54,6 +56,8 @@ def timed(agent, config, evaluated):
         )
     if agent == "dqn":
         weights = np.concatenate([p.ravel() for p in result.agent.online.params])
+    elif agent == "linear":
+        weights = result.w.ravel()
     else:
         weights = result.q.ravel()
     return wall, weights
@@ -62,7 +66,7 @@ def timed(agent, config, evaluated):
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=3, help="interleaved pairs per run")
-    p.add_argument("--only", choices=("dqn", "tabular"), help="one agent's runs")
+    p.add_argument("--only", choices=("dqn", "tabular", "linear"), help="one agent's runs")
     p.add_argument("--env", help="one env's runs")
     args = p.parse_args()
     print(

@@ -88,7 +88,7 @@ def write(path, made, runs):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--agent", default="tabular", choices=("tabular", "dqn"))
+    p.add_argument("--agent", default="tabular", choices=("tabular", "dqn", "linear"))
     p.add_argument("--env", action="append", help="env id (repeatable) [default: the cheap ones]")
     p.add_argument("--seeds", default="0-9", help="first-last [default: 0-9]")
     p.add_argument(
@@ -99,7 +99,12 @@ def main():
     )
     args = p.parse_args()
     first, last = map(int, args.seeds.split("-"))
-    envs = args.env or (CHEAP if args.agent == "tabular" else list(recipes.DQN))
+    every = {  # LinearConfig's own env (MountainCar-v0), then the linear recipes
+        "tabular": CHEAP,
+        "dqn": list(recipes.DQN),
+        "linear": ["MountainCar-v0", *recipes.LINEAR],
+    }
+    envs = args.env or every[args.agent]
     for env_id in envs:
         goal = gym.spec(env_id).reward_threshold
         print(f"\n{args.agent} {env_id}, seeds {first}-{last} (goal: {goal})")

@@ -118,6 +118,7 @@ class LinearConfig:
     )
     seed: int = doc(0, "seed of the env resets and of exploration's tie-breaks", low=0)
     eval_episodes: int = doc(100, "greedy evaluation episodes at the end", low=1)
+    eval_every: int = doc(50, "episodes between greedy evaluations during training", low=1)
 
     def __post_init__(self):
         check_fields(self, horizon=self.episodes if isinstance(self.episodes, int) else 1)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
-from qlearn import dqn, tabular
+from qlearn import dqn, linear, tabular
 from qlearn.cli import commands, evaluations, experiment, saved_run
 from qlearn.cli.evaluations import VALIDATION_SEED_OFFSET, Evaluator, read_evaluations
 from qlearn.harness import checkpoint
@@ -88,6 +88,37 @@ def test_a_run_with_evaluation_learns_exactly_what_it_learns_without():
     for name, array in plain.agent.state().items():
         np.testing.assert_array_equal(watched.agent.state()[name], array, err_msg=name)
     assert watched.returns == plain.returns
+
+
+LINEAR = dict(env="MountainCar-v0", episodes=6, eval_every=2)
+
+
+def test_a_linear_run_is_evaluated_on_its_weights_of_that_episode_and_learns_the_same():
+    config = linear.LinearConfig(**LINEAR)
+    plain = linear.train(gym.make("MountainCar-v0"), config)
+    ev = Evaluator("linear", config)
+    watched = linear.train(
+        gym.make("MountainCar-v0"), config, run=Run(watchers={"evaluation": ev})
+    )
+    np.testing.assert_array_equal(watched.w, plain.w)  # evaluation changes no training
+    ends = np.cumsum(plain.lengths)
+    assert ev.rows[:, 0].tolist() == [ends[1], ends[3], ends[5]]
+    for k, (_, mean, std, episodes) in enumerate(ev.rows, start=1):
+        shorter = linear.train(gym.make("MountainCar-v0"), config, episodes=2 * k)
+        tiles = linear.make_coder(gym.make("MountainCar-v0"), config)
+        env, returns = gym.make("MountainCar-v0"), []
+        for i in range(5):  # greedy on sum_i w[a, tile_i(s)], the first reset seeded
+            obs, _ = env.reset(seed=config.seed + VALIDATION_SEED_OFFSET if i == 0 else None)
+            total, done = 0.0, False
+            while not done:
+                a = int(np.argmax(shorter.w[:, tiles.indices(obs)].sum(axis=1)))
+                obs, r, terminated, truncated, _ = env.step(a)
+                total, done = total + r, terminated or truncated
+            returns.append(total)
+        assert episodes == 5 and (mean, std) == pytest.approx((np.mean(returns), np.std(returns)))
+    best = int(np.flatnonzero(ev.rows[:, 1] == ev.rows[:, 1].max())[-1])
+    best_w = linear.train(gym.make("MountainCar-v0"), config, episodes=2 * (best + 1)).w
+    np.testing.assert_array_equal(ev.best["w"], best_w)
 
 
 def test_the_best_weights_are_those_of_the_highest_evaluation_the_latest_of_equals():

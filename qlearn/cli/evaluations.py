@@ -6,7 +6,7 @@ best evaluation's weights kept beside the last (as Stable-Baselines3's ``EvalCal
     python -m qlearn evaluate runs/dqn-CartPole-v1-seed0 --best      # the best weights
 
 The training curve is of exploring episodes; what the agent can do is its greedy return.
-Every ``config.eval_every`` env steps (DQN) or episodes (tabular) the :class:`Evaluator`
+Every ``config.eval_every`` env steps (DQN) or episodes (tabular, linear) the :class:`Evaluator`
 runs ``EPISODES[agent]`` greedy episodes of the agent as it is, on an env of its own whose
 first reset is seeded ``config.seed + VALIDATION_SEED_OFFSET``: seeds that neither
 training (``seed``) nor the final evaluation (``seed + 10000``) uses, the same episodes at
@@ -27,6 +27,7 @@ import io
 import numpy as np
 from gymnasium.wrappers import TimeLimit
 
+from qlearn import linear
 from qlearn.cli.agents import NO_LIMIT_STEPS, agent_kind
 from qlearn.harness import checkpoint
 from qlearn.harness.run import arrays_of
@@ -36,7 +37,7 @@ from qlearn.tabular import greedy_policy
 VALIDATION_SEED_OFFSET = 20_000  # evaluations during training: not the final's 10000
 # greedy episodes per evaluation (SB3's default is 5; 2, at 8 evaluations, keep CartPole's
 # default DQN run's cost under 10%: benchmarks/README.md, "Evaluation during training")
-EPISODES = {"dqn": 2, "tabular": 10}
+EPISODES = {"dqn": 2, "tabular": 10, "linear": 5}
 COLUMNS = ("step", "mean", "std", "episodes")
 # an env with no time limit of its own (CliffWalking) is cut at this many steps here, not
 # at NO_LIMIT_STEPS: an early greedy policy that walks into a wall would cost 10,000 steps
@@ -56,6 +57,8 @@ class Evaluator:
         self.env = agent_kind(agent).make_env(config)  # never the training env
         if getattr(self.env, "_max_episode_steps", None) == NO_LIMIT_STEPS:
             self.env = TimeLimit(self.env.env, EVAL_STEP_LIMIT)
+        if agent == "linear":
+            self.coder = linear.make_coder(self.env, config)  # the features training uses
         self.seed = config.seed + VALIDATION_SEED_OFFSET
         self.rows = np.zeros((0, 4))
         self.best = {}
@@ -92,6 +95,8 @@ class Evaluator:
         """The greedy policy of the agent as it is now."""
         if self.agent == "dqn":
             return run.agent.greedy_action  # no random draw; a noisy net's mean weights
+        if self.agent == "linear":
+            return linear.greedy_policy(run.components["w"], self.coder)
         return greedy_policy(self.table(run))
 
     def table(self, run):
@@ -103,6 +108,8 @@ class Evaluator:
         """What ``best.npz`` holds: the arrays a finished run's checkpoint keeps."""
         if self.agent == "dqn":
             return arrays_of({"agent": run.agent})
+        if self.agent == "linear":
+            return {"w": run.components["w"].copy()}
         return {"q": self.table(run).copy(), "visits": run.components["visits"].copy()}
 
     # -- the run folder ----------------------------------------------------------------------

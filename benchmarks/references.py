@@ -30,10 +30,10 @@ import numpy as np
 
 from qlearn.cli.agents import agent_kind
 from qlearn.cli.evaluations import Evaluator
+from qlearn.cli.experiment import resolve_config
 from qlearn.cli.saved_run import EVAL_SEED_OFFSET
 from qlearn.envs import recipes
-from qlearn.envs.references import COLUMNS, FOLDER, path_of
-from qlearn.harness.config import from_dict, to_dict
+from qlearn.envs.references import COLUMNS, FOLDER, path_of, recipe_of
 from qlearn.harness.run import Run, load_arrays
 from qlearn.rollout import evaluate
 from qlearn.statistics import summary
@@ -51,11 +51,12 @@ def commit():
         return "unknown"
 
 
-def one_seed(agent, env_id, seed):
-    """The recipe trained on ``seed``: its evaluation rows ``(k, 4)``, the test score of its
+def one_seed(agent, env_id, seed, head=None):
+    """The recipe trained on ``seed`` (``head``: a DQN head's recipe, as ``train dqn
+    --distributional HEAD`` gives it): its evaluation rows ``(k, 4)``, the test score of its
     last and of its best weights, the step of the best evaluation, wall and CPU seconds."""
     kind = agent_kind(agent)
-    config = from_dict(kind.config, to_dict(kind.default_config(env_id)) | {"seed": seed})
+    config = resolve_config(agent, flags={"env": env_id, "seed": seed} | head_flags(head))
     evaluator = Evaluator(agent, config)
     wall, cpu = time.perf_counter(), time.process_time()
     result = kind.train(kind.make_env(config), config, run=Run(watchers={"evaluation": evaluator}))
@@ -67,6 +68,10 @@ def one_seed(agent, env_id, seed):
     rows = evaluator.rows
     at = int(rows[np.flatnonzero(rows[:, 1] == rows[:, 1].max())[-1], 0])
     return dict(rows=rows, last=last, best=best, at=at, wall=wall, cpu=cpu)
+
+
+def head_flags(head):
+    return {} if head is None else {"distributional": head}
 
 
 def line(name, scores, goal):
@@ -91,6 +96,7 @@ def main():
     p.add_argument("--agent", default="tabular", choices=("tabular", "dqn", "linear"))
     p.add_argument("--env", action="append", help="env id (repeatable) [default: the cheap ones]")
     p.add_argument("--seeds", default="0-9", help="first-last [default: 0-9]")
+    p.add_argument("--head", choices=("qr", "c51"), help="dqn: a distributional head's recipe")
     p.add_argument(
         "--store",
         action=argparse.BooleanOptionalAction,
@@ -101,13 +107,14 @@ def main():
     first, last = map(int, args.seeds.split("-"))
     every = {  # LinearConfig's own env (MountainCar-v0), then the linear recipes
         "tabular": CHEAP,
-        "dqn": list(recipes.DQN),
+        "dqn": list({"qr": recipes.QR_DQN, "c51": recipes.C51}.get(args.head, recipes.DQN)),
         "linear": ["MountainCar-v0", *recipes.LINEAR],
     }
     envs = args.env or every[args.agent]
+    name = recipe_of(args.agent, resolve_config(args.agent, flags=head_flags(args.head)))
     for env_id in envs:
         goal = gym.spec(env_id).reward_threshold
-        print(f"\n{args.agent} {env_id}, seeds {first}-{last} (goal: {goal})")
+        print(f"\n{name} {env_id}, seeds {first}-{last} (goal: {goal})")
         print(
             "| seed | last eval. (validation) | last (test) | best (test) | best at step "
             "| wall s | CPU s |"
@@ -115,7 +122,7 @@ def main():
         print("| --- | --- | --- | --- | --- | --- | --- |")
         runs = {}
         for seed in range(first, last + 1):
-            r = runs[seed] = one_seed(args.agent, env_id, seed)
+            r = runs[seed] = one_seed(args.agent, env_id, seed, args.head)
             print(
                 f"| {seed} | {r['rows'][-1, 1]:.3f} | {r['last']:.3f} | {r['best']:.3f} | "
                 f"{r['at']} | {r['wall']:.0f} | {r['cpu']:.1f} |",
@@ -125,14 +132,14 @@ def main():
         cpu = sum(r["cpu"] for r in runs.values())
         load = os.getloadavg()[0]
         made = (
-            f"# {args.agent} recipe on {env_id}, seeds {first}-{last}: made by "
+            f"# {name} recipe on {env_id}, seeds {first}-{last}: made by "
             f"benchmarks/references.py at commit {commit()} on "
             f"{datetime.date.today().isoformat()} in {wall:.0f} s ({cpu:.0f} CPU s; load "
             f"average {load:.1f} at the end)"
         )
         if args.store:
             FOLDER.mkdir(exist_ok=True)
-            write(path_of(env_id, args.agent), made, runs)
+            write(path_of(env_id, name), made, runs)
         print(made[2:])
         print(
             line("last evaluation (validation)", [r["rows"][-1, 1] for r in runs.values()], None)

@@ -38,14 +38,30 @@ ANCHORS = {
     ("dqn", "Acrobot-v1"): (-76.6, "RL-Zoo -76.6"),
     ("dqn", "MountainCar-v0"): (-100.8, "RL-Zoo -100.8"),
     ("dqn", "LunarLander-v3"): (154.4, "RL-Zoo 154.4 (v2)"),
+    ("dqn+qr", "CartPole-v1"): (500.0, "RL-Zoo QR-DQN 500"),
+    ("dqn+qr", "Acrobot-v1"): (-69.1, "RL-Zoo QR-DQN -69.1"),
+    ("dqn+c51", "CartPole-v1"): (498.5, "CleanRL C51 498.5 (500k)"),
+    ("dqn+c51", "Acrobot-v1"): (-88.8, "CleanRL C51 -88.8 (500k)"),
+    ("linear", "MountainCar-v0"): (-110.0, "solved -110"),
+    ("linear", "CartPole-v1"): (500.0, "maximum 500"),
 }
-ORDER = {"tabular": 0, "dqn": 1}
-refs = [reference(env, agent) for agent, env in sorted(available(), key=lambda a: ORDER[a[0]])]
+# the recipes, in the order of the lessons: tables, DQN and its heads, linear features
+RECIPES = {
+    "tabular": recipes.TABULAR,
+    "dqn": recipes.DQN,
+    "dqn+qr": recipes.QR_DQN,
+    "dqn+c51": recipes.C51,
+    "linear": {"MountainCar-v0": {}} | recipes.LINEAR,  # LinearConfig's own env, then these
+}
+ORDER = list(RECIPES)
+refs = [
+    reference(env, agent) for agent, env in sorted(available(), key=lambda a: ORDER.index(a[0]))
+]
 for ref in refs:
     print(f"{ref.agent} {ref.env}: {ref.made}")
 recipes_without = [
     f"{agent} {env}"
-    for agent, recipe in (("tabular", recipes.TABULAR), ("dqn", recipes.DQN))
+    for agent, recipe in RECIPES.items()
     for env in recipe
     if (agent, env) not in available()
 ]
@@ -55,8 +71,9 @@ print("recipes with no reference yet:", ", ".join(recipes_without) or "none")
 # ## The curves: the median seed and the middle half
 # Each panel is one recipe: every seed's evaluations (grey), their median at each env step
 # (blue) and the band between the 25th and 75th percentiles over seeds, with the anchor
-# dashed. A tabular evaluation is 10 greedy episodes and a DQN one 2, so a single seed's
-# curve is noisy (FrozenLake's success rate moves in steps of 0.1); the band is steadier.
+# dashed. A tabular evaluation is 10 greedy episodes, a linear one 5 and a DQN one 2, so a
+# single seed's curve is noisy (FrozenLake's success rate moves in steps of 0.1); the band
+# is steadier.
 
 # %%
 fig = draw_bands(refs, ANCHORS)

@@ -46,7 +46,7 @@ def test_a_healthy_tabular_run_gets_no_diagnosis(healthy_tabular, capsys):
     assert names(healthy_tabular) == []
     assert commands.main(["doctor", str(healthy_tabular)]) == 0
     out = capsys.readouterr().out
-    assert "no reference for qlearn/RobotArm-v0 with {" in out  # not the recipe's env
+    assert "no reference for the tabular recipe on qlearn/RobotArm-v0 with {" in out  # not its env
     assert "diagnoses only" in out
     assert "no failure this doctor knows of" in out
 

@@ -37,7 +37,7 @@ import numpy as np
 from qlearn.cli import run_folder
 from qlearn.cli.evaluations import read_evaluations
 from qlearn.cli.saved_run import EVAL_SEED_OFFSET, config_of, load_agent
-from qlearn.envs.references import reference
+from qlearn.envs.references import recipe_of, reference
 from qlearn.harness import checkpoint
 from qlearn.rollout import rollout
 from qlearn.schedules import parse
@@ -239,8 +239,18 @@ def forgetting(r):
 
 
 def reference_of(r):
-    """The recipe's reference for the run's env, if the run is on that env (no env_kwargs)."""
-    return None if r.config.env_kwargs else reference(r.config.env, r.agent)
+    """The recipe's reference for the run's env, if the run is on that env (no env_kwargs):
+    the reference of its head's recipe for a distributional DQN run (``dqn+qr``)."""
+    recipe = recipe_of(r.agent, r.config)
+    if r.config.env_kwargs or recipe is None:
+        return None
+    return reference(r.config.env, recipe)
+
+
+def head_flag(r):
+    """The flag that picks a distributional DQN run's head recipe, or ``""``."""
+    head = getattr(r.config, "distributional", "none")
+    return "" if head == "none" else f" --distributional {head}"
 
 
 def percentiles(r, ref):
@@ -261,7 +271,7 @@ def below_every_reference_seed(r):
         f"from env step {int(r.evaluations[first, 0])} on, every evaluation scored below all "
         f"{len(ref.seeds)} seeds of the recipe's reference",
         f"compare the run's settings with the recipe's (python -m qlearn train {r.agent} "
-        f"--env {r.config.env} starts from it); a bug or a setting, not bad luck",
+        f"--env {r.config.env}{head_flag(r)} starts from it); a bug or a setting, not bad luck",
     )
 
 
@@ -294,7 +304,9 @@ def report(folder):
     ref = reference_of(r)
     if ref is None:
         kwargs = f" with {r.config.env_kwargs}" if r.config.env_kwargs else ""
-        lines.append(f"no reference for {r.config.env}{kwargs}: diagnoses only")
+        recipe = recipe_of(r.agent, r.config)
+        what = "a Rainbow run" if recipe is None else f"the {recipe} recipe on {r.config.env}"
+        lines.append(f"no reference for {what}{kwargs}: diagnoses only")
     elif r.evaluations is None:
         lines.append(f"a reference for {r.config.env}, but the run has no evaluations.csv")
     else:
@@ -302,7 +314,7 @@ def report(folder):
             f"{int(step)}: {p:.0f}" for (step, *_), p in zip(r.evaluations, percentiles(r, ref))
         )
         lines.append(
-            f"against the reference ({len(ref.seeds)} seeds of the {r.agent} recipe; "
+            f"against the reference ({len(ref.seeds)} seeds of the {ref.agent} recipe; "
             f"{ref.made}), the percentile of its seeds beaten at each env step: {where}"
         )
     for f in findings:

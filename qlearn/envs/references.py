@@ -65,6 +65,20 @@ class Reference:
         return grid, median, q25, q75
 
 
+def recipe_of(agent, config):
+    """The name of the recipe a run of ``agent`` with ``config`` stands beside: the agent's,
+    or a DQN head's (``dqn+qr``, ``dqn+c51``), or ``None`` for Rainbow, which has no recipe.
+
+    >>> from qlearn.dqn import DQNConfig
+    >>> recipe_of("dqn", DQNConfig()), recipe_of("dqn", DQNConfig(distributional="qr"))
+    ('dqn', 'dqn+qr')
+    """
+    if getattr(config, "rainbow", False):
+        return None
+    head = getattr(config, "distributional", "none")
+    return agent if head == "none" else f"{agent}+{head}"
+
+
 def path_of(env_id, agent, folder=FOLDER):
     return Path(folder) / f"{agent}-{env_id.replace('/', '_')}.csv"
 

@@ -38,13 +38,13 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy loads BLAS
 
-import platform  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
-from multiprocessing import Pool  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
+from grid_runs import machine_line, run_logged  # noqa: E402  (this folder's)
 
 from qlearn.dqn import default_config, greedy_evaluate, train  # noqa: E402
 from qlearn.envs import make  # noqa: E402
@@ -214,6 +214,13 @@ def figure(rows, envs, variants, path):
     fig.savefig(path, dpi=110)
 
 
+def describe(r):
+    return (
+        f"{r['env']:>12} {r['variant']:>16} seed {r['seed']}: score {r['score']:7.1f}, "
+        f"largest |Q| {r['largest_q']:8.1f}, {r['cpu_seconds']:5.1f} CPU s"
+    )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
@@ -229,12 +236,7 @@ def main():
     args = parser.parse_args()
     log, seeds = RESULTS / "deadly_triad.jsonl", seed_list(args.seeds)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    print(
-        f"machine: {platform.machine()}, {os.cpu_count()} cores; numpy {np.__version__}; "
-        f"gymnasium {gym.__version__}; OPENBLAS_NUM_THREADS="
-        f"{os.environ.get('OPENBLAS_NUM_THREADS')}; jobs {args.jobs}",
-        flush=True,
-    )
+    print(machine_line(args.jobs), flush=True)
     if not args.report:
         done = {(r["env"], r["variant"], r["seed"]) for r in load(log, args.envs, VARIANTS, seeds)}
         tasks = [
@@ -244,19 +246,10 @@ def main():
             for v in args.variants
             if (e, v, s) not in done
         ]
-        pool = Pool(args.jobs) if args.jobs > 1 else None
-        results = pool.imap_unordered(one_run, tasks) if pool else map(one_run, tasks)
-        for r in results:
-            with log.open("a") as f:
-                f.write(json.dumps(r) + "\n")
-            print(
-                f"{r['env']:>12} {r['variant']:>16} seed {r['seed']}: score {r['score']:7.1f}, "
-                f"largest |Q| {r['largest_q']:8.1f}, {r['cpu_seconds']:5.1f} CPU s",
-                flush=True,
-            )
-        if pool:
-            pool.close()
+        run_logged(one_run, tasks, log, args.jobs, describe)
     rows = load(log, args.envs, args.variants, seeds)
+    if not rows:
+        sys.exit(f"no runs in {log} for these envs, variants and seeds: run without --report")
     for env_id in args.envs:
         print("\n" + table(rows, env_id, args.variants))
     figure(rows, args.envs, args.variants, RESULTS / "deadly_triad.png")

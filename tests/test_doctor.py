@@ -163,3 +163,33 @@ def test_a_dqn_cartpole_run_is_placed_against_the_stored_reference(tmp_path):
     assert [f.name for f in found] == ["below every reference seed"], found
     text = doctor.report(run)
     assert f"{len(ref.seeds)} seeds of the dqn recipe; dqn recipe on CartPole-v1" in text, text
+
+
+def test_a_distributional_run_is_held_against_its_heads_recipe_and_rainbow_against_none(
+    tmp_path, monkeypatch
+):
+    from qlearn.envs import references
+
+    (tmp_path / "refs").mkdir()
+    for recipe, score in (("dqn", 400.0), ("dqn+qr", 100.0)):  # the QR reference is lower
+        (tmp_path / "refs" / f"{recipe}-CartPole-v1.csv").write_text(
+            f"# {recipe} by hand\nseed,step,mean,std,episodes\n"
+            + "".join(f"{s},{t},{score + s},0,5\n" for s in range(3) for t in (100, 200, 300))
+        )
+    monkeypatch.setattr(
+        doctor, "reference", lambda env, agent: references.reference(env, agent, tmp_path / "refs")
+    )
+    qr = dqn_run(tmp_path / "qr", evaluations=(150.0, 150.0, 150.0), distributional="qr")
+    assert "3 seeds of the dqn+qr recipe; dqn+qr by hand" in doctor.report(qr)
+    assert names(qr) == []  # above every QR seed, though below every plain DQN seed
+    plain = dqn_run(tmp_path / "plain", evaluations=(150.0, 150.0, 150.0))
+    assert names(plain) == ["below every reference seed"]
+    rainbow = dqn_run(
+        tmp_path / "rainbow",
+        rainbow=True,
+        double=True,
+        noisy=True,
+        epsilon="0",
+        distributional="c51",
+    )
+    assert "no reference for a Rainbow run: diagnoses only" in doctor.report(rainbow)

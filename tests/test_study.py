@@ -40,8 +40,35 @@ def test_pruning_stops_trials_below_the_median(monkeypatch):
         watcher.after_step(run)
         if watcher.stop_run:
             break
-    assert reported == [(10, 1.0), (20, 2.0), (30, 3.0)]
+    assert reported == [(1, 1.0), (2, 2.0), (3, 3.0)]  # Optuna's step: the evaluation's number
     assert watcher.pruned_at == 30 and run.env_steps == 30
+    assert watcher.scores == [(10, 1.0), (20, 2.0), (30, 3.0)]
+
+
+def test_a_trial_below_every_other_is_pruned_at_its_third_evaluation_not_before(tmp_path):
+    # Optuna's MedianPruner is the reference: n_warmup_steps=3 allows pruning from the
+    # third intermediate value on, so the step reported must count evaluations (reported
+    # in env steps, 10,000 is past any warmup of 3 and a slow starter died at its first).
+    study = studies.load(
+        studies.open_storage(f"sqlite:///{tmp_path / 's.db'}"), "s", seed=0, n_startup_trials=1
+    )
+
+    class FakeRun:
+        env_steps, returns = 0, []
+
+    def watched(trial, score):
+        watcher = studies.Pruning(trial, lambda run: score, 10_000, "env_steps", 100_000)
+        run = FakeRun()
+        while not watcher.stop_run and run.env_steps < 100_000:
+            run.env_steps += 1
+            watcher.after_step(run)
+        return watcher
+
+    good = study.ask()
+    assert len(watched(good, -100.0).scores) == 9  # the first trial: never pruned
+    study.tell(good, -100.0)
+    low = watched(study.ask(), -500.0)
+    assert low.pruned_at == 30_000 and len(low.scores) == 3
 
 
 def dead_pid():

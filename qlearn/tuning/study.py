@@ -43,7 +43,8 @@ def open_storage(url):
 def load(storage, name, seed, worker=0, n_startup_trials=5, n_warmup_steps=3, prune=True):
     """The study ``name`` (made if new), with a TPE sampler seeded ``seed + worker`` (two
     workers must not draw the same random first trials) and a median pruner that waits for
-    ``n_startup_trials`` finished trials and ``n_warmup_steps`` evaluations of a trial."""
+    ``n_startup_trials`` finished trials, and prunes a trial at its ``n_warmup_steps``-th
+    evaluation at the earliest (a third of the way: early scores say little)."""
     optuna = need_optuna()
     sampler = optuna.samplers.TPESampler(seed=seed + worker, n_startup_trials=n_startup_trials)
     pruner = (
@@ -156,8 +157,9 @@ def _alive(pid):
 class Pruning:
     """A :class:`qlearn.harness.run.Run` watcher: every ``every`` ticks of ``clock``
     (``"env_steps"`` or ``"episodes"``) before ``budget``, ``evaluate(run)`` gives a greedy
-    score that goes to Optuna's ``trial``; when the pruner says so, ``stop_run`` stops the
-    run (saved, as a stop would save it) and ``pruned_at`` says where."""
+    score that goes to Optuna's ``trial`` as the k-th intermediate value; when the pruner
+    says so, ``stop_run`` stops the run (saved, as a stop would save it) and ``pruned_at``
+    says at which tick of ``clock``."""
 
     def __init__(self, trial, evaluate, every, clock, budget):
         self.trial, self.evaluate, self.every = trial, evaluate, every
@@ -169,7 +171,9 @@ class Pruning:
             return
         score = float(self.evaluate(run))
         self.scores.append((t, score))
-        self.trial.report(score, t)
+        # Optuna's step is the evaluation's number (1, 2, ...), not the env step: the
+        # pruner's n_warmup_steps counts in it, and every trial of a study has the same ones
+        self.trial.report(score, len(self.scores))
         if self.trial.should_prune():
             self.stop_run, self.pruned_at = True, t
 

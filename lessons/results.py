@@ -73,7 +73,9 @@ print("recipes with no reference yet:", ", ".join(recipes_without) or "none")
 # (blue) and the band between the 25th and 75th percentiles over seeds, with the anchor
 # dashed. A tabular evaluation is 10 greedy episodes, a linear one 5 and a DQN one 2, so a
 # single seed's curve is noisy (FrozenLake's success rate moves in steps of 0.1); the band
-# is steadier.
+# is steadier. Tables and linear learners train for a number of episodes, so their seeds
+# end at different env steps (a CartPole seed that balances longer takes more): the band
+# spans the steps that every seed reached.
 
 # %%
 fig = draw_bands(refs, ANCHORS)

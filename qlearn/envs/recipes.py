@@ -231,7 +231,9 @@ def presets(env_id, values):
 # recipe). Rewards are +1, so q = 0 would be pessimistic and the first action tried would
 # win forever: q_init = 100 (= 1 / (1 - gamma)) is optimistic and explores at epsilon 0.
 # Seeds 0 and 1 evaluated 500 greedy (20 episodes from seed 10000 + seed) after 300
-# episodes; with q_init 0 seed 1 stayed at ~10 steps.
+# episodes; with q_init 0 seed 1 stayed at ~10 steps. On unseen seeds 100-109 its last
+# weights fall to an IQM of 376 (5 of 10 at 475) and its best evaluation's (best.npz) hold
+# 477 (7 of 10): it learns, then forgets; keep the best weights (benchmarks/README.md).
 LINEAR = {
     "CartPole-v1": dict(
         env="CartPole-v1",

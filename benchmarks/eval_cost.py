@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from qlearn.cli.agents import agent_kind
-from qlearn.cli.evaluations import EPISODES, Evaluator
+from qlearn.cli.evaluations import CONFIRM, EPISODES, Evaluator
 from qlearn.harness.run import Run
 
 RUNS = [  # (agent, env id): the default DQN run, and tabular recipes
@@ -56,7 +56,7 @@ def timed(agent, config, evaluated):
         weights = np.concatenate([p.ravel() for p in result.agent.online.params])
     else:
         weights = result.q.ravel()
-    return wall, weights
+    return wall, weights, evaluator.rows[:, 3].sum() if evaluated else 0
 
 
 def main():
@@ -81,11 +81,15 @@ def main():
             for evaluated in (r % 2 == 0, r % 2 == 1):  # interleaved, alternating first
                 walls[evaluated].append(timed(agent, config, evaluated))
             same &= np.array_equal(walls[True][-1][1], walls[False][-1][1])
-        with_, without = (np.median([w for w, _ in walls[k]]) for k in (True, False))
+        with_, without = (np.median([w for w, _, _ in walls[k]]) for k in (True, False))
         budget = getattr(config, agent_kind(agent).budget)
         n = budget // config.eval_every
+        more = CONFIRM.get(agent, 0)  # a candidate's second look: how many episodes in all
+        episodes = int(walls[True][-1][2])
         print(
-            f"| {agent} {env_id} | {n} x {EPISODES[agent]} episodes | {with_:.2f} | "
+            f"| {agent} {env_id} | {n} x {EPISODES[agent]} episodes"
+            + (f" (up to {more} if it may be best: {episodes} in all)" if more else "")
+            + f" | {with_:.2f} | "
             f"{without:.2f} | {with_ / without - 1:+.1%} | {same} |"
         )
     return 0

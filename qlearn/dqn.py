@@ -128,7 +128,7 @@ class DQNConfig:
     per_eps: float = doc(1e-6, "prioritized replay: eps in p = |delta| + eps", **POSITIVE)
     terminal_penalty: float = doc(0.0, "added to the reward of terminated steps only")
     eval_episodes: int = doc(100, "greedy evaluation episodes at the end", low=1)
-    eval_every: int = doc(6_250, "env steps between greedy evaluations during training", low=1)
+    eval_every: int = doc(12_500, "env steps between greedy evaluations during training", low=1)
 
     def __post_init__(self):
         check_fields(self, horizon=self.steps if isinstance(self.steps, int) else 1)

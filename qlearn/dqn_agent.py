@@ -70,6 +70,14 @@ class DQNAgent:
         with mean_weights(self.online):
             return int(self._q(self.online.predict(obs)).argmax())
 
+    def greedy_actions(self, obs_batch):
+        """:meth:`greedy_action` of each row of ``obs_batch`` ``(B, obs_dim)``, in one
+        forward pass: ``(B,)`` actions (evaluation episodes run side by side)."""
+        if not self.noisy:
+            return self.q_values(obs_batch).argmax(axis=1)
+        with mean_weights(self.online):
+            return self.q_values(obs_batch).argmax(axis=1)
+
     def targets(self, batch):
         """The TD targets ``y`` (B,) the update regresses Q(s, a) on, from the target net
         (for any number of rows: :func:`burst` asks for several batches' at once)."""

@@ -42,6 +42,32 @@ def evaluate(policy, env, episodes, seed):
     )
 
 
+def evaluate_side_by_side(act, envs, seeds):
+    """Undiscounted return of one episode on each of ``envs``, env ``i`` reset with
+    ``seeds[i]``, the episodes run in lockstep: at every step one call ``act(obs)`` of
+    ``(B, obs_dim) -> (B,)`` actions for the ``B`` episodes still running (one batched
+    forward pass of a network instead of ``B``). Each episode is what :func:`rollout` of
+    ``lambda o: act(o[None])[0]`` plays from ``reset(seed=seeds[i])``; an env whose episode
+    has ended is stepped no more (nothing like a vector env's autoreset starts another)."""
+    if len(envs) != len(seeds) or not envs:
+        raise ValueError(f"{len(envs)} envs and {len(seeds)} seeds: one seed per env, >= 1")
+    for seed in seeds:
+        check_seed("seed", seed)
+    obs = [env.reset(seed=int(seed))[0] for env, seed in zip(envs, seeds)]
+    returns = np.zeros(len(envs))
+    running = list(range(len(envs)))
+    while running:
+        actions = act(np.stack([obs[i] for i in running]))
+        still = []
+        for i, action in zip(running, actions):
+            obs[i], reward, terminated, truncated, _ = envs[i].step(int(action))
+            returns[i] += float(reward)
+            if not (terminated or truncated):
+                still.append(i)
+        running = still
+    return returns
+
+
 # Looking inside a trained agent: how its value estimates compare with what its greedy policy
 # earns (lesson 11, benchmarks/dqn_variants.py): a positive gap between predicted Q and the
 # realised return is overestimation (van Hasselt et al. 2016).

@@ -12,9 +12,16 @@ import pytest
 import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
 from qlearn import dqn, tabular
 from qlearn.cli import commands, evaluations, experiment, saved_run
-from qlearn.cli.evaluations import VALIDATION_SEED_OFFSET, Evaluator, read_evaluations
+from qlearn.cli.evaluations import (
+    EPISODES,
+    VALIDATION_SEED_OFFSET,
+    Evaluator,
+    read_evaluations,
+)
+from qlearn.dqn_agent import DQNAgent
 from qlearn.harness import checkpoint
-from qlearn.harness.run import Run
+from qlearn.harness.run import Run, arrays_of, load_arrays
+from qlearn.rollout import rollout
 
 ARM = {"width": 4, "height": 3, "start": [0, 0], "target": [3, 2]}
 TABULAR = dict(env="qlearn/RobotArm-v0", env_kwargs=ARM, episodes=60, eval_every=10, epsilon="0.3")
@@ -72,6 +79,34 @@ def test_each_evaluation_is_the_greedy_return_of_the_table_trained_that_far():
         assert (mean, std) == pytest.approx((returns.mean(), returns.std())), (k, mean, returns)
 
 
+class Kept:
+    """Another watcher: the agent's arrays at every ``every`` env steps."""
+
+    def __init__(self, every):
+        self.every, self.arrays = every, []
+
+    def after_step(self, run):
+        if run.env_steps % self.every == 0:
+            self.arrays.append(arrays_of({"agent": run.agent}))
+
+
+def test_each_dqn_evaluation_is_the_greedy_episodes_of_the_net_trained_that_far():
+    config = dqn.DQNConfig(steps=2000, eval_every=500, eval_episodes=1)  # the recipe, short
+    ev, kept = Evaluator("dqn", config), Kept(config.eval_every)
+    dqn.train(gym.make("CartPole-v1"), config, run=Run(watchers={"evaluation": ev, "kept": kept}))
+    agent = DQNAgent(4, 2, config, np.random.default_rng(0))
+    seeds = config.seed + VALIDATION_SEED_OFFSET + np.arange(EPISODES["dqn"])
+    assert len(ev.rows) == len(kept.arrays) == 4
+    for row, arrays in zip(ev.rows, kept.arrays):
+        load_arrays({"agent": agent}, arrays)
+        # one episode after another, one observation at a time: episode i from seed + 20000 + i
+        returns = np.array(
+            [rollout(agent.greedy_action, gym.make("CartPole-v1"), seed=int(s))[0] for s in seeds]
+        )
+        np.testing.assert_array_equal(row[1:], [returns.mean(), returns.std(), len(seeds)])
+    assert ev.rows[-1, 1] > 50 > ev.rows[0, 1] and ev.rows[-1, 2] > 0  # it learns; lengths vary
+
+
 def test_a_run_with_evaluation_learns_exactly_what_it_learns_without():
     config = tabular.TabularConfig(**TABULAR)
     plain = tabular.train(arm(), config)
@@ -112,6 +147,22 @@ def test_a_cut_run_resumes_with_its_evaluations_and_best_weights_exactly():
     tabular.train(arm(), config, run=Run(resume=cut.snapshot, watchers={"evaluation": again}))
     np.testing.assert_array_equal(again.rows, uncut.rows)
     np.testing.assert_array_equal(again.best["q"], uncut.best["q"])
+
+
+def test_a_cut_dqn_run_resumes_with_its_evaluations_and_best_weights_exactly():
+    config, cartpole = dqn.DQNConfig(**DQN), lambda: gym.make("CartPole-v1")
+    uncut = Evaluator("dqn", config)
+    dqn.train(cartpole(), config, run=Run(watchers={"evaluation": uncut}))
+    first = Evaluator("dqn", config)
+    cut = dqn.train(  # after 2 of the 4 evaluations
+        cartpole(), config, run=Run(stop=stop_after(400), watchers={"evaluation": first})
+    )
+    assert 0 < len(first.rows) < len(uncut.rows)
+    again = Evaluator("dqn", config)
+    dqn.train(cartpole(), config, run=Run(resume=cut.snapshot, watchers={"evaluation": again}))
+    np.testing.assert_array_equal(again.rows, uncut.rows)
+    for name, array in uncut.best.items():
+        np.testing.assert_array_equal(again.best[name], array, err_msg=name)
 
 
 def test_the_run_folder_holds_evaluations_csv_and_best_npz_that_evaluate_best_loads(

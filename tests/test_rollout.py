@@ -1,13 +1,21 @@
 """qlearn/rollout.py: one episode's undiscounted return and length, worked by hand on small
 RobotArm grids; evaluate runs the policy it is given, seeds the first reset and continues
-the stream, as a plain loop of the same policy does."""
+the stream, as a plain loop of the same policy does; evaluate_side_by_side plays, in
+lockstep, the episodes a plain loop plays one after the other, and not a step more."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from qlearn.dynamic_programming import value_iteration
 from qlearn.envs import RobotArmEnv
-from qlearn.rollout import evaluate, greedy_episode, q_estimate_vs_return, rollout
+from qlearn.rollout import (
+    evaluate,
+    evaluate_side_by_side,
+    greedy_episode,
+    q_estimate_vs_return,
+    rollout,
+)
 from qlearn.tabular import greedy_policy
 
 
@@ -146,3 +154,44 @@ def test_a_greedy_path_counts_its_steps_to_the_goal_and_none_when_cut_or_looping
     cut = gymnasium.make("FrozenLake-v1", is_slippery=False, max_episode_steps=4)
     assert greedy_path_length(cut, q, 100) is None  # truncated by the time limit, not ended
     assert greedy_path_length(env, np.zeros_like(q), 100) is None  # "left" into the wall
+
+
+class CountedSteps(gym.Wrapper):
+    """Counts the steps taken on the env it wraps."""
+
+    steps = 0
+
+    def step(self, action):
+        self.steps += 1
+        return self.env.step(action)
+
+
+def lean_towards_the_pole(obs):
+    """A batch of CartPole observations: push the way the pole leans (it falls within
+    30 to 50 steps, its angular velocity left out)."""
+    return (obs[:, 2] > 0).astype(int)
+
+
+def test_side_by_side_episodes_are_those_a_plain_loop_plays_one_seed_after_another():
+    seeds = [3, 40, 500, 6, 77, 8]
+    envs = [CountedSteps(gym.make("CartPole-v1")) for _ in seeds]
+    returns = evaluate_side_by_side(lean_towards_the_pole, envs, seeds)
+    plain = []
+    for seed in seeds:  # a plain loop, one episode at a time, one observation at a time
+        env = gym.make("CartPole-v1")
+        obs, _ = env.reset(seed=seed)
+        g, done = 0.0, False
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(int(lean_towards_the_pole(obs[None])[0]))
+            g, done = g + r, terminated or truncated
+        plain.append(g)
+    np.testing.assert_array_equal(returns, plain)
+    assert len(set(plain)) > 3  # episodes of different lengths: some end while others run
+    # CartPole pays 1 a step: every env was stepped exactly its episode's length, so none
+    # was stepped after its end (a vector env's autoreset would have started another)
+    assert [e.steps for e in envs] == [int(g) for g in plain]
+
+
+def test_side_by_side_needs_one_seed_per_env():
+    with pytest.raises(ValueError, match="2 envs and 1 seeds"):
+        evaluate_side_by_side(lean_towards_the_pole, [gym.make("CartPole-v1")] * 2, [0])

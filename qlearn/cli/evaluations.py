@@ -30,13 +30,13 @@ from gymnasium.wrappers import TimeLimit
 from qlearn.cli.agents import NO_LIMIT_STEPS, agent_kind
 from qlearn.harness import checkpoint
 from qlearn.harness.run import arrays_of
-from qlearn.rollout import evaluate
+from qlearn.rollout import evaluate, evaluate_side_by_side
 from qlearn.tabular import greedy_policy
 
 VALIDATION_SEED_OFFSET = 20_000  # evaluations during training: not the final's 10000
 # greedy episodes per evaluation (SB3's default is 5; 2, at 8 evaluations, keep CartPole's
 # default DQN run's cost under 10%: benchmarks/README.md, "Evaluation during training")
-EPISODES = {"dqn": 2, "tabular": 10}
+EPISODES = {"dqn": 10, "tabular": 10}
 COLUMNS = ("step", "mean", "std", "episodes")
 # an env with no time limit of its own (CliffWalking) is cut at this many steps here, not
 # at NO_LIMIT_STEPS: an early greedy policy that walks into a wall would cost 10,000 steps
@@ -53,12 +53,18 @@ class Evaluator:
         self.agent, self.config = agent, config
         self.every, self.episodes = config.eval_every, EPISODES[agent]
         self.clock = agent_kind(agent).budget  # "steps" or "episodes"
-        self.env = agent_kind(agent).make_env(config)  # never the training env
-        if getattr(self.env, "_max_episode_steps", None) == NO_LIMIT_STEPS:
-            self.env = TimeLimit(self.env.env, EVAL_STEP_LIMIT)
+        # never the training env; DQN: one for each episode, the episodes run side by side
+        self.envs = [self.make_env() for _ in range(self.episodes if agent == "dqn" else 1)]
+        self.env = self.envs[0]
         self.seed = config.seed + VALIDATION_SEED_OFFSET
         self.rows = np.zeros((0, 4))
         self.best = {}
+
+    def make_env(self):
+        env = agent_kind(self.agent).make_env(self.config)
+        if getattr(env, "_max_episode_steps", None) == NO_LIMIT_STEPS:
+            env = TimeLimit(env.env, EVAL_STEP_LIMIT)
+        return env
 
     # -- the watcher hooks -----------------------------------------------------------------
     def after_step(self, run):
@@ -82,17 +88,21 @@ class Evaluator:
     # -- one evaluation ----------------------------------------------------------------------
     def evaluate_now(self, run):
         """Run the greedy episodes now; keep the weights if their mean is the best yet."""
-        returns = evaluate(self.policy(run), self.env, self.episodes, seed=self.seed)
+        returns = self.returns(run)
         row = [run.env_steps, returns.mean(), returns.std(), self.episodes]
         if not len(self.rows) or returns.mean() >= self.rows[:, 1].max():
             self.best = self.weights(run)
         self.rows = np.vstack([self.rows, row])
 
-    def policy(self, run):
-        """The greedy policy of the agent as it is now."""
+    def returns(self, run):
+        """The validation episodes' returns. DQN: episode ``i`` from ``reset(seed=self.seed
+        + i)``, all side by side (one forward pass a step for all that still run); tables:
+        one env, the first reset seeded, the rest continuing its stream. Greedy acting
+        draws no random number (a noisy net acts on its mean weights)."""
         if self.agent == "dqn":
-            return run.agent.greedy_action  # no random draw; a noisy net's mean weights
-        return greedy_policy(self.table(run))
+            seeds = range(self.seed, self.seed + self.episodes)
+            return evaluate_side_by_side(run.agent.greedy_actions, self.envs, seeds)
+        return evaluate(greedy_policy(self.table(run)), self.env, self.episodes, seed=self.seed)
 
     def table(self, run):
         """The table a tabular agent acts on: Double Q-learning's is the mean of its two."""

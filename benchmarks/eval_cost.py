@@ -1,7 +1,8 @@
 """What evaluation during training costs (qlearn/cli/evaluations.py, issue 28: at most 10%
 of a default run): each run trained with the recipe's evaluator watching and without,
 interleaved, the same seeds; the medians of the CPU times (one BLAS thread) and their
-ratio. Also checks that both trained the same weights.
+ratio, and (**inside**) the median of the CPU time spent inside the evaluations as a share
+of the rest of the same run. Also checks that both trained the same weights.
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/eval_cost.py            # ~4 min
     OPENBLAS_NUM_THREADS=1 python benchmarks/eval_cost.py --repeats 1 --only tabular
@@ -16,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from qlearn.cli.agents import agent_kind
-from qlearn.cli.evaluations import CONFIRM, EPISODES, Evaluator
+from qlearn.cli.evaluations import EPISODES, Evaluator
 from qlearn.harness.run import Run
 
 RUNS = [  # (agent, env id): the default DQN run, and tabular recipes
@@ -56,7 +57,7 @@ def timed(agent, config, evaluated):
         weights = np.concatenate([p.ravel() for p in result.agent.online.params])
     else:
         weights = result.q.ravel()
-    return wall, weights, evaluator.rows[:, 3].sum() if evaluated else 0
+    return wall, weights, evaluator.spent / (wall - evaluator.spent) if evaluated else 0.0
 
 
 def main():
@@ -69,8 +70,8 @@ def main():
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
         f"numpy {np.__version__}, gymnasium {gym.__version__}"
     )
-    print("| run | evaluations | with (CPU s) | without (CPU s) | cost | same weights |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| run | evaluations | with (CPU s) | without (CPU s) | cost | inside | same weights |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for agent, env_id in RUNS:
         if (args.only and agent != args.only) or (args.env and env_id != args.env):
             continue
@@ -82,15 +83,12 @@ def main():
                 walls[evaluated].append(timed(agent, config, evaluated))
             same &= np.array_equal(walls[True][-1][1], walls[False][-1][1])
         with_, without = (np.median([w for w, _, _ in walls[k]]) for k in (True, False))
+        inside = np.median([share for _, _, share in walls[True]])
         budget = getattr(config, agent_kind(agent).budget)
         n = budget // config.eval_every
-        more = CONFIRM.get(agent, 0)  # a candidate's second look: how many episodes in all
-        episodes = int(walls[True][-1][2])
         print(
-            f"| {agent} {env_id} | {n} x {EPISODES[agent]} episodes"
-            + (f" (up to {more} if it may be best: {episodes} in all)" if more else "")
-            + f" | {with_:.2f} | "
-            f"{without:.2f} | {with_ / without - 1:+.1%} | {same} |"
+            f"| {agent} {env_id} | {n} x {EPISODES[agent]} episodes | {with_:.2f} | "
+            f"{without:.2f} | {with_ / without - 1:+.1%} | {inside:+.1%} | {same} |"
         )
     return 0
 

@@ -1,24 +1,39 @@
 """Evaluation during training: greedy episodes every so often on held-out seeds, and the
 best evaluation's weights kept beside the last (as Stable-Baselines3's ``EvalCallback``).
 
-    python -m qlearn train dqn --env CartPole-v1 --eval-every 6250   # env steps for dqn
+    python -m qlearn train dqn --env CartPole-v1 --eval-every 12500  # env steps for dqn
     python -m qlearn train tabular --env Taxi-v4 --eval-every 200    # episodes for tables
     python -m qlearn evaluate runs/dqn-CartPole-v1-seed0 --best      # the best weights
 
 The training curve is of exploring episodes; what the agent can do is its greedy return.
 Every ``config.eval_every`` env steps (DQN) or episodes (tabular) the :class:`Evaluator`
-runs ``EPISODES[agent]`` greedy episodes of the agent as it is, on an env of its own whose
-first reset is seeded ``config.seed + VALIDATION_SEED_OFFSET``: seeds that neither
-training (``seed``) nor the final evaluation (``seed + 10000``) uses, the same episodes at
-every evaluation, so that two evaluations differ only by the agent. Greedy acting draws no
-random number of the agent's, and the env is not the training env, so a run with
-evaluation learns exactly what it would without (tests/test_evaluations.py).
+runs ``EPISODES[agent]`` greedy episodes of the agent as it is, on envs of its own, from
+seeds that neither training (``seed``) nor the final evaluation (``seed + 10000``) uses:
+the same episodes at every evaluation, so that two evaluations differ only by the agent.
+DQN's episode ``i`` starts from ``reset(seed=config.seed + VALIDATION_SEED_OFFSET + i)``,
+on an env of its own, and all run side by side, one batched forward pass a step
+(:func:`qlearn.rollout.evaluate_side_by_side`); a table's episodes are one env's, the
+first reset seeded ``config.seed + VALIDATION_SEED_OFFSET``, the rest continuing its
+stream. Greedy acting draws no random number of the agent's, and the envs are not the
+training env, so a run with evaluation learns exactly what it would without
+(tests/test_evaluations.py).
+
+How many episodes, and how often: the best weights are chosen among the evaluations, and
+the more evaluations there are, the more chances a lucky few episodes have to choose
+weights that do worse than the last (the winner's curse). On the default DQN CartPole run,
+2 episodes every 6,250 steps chose, on seed 104, weights that score 429 where the last
+score 480. With 10 episodes at each of 4 evaluations (every 12,500 steps), the expected
+number of seeds of 20 on which the choice misses 475 while the last weights pass is 0.07,
+against 0.23 to 0.43 with 2 episodes at each of 4 to 10 evaluations (benchmarks/
+eval_oracle.py, seeds 200-219); it costs 5% of the run (benchmarks/eval_cost.py;
+benchmarks/README.md, "Evaluation during training").
 
 It is a :class:`qlearn.harness.run.Run` watcher: its rows and the best weights are part of
-every snapshot, so a stopped run resumes with its evaluations, exactly. The run folder
-gets ``evaluations.csv`` (``step, mean, std, episodes``: ``step`` counts env steps for
-every agent) and ``best.npz``, a checkpoint of the weights of the highest mean (the latest
-of equal ones), which ``evaluate --best`` and ``play --best`` load.
+every snapshot, so a stopped run resumes with its evaluations, exactly (each evaluation
+resets its envs from their seeds: nothing else to keep). The run folder gets
+``evaluations.csv`` (``step, mean, std, episodes``: ``step`` counts env steps for every
+agent) and ``best.npz``, a checkpoint of the weights of the highest mean (the latest of
+equal ones), which ``evaluate --best`` and ``play --best`` load.
 """
 
 import csv
@@ -34,8 +49,10 @@ from qlearn.rollout import evaluate, evaluate_side_by_side
 from qlearn.tabular import greedy_policy
 
 VALIDATION_SEED_OFFSET = 20_000  # evaluations during training: not the final's 10000
-# greedy episodes per evaluation (SB3's default is 5; 2, at 8 evaluations, keep CartPole's
-# default DQN run's cost under 10%: benchmarks/README.md, "Evaluation during training")
+# greedy episodes per evaluation (SB3's default is 5). DQN: 10, side by side, at the 4
+# evaluations of CartPole's default run (eval_every 12,500 of 50,000 steps) cost it 5.0% of
+# its CPU time (2 at 8, one after another: 2.4%); 20 of 5 one after another cost 23%
+# (benchmarks/eval_cost.py; benchmarks/README.md, "Evaluation during training")
 EPISODES = {"dqn": 10, "tabular": 10}
 COLUMNS = ("step", "mean", "std", "episodes")
 # an env with no time limit of its own (CliffWalking) is cut at this many steps here, not

@@ -75,9 +75,9 @@ TABULAR = {
 # hyperparams/dqn.yml); the score is the greedy mean return over 100 episodes from reset
 # seed 10000 + seed, median and worst of seeds 0-4 (benchmarks/dqn_suite.py). What else was
 # tried, and why these won: benchmarks/README.md, "The recipes: how each was chosen".
-# eval_every: about 10 greedy evaluations of 2 episodes during a run (the defaults: 8, every
-# 6,250 of 50,000 steps); 20 of 5 cost CartPole's default run 23% of its CPU time and 10 of
-# 3 cost it 13.5% (benchmarks/eval_cost.py).
+# eval_every: about 4 to 10 greedy evaluations of 10 episodes during a run (the defaults: 4,
+# every 12,500 of 50,000 steps: 5% of CartPole's default run, benchmarks/eval_cost.py; fewer,
+# longer evaluations choose the best weights better, benchmarks/eval_oracle.py).
 DQN = {
     "CartPole-v1": {},
     # RL-Zoo's settings on a 128-128 network (not 256-256), one-step targets. Median

@@ -1,7 +1,8 @@
 """What evaluation during training costs (qlearn/cli/evaluations.py, issue 28: at most 10%
 of a default run): each run trained with the recipe's evaluator watching and without,
 interleaved, the same seeds; the medians of the CPU times (one BLAS thread) and their
-ratio. Also checks that both trained the same weights.
+ratio, and (**inside**) the median of the CPU time spent inside the evaluations as a share
+of the rest of the same run. Also checks that both trained the same weights.
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/eval_cost.py            # ~4 min
     OPENBLAS_NUM_THREADS=1 python benchmarks/eval_cost.py --repeats 1 --only tabular
@@ -60,7 +61,7 @@ def timed(agent, config, evaluated):
         weights = result.w.ravel()
     else:
         weights = result.q.ravel()
-    return wall, weights
+    return wall, weights, evaluator.spent / (wall - evaluator.spent) if evaluated else 0.0
 
 
 def main():
@@ -73,8 +74,8 @@ def main():
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
         f"numpy {np.__version__}, gymnasium {gym.__version__}"
     )
-    print("| run | evaluations | with (CPU s) | without (CPU s) | cost | same weights |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| run | evaluations | with (CPU s) | without (CPU s) | cost | inside | same weights |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for agent, env_id in RUNS:
         if (args.only and agent != args.only) or (args.env and env_id != args.env):
             continue
@@ -85,12 +86,13 @@ def main():
             for evaluated in (r % 2 == 0, r % 2 == 1):  # interleaved, alternating first
                 walls[evaluated].append(timed(agent, config, evaluated))
             same &= np.array_equal(walls[True][-1][1], walls[False][-1][1])
-        with_, without = (np.median([w for w, _ in walls[k]]) for k in (True, False))
+        with_, without = (np.median([w for w, _, _ in walls[k]]) for k in (True, False))
+        inside = np.median([share for _, _, share in walls[True]])
         budget = getattr(config, agent_kind(agent).budget)
         n = budget // config.eval_every
         print(
             f"| {agent} {env_id} | {n} x {EPISODES[agent]} episodes | {with_:.2f} | "
-            f"{without:.2f} | {with_ / without - 1:+.1%} | {same} |"
+            f"{without:.2f} | {with_ / without - 1:+.1%} | {inside:+.1%} | {same} |"
         )
     return 0
 

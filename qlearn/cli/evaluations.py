@@ -1,24 +1,39 @@
 """Evaluation during training: greedy episodes every so often on held-out seeds, and the
 best evaluation's weights kept beside the last (as Stable-Baselines3's ``EvalCallback``).
 
-    python -m qlearn train dqn --env CartPole-v1 --eval-every 6250   # env steps for dqn
+    python -m qlearn train dqn --env CartPole-v1 --eval-every 12500  # env steps for dqn
     python -m qlearn train tabular --env Taxi-v4 --eval-every 200    # episodes for tables
     python -m qlearn evaluate runs/dqn-CartPole-v1-seed0 --best      # the best weights
 
 The training curve is of exploring episodes; what the agent can do is its greedy return.
 Every ``config.eval_every`` env steps (DQN) or episodes (tabular, linear) the :class:`Evaluator`
-runs ``EPISODES[agent]`` greedy episodes of the agent as it is, on an env of its own whose
-first reset is seeded ``config.seed + VALIDATION_SEED_OFFSET``: seeds that neither
-training (``seed``) nor the final evaluation (``seed + 10000``) uses, the same episodes at
-every evaluation, so that two evaluations differ only by the agent. Greedy acting draws no
-random number of the agent's, and the env is not the training env, so a run with
-evaluation learns exactly what it would without (tests/test_evaluations.py).
+runs ``EPISODES[agent]`` greedy episodes of the agent as it is, on envs of its own, from
+seeds that neither training (``seed``) nor the final evaluation (``seed + 10000``) uses:
+the same episodes at every evaluation, so that two evaluations differ only by the agent.
+DQN's episode ``i`` starts from ``reset(seed=config.seed + VALIDATION_SEED_OFFSET + i)``,
+on an env of its own, and all run side by side, one batched forward pass a step
+(:func:`qlearn.rollout.evaluate_side_by_side`); a table's or a linear learner's episodes
+are one env's, the first reset seeded ``config.seed + VALIDATION_SEED_OFFSET``, the rest
+continuing its stream. Greedy acting draws no random number of the agent's, and the envs
+are not the training env, so a run with evaluation learns exactly what it would without
+(tests/test_evaluations.py).
+
+How many episodes, and how often: the best weights are chosen among the evaluations, and
+the more evaluations there are, the more chances a lucky few episodes have to choose
+weights that do worse than the last (the winner's curse). On the default DQN CartPole run,
+2 episodes every 6,250 steps chose, on seed 104, weights that score 429 where the last
+score 480. With 10 episodes at each of 4 evaluations (every 12,500 steps), the expected
+number of seeds of 20 on which the choice misses 475 while the last weights pass is 0.07,
+against 0.23 to 0.43 with 2 episodes at each of 4 to 10 evaluations (benchmarks/
+eval_oracle.py, seeds 200-219); it costs 5% of the run (benchmarks/eval_cost.py;
+benchmarks/README.md, "Evaluation during training").
 
 It is a :class:`qlearn.harness.run.Run` watcher: its rows and the best weights are part of
-every snapshot, so a stopped run resumes with its evaluations, exactly. The run folder
-gets ``evaluations.csv`` (``step, mean, std, episodes``: ``step`` counts env steps for
-every agent) and ``best.npz``, a checkpoint of the weights of the highest mean (the latest
-of equal ones), which ``evaluate --best`` and ``play --best`` load.
+every snapshot, so a stopped run resumes with its evaluations, exactly (each evaluation
+resets its envs from their seeds: nothing else to keep). The run folder gets
+``evaluations.csv`` (``step, mean, std, episodes``: ``step`` counts env steps for every
+agent) and ``best.npz``, a checkpoint of the weights of the highest mean (the latest of
+equal ones), which ``evaluate --best`` and ``play --best`` load.
 """
 
 import csv
@@ -31,13 +46,16 @@ from qlearn import linear
 from qlearn.cli.agents import NO_LIMIT_STEPS, agent_kind
 from qlearn.harness import checkpoint
 from qlearn.harness.run import arrays_of
-from qlearn.rollout import evaluate
+from qlearn.rollout import evaluate, evaluate_side_by_side
 from qlearn.tabular import greedy_policy
 
 VALIDATION_SEED_OFFSET = 20_000  # evaluations during training: not the final's 10000
-# greedy episodes per evaluation (SB3's default is 5; 2, at 8 evaluations, keep CartPole's
-# default DQN run's cost under 10%: benchmarks/README.md, "Evaluation during training")
-EPISODES = {"dqn": 2, "tabular": 10, "linear": 5}
+# greedy episodes per evaluation (SB3's default is 5). DQN: 10, side by side, at the 4
+# evaluations of CartPole's default run (eval_every 12,500 of 50,000 steps) cost it 5.0% of
+# its CPU time (2 at 8, one after another: 2.4%); 20 of 5 one after another cost 23%
+# (benchmarks/eval_cost.py; benchmarks/README.md, "Evaluation during training")
+# linear: 5, at its recipes' 6-10 evaluations, cost 5.0-5.7% of a run (eval_cost.py)
+EPISODES = {"dqn": 10, "tabular": 10, "linear": 5}
 COLUMNS = ("step", "mean", "std", "episodes")
 # an env with no time limit of its own (CliffWalking) is cut at this many steps here, not
 # at NO_LIMIT_STEPS: an early greedy policy that walks into a wall would cost 10,000 steps
@@ -54,14 +72,20 @@ class Evaluator:
         self.agent, self.config = agent, config
         self.every, self.episodes = config.eval_every, EPISODES[agent]
         self.clock = agent_kind(agent).budget  # "steps" or "episodes"
-        self.env = agent_kind(agent).make_env(config)  # never the training env
-        if getattr(self.env, "_max_episode_steps", None) == NO_LIMIT_STEPS:
-            self.env = TimeLimit(self.env.env, EVAL_STEP_LIMIT)
+        # never the training env; DQN: one for each episode, the episodes run side by side
+        self.envs = [self.make_env() for _ in range(self.episodes if agent == "dqn" else 1)]
+        self.env = self.envs[0]
         if agent == "linear":
             self.coder = linear.make_coder(self.env, config)  # the features training uses
         self.seed = config.seed + VALIDATION_SEED_OFFSET
         self.rows = np.zeros((0, 4))
         self.best = {}
+
+    def make_env(self):
+        env = agent_kind(self.agent).make_env(self.config)
+        if getattr(env, "_max_episode_steps", None) == NO_LIMIT_STEPS:
+            env = TimeLimit(env.env, EVAL_STEP_LIMIT)
+        return env
 
     # -- the watcher hooks -----------------------------------------------------------------
     def after_step(self, run):
@@ -85,19 +109,26 @@ class Evaluator:
     # -- one evaluation ----------------------------------------------------------------------
     def evaluate_now(self, run):
         """Run the greedy episodes now; keep the weights if their mean is the best yet."""
-        returns = evaluate(self.policy(run), self.env, self.episodes, seed=self.seed)
+        returns = self.returns(run)
         row = [run.env_steps, returns.mean(), returns.std(), self.episodes]
         if not len(self.rows) or returns.mean() >= self.rows[:, 1].max():
             self.best = self.weights(run)
         self.rows = np.vstack([self.rows, row])
 
-    def policy(self, run):
-        """The greedy policy of the agent as it is now."""
+    def returns(self, run):
+        """The validation episodes' returns. DQN: episode ``i`` from ``reset(seed=self.seed
+        + i)``, all side by side (one forward pass a step for all that still run); tables
+        and linear learners:
+        one env, the first reset seeded, the rest continuing its stream. Greedy acting
+        draws no random number (a noisy net acts on its mean weights)."""
         if self.agent == "dqn":
-            return run.agent.greedy_action  # no random draw; a noisy net's mean weights
+            seeds = range(self.seed, self.seed + self.episodes)
+            return evaluate_side_by_side(run.agent.greedy_actions, self.envs, seeds)
         if self.agent == "linear":
-            return linear.greedy_policy(run.components["w"], self.coder)
-        return greedy_policy(self.table(run))
+            policy = linear.greedy_policy(run.components["w"], self.coder)
+        else:
+            policy = greedy_policy(self.table(run))
+        return evaluate(policy, self.env, self.episodes, seed=self.seed)
 
     def table(self, run):
         """The table a tabular agent acts on: Double Q-learning's is the mean of its two."""

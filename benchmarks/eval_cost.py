@@ -4,7 +4,8 @@ interleaved, the same seeds; the medians of the CPU times (one BLAS thread) and 
 ratio, and (**inside**) the median of the CPU time spent inside the evaluations as a share
 of the rest of the same run. Also checks that both trained the same weights.
 
-    OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/eval_cost.py            # ~4 min
+    OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/eval_cost.py            # ~15 min
+    OPENBLAS_NUM_THREADS=1 python benchmarks/eval_cost.py --env LunarLander-v3 --repeats 1
     OPENBLAS_NUM_THREADS=1 python benchmarks/eval_cost.py --repeats 1 --only tabular
 """
 
@@ -20,8 +21,11 @@ from qlearn.cli.agents import agent_kind
 from qlearn.cli.evaluations import EPISODES, Evaluator
 from qlearn.harness.run import Run
 
-RUNS = [  # (agent, env id): the default DQN run, and tabular recipes
+RUNS = [  # (agent, env id): the default DQN run and the other DQN recipes, then the others
     ("dqn", "CartPole-v1"),
+    ("dqn", "Acrobot-v1"),
+    ("dqn", "MountainCar-v0"),
+    ("dqn", "LunarLander-v3"),
     ("tabular", "CartPole-v1"),
     ("tabular", "FrozenLake-v1"),
     ("linear", "MountainCar-v0"),

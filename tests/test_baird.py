@@ -156,3 +156,33 @@ def test_linear_q_learning_off_policy_diverges_where_on_policy_sarsa_does_not(se
     largest_sarsa, w = baird_control(env, "sarsa", 5000, 0.01, seed, W0)
     assert largest_q[-1] > 80 and largest_q[-1] > 2 * largest_q[2499], largest_q[[2499, -1]]
     assert largest_sarsa[-1] < 8 and np.abs(w @ FEATURES.T).max() < 3
+
+
+def test_the_value_error_is_the_mu_weighted_root_mean_square_against_v_pi():
+    # two states, one-hot features: v = w; errors 0.5 and -1 under mu = (0.25, 0.75)
+    features, w = np.eye(2), np.array([1.0, 2.0])
+    error = value_error(w, features, np.array([0.25, 0.75]), np.array([0.5, 3.0]))
+    assert error == pytest.approx(np.sqrt(0.25 * 0.5**2 + 0.75 * 1.0**2))
+
+
+def test_baird_controls_first_step_is_worked_by_hand_from_its_seed():
+    # seed 3: the env's reset(seed=3) starts in state 5 and default_rng(3).random() = 0.086
+    # < 1/7 takes solid (action 1) to the lower state 6. q(5, 1) = W0 . x(5) = 2 + 1 = 3;
+    # q(6, .) = 10 + 2 = 12; Q-learning's y = 0.99 * 12, so w[1] += 0.01 (11.88 - 3) x(5)
+    env = gym.make("qlearn/BairdCounterexample-v0")
+    largest, w = baird_control(env, "q_learning", 1, 0.01, 3, W0)
+    expected = W0.copy()
+    expected[[5, 7]] += 0.01 * 8.88 * np.array([2.0, 1.0])
+    np.testing.assert_allclose(w, [W0, expected])
+    assert largest.tolist() == [10.0]
+
+
+def test_baird_control_is_reproduced_by_its_seed_alone():
+    def run(seed):
+        env = gym.make("qlearn/BairdCounterexample-v0", max_steps=50)  # a fresh env each time
+        return baird_control(env, "q_learning", 200, 0.01, seed, W0)
+
+    (largest, w), (again, w_again), (other, _) = run(4), run(4), run(5)
+    np.testing.assert_array_equal(largest, again)
+    np.testing.assert_array_equal(w, w_again)
+    assert not np.array_equal(largest, other)

@@ -149,3 +149,32 @@ def test_a_fraction_search_must_follow_its_field_and_have_positive_fractions():
             dqn.DQNConfig,
             {"train_every": ("choice", (4,)), "gradient_steps": ("per", "train_every", (0,))},
         )
+
+
+def test_a_fraction_of_a_fixed_value_of_one_is_one_update_never_two():
+    # train_every fixed at 1: 0.25, 0.5 and 1.0 of it round to 0, 0 (or 1) and 1, all at
+    # least one gradient step, and none more than one per env step
+    space = {key: dqn.SEARCH[key] for key in ("train_every", "gradient_steps")}
+    assert searched(dqn.DQNConfig, space, {"train_every": 1}) == {
+        "gradient_steps": ("choice", (1,))
+    }
+
+
+def test_the_fields_after_a_fraction_are_drawn_too():
+    space = {key: dqn.SEARCH[key] for key in ("train_every", "gradient_steps", "gamma")}
+    assert list(space)[-1] == "gamma"
+    trial = optuna.trial.FixedTrial(
+        {"train_every": 16, "gradient_steps/train_every": 0.5, "gamma": 0.98}
+    )
+    assert suggest(trial, dqn.DQNConfig, space) == {
+        "train_every": 16,
+        "gradient_steps": 8,
+        "gamma": 0.98,
+    }
+
+
+def test_a_fraction_is_encoded_only_when_both_values_are_given():
+    space = {key: dqn.SEARCH[key] for key in ("train_every", "gradient_steps")}
+    assert encode(space, {"gradient_steps": 4}) == {}  # no train_every to divide by
+    assert encode(space, {"train_every": 4}) == {"train_every": 4}
+    assert encode(space, {"train_every": 4, "gradient_steps": None}) == {"train_every": 4}

@@ -7,7 +7,16 @@ from gymnasium.utils.env_checker import check_env
 
 import qlearn.envs  # noqa: F401  (registers the grid worlds)
 from qlearn.dynamic_programming import value_iteration
-from qlearn.envs.gridworld import DYNA_MAZE, WINDY, GridWorldEnv, blocking_maze, windy_gridworld
+from qlearn.envs.gridworld import (
+    DYNA_MAZE,
+    WINDY,
+    GridWorldEnv,
+    blocking_maze,
+    dyna_maze,
+    scale_layout,
+    shortcut_maze,
+    windy_gridworld,
+)
 from qlearn.harness.run import Run
 
 IDS = ["qlearn/WindyGridworld-v0", "qlearn/DynaMaze-v0", "qlearn/BlockingMaze-v0",
@@ -221,3 +230,130 @@ def test_sarsa_on_the_windy_gridworld_reproduces_figure_6_3():
         greedy.append(greedy_path_length(env, result.q, 100))
     assert all(130 <= e <= 185 for e in episodes), episodes
     assert greedy.count(15) >= 3 and all(g is None or g >= 15 for g in greedy), greedy
+
+
+# -- layouts, their refusals, and the builders' settings -------------------------------------
+
+
+@pytest.mark.parametrize(
+    "layout, message",
+    [
+        ("", "layout='' must be rows of equal length"),
+        ("S.X\n..G", "layout='S.X\\n..G' may hold only . # S G (and a last line of digits)"),
+        ("S..\n...", "layout='S..\\n...' needs exactly one S and at least one G"),
+    ],
+)
+def test_a_layout_that_is_empty_has_an_unknown_mark_or_no_goal_is_refused_whole(layout, message):
+    with pytest.raises(ValueError) as e:
+        GridWorldEnv(layout)
+    assert str(e.value) == message
+
+
+def test_scaling_makes_each_cell_a_block_with_the_start_alone_at_its_top_left():
+    assert scale_layout("S#\n.G", 3).splitlines() == [
+        "S..###",
+        "...###",
+        "...###",
+        "...GGG",
+        "...GGG",
+        "...GGG",
+    ]
+    assert scale_layout("S#\n.G", 1) == "S#\n.G"
+
+
+@pytest.mark.parametrize("k", [0, -2, 1.5])
+def test_a_scale_that_is_not_a_positive_integer_is_refused_naming_it(k):
+    with pytest.raises(ValueError) as e:
+        scale_layout("S.G", k)
+    assert str(e.value) == f"scale={k!r} must be a positive integer"
+
+
+def test_a_plain_world_has_four_deterministic_moves():
+    env = GridWorldEnv(WINDY)
+    assert env.action_space.n == 4 and windy_gridworld().action_space.n == 4
+    assert windy_gridworld(king_moves=True).action_space.n == 8
+    assert all(len(env.P[s][a]) == 1 for s in env.P for a in env.P[s])  # no gusts
+
+
+def test_a_goal_is_an_absorbing_terminal_state_of_reward_0_in_the_model():
+    env = GridWorldEnv(DYNA_MAZE, step_reward=0.0, goal_reward=1.0)
+    (goal,) = np.flatnonzero(env.goals)
+    assert all(env.P[goal][a] == [(1.0, goal, 0.0, True)] for a in range(4))
+
+
+def test_the_smallest_time_limit_and_change_time_are_allowed():
+    env = GridWorldEnv("S..G", max_steps=1, changed_layout="S#.G", change_at=0)
+    env.reset(seed=0)
+    assert env.step(RIGHT)[0:4] == (0, -1.0, False, True)  # the wall is there at step 0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"change_at": 5}, "changed_layout and change_at go together: give both or neither"),
+        ({"changed_layout": "S..G\n....", "change_at": 1}, "changed_layout must have the"),
+        ({"changed_layout": ".S.G", "change_at": 1}, "changed_layout must have the"),
+        ({"render_mode": "human"}, "render_mode='human'; valid: None, 'ansi'"),
+    ],
+)
+def test_settings_that_do_not_fit_the_layout_are_refused_in_one_whole_sentence(kwargs, message):
+    with pytest.raises(ValueError) as e:
+        GridWorldEnv("S..G", **kwargs)
+    whole = "changed_layout must have the layout's size and start"
+    assert str(e.value) == (whole if message == "changed_layout must have the" else message)
+
+
+def test_an_action_outside_the_space_is_refused_naming_the_valid_ones():
+    env = windy_gridworld()
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as e:
+        env.step(4)
+    assert str(e.value) == "action=4; valid actions are 0..3"
+
+
+def test_a_one_wind_column_gusts_too_and_merged_outcomes_are_sampled_by_their_weight():
+    env = windy_gridworld(stochastic_wind=True)
+    # column 3 (wind 1) from row 3, right: blows 0, 1, 2 -> rows 3, 2, 1 of column 4
+    outcomes = sorted((s, p) for p, s, _, _ in env.P[cell(env, 3, 3)][RIGHT])
+    assert outcomes == [(cell(env, r, 4), pytest.approx(1 / 3)) for r in (1, 2, 3)]
+    # column 6 (wind 2) from row 2, right: blows 1, 2, 3 -> row 1, then row 0 twice (clipped)
+    merged = dict((s, p) for p, s, _, _ in env.P[cell(env, 2, 6)][RIGHT])
+    assert merged == {cell(env, 1, 7): pytest.approx(1 / 3), cell(env, 0, 7): pytest.approx(2 / 3)}
+    env.reset(seed=2)
+    tops = 0
+    for _ in range(2000):
+        env.s = cell(env, 2, 6)
+        tops += env.step(RIGHT)[0] == cell(env, 0, 7)
+    assert abs(tops / 2000 - 2 / 3) < 4 * np.sqrt(2 / 9 / 2000), tops  # not 1/2
+
+
+def test_the_ansi_render_draws_the_walls_the_goal_and_the_agent():
+    env = GridWorldEnv("S.#\n..G", render_mode="ansi")
+    env.reset(seed=0)
+    assert env.render() == "A.#\n..G"
+    env.step(DOWN)
+    assert env.render() == "..#\nA.G"
+    assert GridWorldEnv("S.#\n..G").render() is None  # no render mode: nothing drawn
+
+
+BUILDERS = {"windy": windy_gridworld, "dyna": dyna_maze, "blocking": blocking_maze,
+            "shortcut": shortcut_maze}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", BUILDERS)
+def test_each_builder_passes_on_its_time_limit_and_render_mode_and_pays_the_books_rewards(name):
+    env = BUILDERS[name](max_steps=2, render_mode="ansi")
+    env.reset(seed=0)
+    step, goal = (-1.0, -1.0) if name == "windy" else (0.0, 1.0)
+    assert env.step(LEFT)[1:4] == (step, False, False)
+    assert env.step(LEFT)[1:4] == (step, False, True)  # the time limit of 2
+    assert "A" in env.render()
+    env.reset(seed=0)
+    # into the goal: windy from (4, 8) left, blown up 1 by column 8; a maze's from below
+    env.s = cell(env, 4, 8) if name == "windy" else cell(env, 1, 8)
+    assert env.step(LEFT if name == "windy" else UP)[1:3] == (goal, True)
+
+
+def test_the_dyna_maze_is_figure_8_2s_six_by_nine_unless_scaled():
+    assert (dyna_maze().rows, dyna_maze().cols, dyna_maze().shortest_path()) == (6, 9, 14)
+    assert (dyna_maze(scale=2).rows, dyna_maze(scale=2).cols) == (12, 18)

@@ -2,6 +2,8 @@
 tabular n-step SARSA / Q-learning written from the book's pseudocode (one-hot tiles make
 the linear learner a table)."""
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -296,3 +298,171 @@ def test_sarsa_lambda_on_mountain_car_learns_faster_early_with_traces_figure_12_
             mean[lam] = np.mean(result.lengths)
         assert 215 <= mean[0.0] <= 250 and 170 <= mean[0.9] <= 215, (seed, mean)
         assert mean[0.9] < mean[0.0], (seed, mean)
+
+
+# -- settings, and what reaches the feature map -------------------------------------------
+
+
+def test_the_epsilon_schedule_is_checked_over_the_episodes_of_the_run():
+    # 0.5 -> -0.5 over 1000 episodes: 0.001 at episode 499, -0.499 at 999
+    assert LinearConfig(epsilon="linear(0.5, -0.5, 1000)", episodes=500).episodes == 500
+    with pytest.raises(
+        ValueError, match=r"^epsilon=linear\(0.5, -0.5, 1000\) gives -0.499 at t=999"
+    ):
+        LinearConfig(epsilon="linear(0.5, -0.5, 1000)", episodes=1000)
+
+
+@pytest.mark.parametrize("algorithm", ["q_learning", "sarsa_lambda"])
+def test_two_steps_or_more_need_sarsa_said_in_one_whole_sentence(algorithm):
+    with pytest.raises(ValueError) as e:
+        LinearConfig(algorithm=algorithm, n_step=2)
+    assert str(e.value) == (
+        "n_step=2 needs algorithm='sarsa'; n-step Q-learning needs importance sampling or "
+        "tree backup (Sutton & Barto 7.3, 7.5)"
+    )
+
+
+def test_sarsa_lambda_with_fourier_features_is_refused_in_one_whole_sentence():
+    with pytest.raises(ValueError) as e:
+        LinearConfig(algorithm="sarsa_lambda", features="fourier")
+    assert str(e.value) == (
+        "algorithm='sarsa_lambda' needs features='tiles' (its traces mark the active tiles), "
+        "not 'fourier'; with Fourier features use sarsa or q_learning"
+    )
+
+
+BOX = dict(low=[-1.0, -0.05], high=[0.5, 0.05])  # inside Mountain Car's own box
+
+
+def test_the_bounds_tiles_and_hash_size_of_the_config_reach_the_feature_map():
+    env = gym.make("MountainCar-v0")
+    basis = linear.make_coder(env, LinearConfig(features="fourier", order=1, **BOX))
+    np.testing.assert_array_equal(basis.low, BOX["low"])
+    np.testing.assert_array_equal(basis.high, BOX["high"])
+    coder = linear.make_coder(env, LinearConfig(n_tilings=2, tiles=[2, 3], **BOX))
+    np.testing.assert_array_equal(coder.low, BOX["low"])
+    np.testing.assert_array_equal(coder.high, BOX["high"])
+    assert coder.tiles.tolist() == [2, 3]
+    assert coder.n_features == 2 * (2 + 1) * (3 + 1)  # tiles + 1 cells per dimension
+    hashed = linear.make_coder(env, LinearConfig(hash_size=7))
+    assert hashed.n_features == 7 and hashed.indices(np.array([-0.5, 0.0])).max() < 7
+
+
+def test_a_continuous_action_space_is_refused_naming_it():
+    with pytest.raises(ValueError, match=r"^linear Q needs a Discrete action space; got Box\("):
+        linear.train(gym.make("MountainCarContinuous-v0"), episodes=1)
+
+
+# -- the run: seeds, exploration draws, what it reports and saves --------------------------
+
+
+def test_a_run_is_seeded_by_the_configs_seed_unless_one_is_passed():
+    config = LinearConfig(epsilon="0.5", episodes=5, seed=5, **ONE_HOT)
+    by_config = linear.train(Corridor(), config)
+    by_argument = linear.train(Corridor(), config, seed=5)
+    other = linear.train(Corridor(), config, seed=6)
+    np.testing.assert_array_equal(by_config.w, by_argument.w)
+    assert by_config.lengths == by_argument.lengths
+    assert by_config.lengths != other.lengths or not np.array_equal(by_config.w, other.w)
+
+
+class OneStep(gym.Env):
+    """One observation; every step of either action ends the episode with reward 1."""
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,))
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        self.taken = getattr(self, "taken", []) + [int(action)]
+        return np.zeros(1, np.float32), 1.0, True, False, {}
+
+
+@pytest.mark.parametrize("algorithm", linear.ALGORITHMS)
+def test_each_action_is_one_epsilon_greedy_draw_and_a_terminal_step_draws_none(algorithm):
+    # epsilon = 1: each step draws u ~ U(0, 1) (< 1: explore) and then the action; nothing
+    # else draws, and each episode's first action is drawn at its start, not carried over
+    env = OneStep()
+    linear.train(env, LinearConfig(algorithm=algorithm, epsilon="1.0", episodes=40), seed=3)
+    rng = np.random.default_rng(3)
+    expected = []
+    for _ in range(40):
+        assert rng.random() < 1.0
+        expected.append(int(rng.integers(2)))
+    assert env.taken == expected
+    assert 0 < sum(expected) < 40
+
+
+def test_the_result_and_the_progress_report_each_episodes_return_length_and_epsilon():
+    env, seen = Corridor(), []
+    config = LinearConfig(epsilon="linear(1.0, 0.0, 4)", episodes=6, **ONE_HOT)
+    result = linear.train(env, config, seed=0, run=Run(progress=seen.append))
+    episodes = env.log[:-1]  # the last entry is the reset after the sixth episode
+    returns = [sum(ep[2::3]) for ep in episodes]  # s0, a0, r1, s1, ...
+    lengths = [len(ep[1::3]) for ep in episodes]
+    assert result.returns == pytest.approx(returns) and result.lengths == lengths
+    assert result.env_steps == sum(lengths)
+    assert [info["epsilon"] for info in seen] == [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
+    assert [info["return"] for info in seen] == pytest.approx(returns)
+
+
+def test_a_snapshot_holds_the_pending_windows_actions_and_rewards():
+    env = Corridor(max_steps=1000)
+    config = LinearConfig(n_step=4, epsilon="1.0", episodes=50, **ONE_HOT)
+    cut = linear.train(env, config, seed=1, run=Run(stop=stop_after(5)))
+    arrays = cut.snapshot[0]
+    episode = env.log[-1]  # the one in progress at the cut: s0, a0, r1, s1, ...
+    actions, rewards = episode[1::3], episode[2::3]
+    pending = int(arrays["pending"][0])
+    assert len(actions) == 5 and pending == 3  # one update made, three waiting
+    assert arrays["window_a"][:pending].tolist() == actions[-pending:]
+    np.testing.assert_allclose(arrays["window_r"][:pending], rewards[-pending:])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("algorithm", ["sarsa", "sarsa_lambda"])
+def test_a_diverging_run_names_the_td_error_and_suggests_a_smaller_alpha(algorithm):
+    # alpha = 1e300: the first update moves a weight to about -1e300, the next overflows
+    from qlearn.harness.run import TrainingDiverged
+
+    config = LinearConfig(algorithm=algorithm, alpha=1e300, episodes=5, **ONE_HOT)
+    with pytest.raises(TrainingDiverged) as e:
+        linear.train(Corridor(n_actions=1), config, seed=0)
+    assert re.fullmatch(
+        r"the TD error became -?(inf|nan) at env step \d+; try a smaller alpha", str(e.value)
+    ), str(e.value)
+
+
+# -- reading the learned weights ------------------------------------------------------------
+
+
+def test_the_greedy_policy_is_the_first_action_of_largest_q_for_tiles_and_fourier():
+    coder = linear.make_coder(Corridor(), LinearConfig(**ONE_HOT))  # position p -> tile p
+    w = np.zeros((3, 5))
+    w[:, 1] = [0.0, 2.0, 1.0]  # position 1: action 1
+    w[:, 2] = [3.0, 1.0, 3.0]  # position 2: a tie of 0 and 2, the first wins
+    w[:, 3] = [-1.0, -2.0, -0.5]  # position 3: action 2
+    policy = linear.greedy_policy(w, coder)
+    assert [policy(np.array([p], np.float32)) for p in (1, 2, 3)] == [1, 0, 2]
+    basis = linear.make_coder(Corridor(), LinearConfig(features="fourier", order=0))
+    assert linear.greedy_policy(np.array([[1.0], [4.0], [2.0]]), basis)(np.zeros(1)) == 1
+
+
+def test_the_cost_to_go_is_minus_the_largest_q_at_each_mesh_point_of_the_box():
+    # one tiling of 2 x 2 tiles over [1, 3] x [-2, 0]: the 3 x 3 mesh points each in a cell
+    # of their own; q(s, 0) = 10 x + y, q(s, 1) = 10 x + y - 5, so the cost is -(10 x + y)
+    box = spaces.Box(np.array([1, -2], np.float32), np.array([3, 0], np.float32))
+    coder = linear.TileCoder(box, n_tilings=1, tiles=2)
+    w = np.zeros((2, coder.n_features))
+    for x in (1.0, 2.0, 3.0):
+        for y in (-2.0, -1.0, 0.0):
+            (cell,) = coder.indices(np.array([x, y]))
+            w[:, cell] = [10 * x + y, 10 * x + y - 5]
+    xs, ys, cost = linear.cost_to_go(w, coder, grid=3)
+    np.testing.assert_allclose(xs, [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(ys, [-2.0, -1.0, 0.0])
+    np.testing.assert_allclose(cost, -(10 * xs[:, None] + ys[None, :]))
+    assert linear.cost_to_go(w, coder)[2].shape == (50, 50)  # the default mesh

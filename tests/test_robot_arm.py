@@ -225,3 +225,13 @@ def test_no_step_is_both_terminated_and_truncated_on_random_walks():
             done = terminated or truncated
     # the walks did reach the target on the last step, and were cut there otherwise
     assert (True, False, 4) in seen and (False, True, 4) in seen, sorted(seen)
+
+
+def test_the_smallest_grid_is_two_cells_a_start_and_a_target():
+    env = RobotArmEnv(width=2, height=1, target=(1, 0), start=(0, 0))
+    obs, _ = env.reset(seed=0)
+    assert obs.tolist() == [0, 0]
+    obs, reward, terminated, truncated, _ = env.step(1)  # right
+    assert (obs.tolist(), reward, terminated, truncated) == ([1, 0], 0.0, True, False)
+    with pytest.raises(ValueError, match="a 1x1 grid has no room for a start and a target"):
+        RobotArmEnv(width=1, height=1, target=(0, 0))

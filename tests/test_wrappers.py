@@ -160,3 +160,53 @@ def test_discretized_cartpole_ends_its_episodes_exactly_as_the_env_inside():
             ends.add(want[1:])
             done = want[1] or want[2]
     assert {(True, False), (False, True)} <= ends, ends  # both kinds of end were seen
+
+
+class Unbounded(gym.Env):
+    """A float32 Box whose second dimension is 'unbounded' the old CartPole way: float32's
+    largest number, not infinity."""
+
+    big = np.finfo(np.float32).max
+    observation_space = spaces.Box(np.array([0, -big], np.float32), np.array([1, big], np.float32))
+    action_space = spaces.Discrete(2)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply")  # sign(0) * inf
+def test_the_dtypes_largest_number_as_a_bound_counts_as_no_bound():
+    with pytest.raises(ValueError) as e:
+        DiscretizeObservation(Unbounded(), bins=(2, 2))
+    assert str(e.value) == (
+        "dimension 1: low=-inf and high=inf (the observation space's own bounds) must be "
+        "finite with low < high (it has 2 bins): give its low and high"
+    )
+    with pytest.raises(ValueError) as e:  # high given, low the space's: only low is named
+        DiscretizeObservation(Unbounded(), bins=(2, 2), high=(1, 1))
+    assert str(e.value).startswith(
+        "dimension 1: low=-inf and high=1.0 (low: the observation space's own) must be"
+    )
+    env = DiscretizeObservation(Unbounded(), bins=(2, 2), low=(0, -1), high=(1, 1))
+    assert env.observation(np.array([0.7, -0.2], np.float32)).tolist() == [1, 0]
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply")
+def test_an_integer_box_is_binned_on_its_own_bounds():
+    class Counts(gym.Env):
+        observation_space = spaces.Box(0, 10, (2,), np.int64)
+        action_space = spaces.Discrete(2)
+
+    env = DiscretizeObservation(Counts(), bins=(2, 5))  # halves, and fifths of [0, 10]
+    assert env.observation(np.array([4, 7])).tolist() == [0, 3]
+    np.testing.assert_array_equal(env.high, [10, 10])
+
+
+def test_a_nan_observation_and_a_box_for_one_hot_are_refused_in_one_sentence():
+    env = cartpole()
+    with pytest.raises(
+        ValueError, match=r"^observation array\(\[nan, .*\]\) is not finite; it has"
+    ):
+        env.observation(np.array([np.nan, 0.0, 0.0, 0.0]))
+    with pytest.raises(ValueError) as e:
+        OneHotObservation(gym.make("CartPole-v1"))
+    assert str(e.value).startswith(
+        "OneHotObservation needs a Discrete or MultiDiscrete observation; got Box("
+    )

@@ -88,3 +88,42 @@ def test_a_thread_count_that_is_not_a_positive_integer_is_refused(bad):
 def test_an_empty_variable_is_no_choice():
     assert not user_chose_threads({"OPENBLAS_NUM_THREADS": ""})
     assert user_chose_threads({"MKL_NUM_THREADS": "3"})
+
+
+# In this process (where mutation testing can reach the module): threadpoolctl's own report
+# of this process's BLAS pool is the reference; each test puts the pool back as it was.
+
+
+@pytest.fixture
+def blas_pool(monkeypatch):
+    """The BLAS thread counts of this process, as a function; no user variable set; the
+    pool restored afterwards."""
+    import numpy  # noqa: F401  (its BLAS must be loaded for threadpoolctl to see it)
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def counts():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    for name in USER_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    before = counts()
+    if not before:
+        pytest.skip("no BLAS pool that threadpoolctl can see")
+    yield counts
+    threadpool_limits(before[0], user_api="blas")
+
+
+def test_in_process_the_blas_pool_gets_the_threads_asked_for_and_one_by_default(blas_pool):
+    assert limit_blas_threads(2) == 2 and set(blas_pool()) == {2}
+    assert limit_blas_threads() == 1 and set(blas_pool()) == {1}
+    assert limit_blas_threads(1) == 1 and set(blas_pool()) == {1}  # 1 is a valid count
+
+
+def test_in_process_a_variable_the_user_set_leaves_the_pool_alone(blas_pool, monkeypatch):
+    limit_blas_threads(2)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert user_chose_threads()  # read from os.environ when no mapping is given
+    assert limit_blas_threads() is None and set(blas_pool()) == {2}
+    assert limit_blas_threads(1) == 1 and set(blas_pool()) == {1}  # an explicit count wins
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert not user_chose_threads()

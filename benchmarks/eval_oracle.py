@@ -32,7 +32,7 @@ from qlearn.cli.evaluations import VALIDATION_SEED_OFFSET
 from qlearn.cli.saved_run import EVAL_SEED_OFFSET
 from qlearn.dqn_agent import DQNAgent
 from qlearn.harness.run import Run, arrays_of, load_arrays
-from qlearn.rollout import evaluate, evaluate_side_by_side
+from qlearn.rollout import evaluate, evaluate_side_by_side, play_side_by_side
 
 ENV = "CartPole-v1"
 GOAL = 475
@@ -59,16 +59,7 @@ def test_stream(act, episodes, seed):
         for _ in range(i):
             o, _ = env.reset()
         obs.append(o)
-    returns, running = np.zeros(episodes), list(range(episodes))
-    while running:
-        still = []
-        for i, a in zip(running, act(np.stack([obs[i] for i in running]))):
-            obs[i], r, terminated, truncated, _ = envs[i].step(int(a))
-            returns[i] += float(r)
-            if not (terminated or truncated):
-                still.append(i)
-        running = still
-    return returns
+    return play_side_by_side(act, envs, obs)
 
 
 def oracle(seeds, every, validation):

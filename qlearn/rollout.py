@@ -53,7 +53,12 @@ def evaluate_side_by_side(act, envs, seeds):
         raise ValueError(f"{len(envs)} envs and {len(seeds)} seeds: one seed per env, >= 1")
     for seed in seeds:
         check_seed("seed", seed)
-    obs = [env.reset(seed=int(seed))[0] for env, seed in zip(envs, seeds)]
+    return play_side_by_side(act, envs, [env.reset(seed=int(s))[0] for env, s in zip(envs, seeds)])
+
+
+def play_side_by_side(act, envs, obs):
+    """The rest of one episode on each of ``envs``, each from its observation ``obs[i]``
+    (the env just reset), in lockstep as :func:`evaluate_side_by_side` plays them."""
     returns = np.zeros(len(envs))
     running = list(range(len(envs)))
     while running:

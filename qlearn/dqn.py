@@ -61,8 +61,8 @@ import numpy as np
 from gymnasium import spaces
 
 from qlearn.dqn_agent import DQNAgent
-from qlearn.envs.recipes import DQN as RECIPES
-from qlearn.envs.recipes import rainbow as rainbow_settings
+from qlearn.envs.recipes import DQN as RECIPES  # noqa: F401 (qlearn.dqn.RECIPES: lessons, tests)
+from qlearn.envs.recipes import dqn_settings
 from qlearn.harness.config import check_fields, check_seed, configure, doc
 from qlearn.harness.run import Run
 from qlearn.prioritized import PrioritizedReplayBuffer
@@ -335,16 +335,15 @@ def greedy_evaluate(agent, env, episodes, seed):
     return evaluate(agent.greedy_action, env, episodes, seed)
 
 
-def default_config(env_id, rainbow=False):
-    """The :class:`DQNConfig` a user gets for ``env_id`` with no other setting; with
-    ``rainbow=True``, Rainbow's settings (:func:`qlearn.envs.recipes.rainbow`) over the
-    env's recipe, as ``--rainbow`` gives.
+def default_config(env_id, rainbow=False, distributional=None):
+    """The :class:`DQNConfig` a user gets for ``env_id`` with no other setting, or with
+    ``--rainbow`` / ``--distributional c51|qr`` (:func:`qlearn.envs.recipes.dqn_settings`:
+    Rainbow's settings and the head's recipe over the env's, as the command line puts them).
 
     >>> c = default_config("Acrobot-v1", rainbow=True)
     >>> c.double, c.dueling, c.prioritized, c.n_step, c.noisy, c.distributional, c.epsilon
     (True, True, True, 3, True, 'c51', '0')
+    >>> default_config("Acrobot-v1", distributional="qr").quantiles  # RL-Zoo's 25
+    25
     """
-    settings = RECIPES.get(env_id, {})
-    if rainbow:  # noisy nets explore by themselves: the recipe's epsilon schedule goes
-        settings = settings | rainbow_settings(env_id) | dict(rainbow=True, epsilon="0")
-    return DQNConfig(env=env_id, **settings)
+    return DQNConfig(env=env_id, **dqn_settings(env_id, rainbow, distributional))

@@ -238,6 +238,7 @@ def test_distributional_flag_alone_picks_the_heads_recipe_over_the_envs(head, en
         default_config(env_id), distributional=head, **HEAD_RECIPES[head, env_id]
     )
     assert config == want, (config, want)
+    assert default_config(env_id, distributional=head) == want  # the Python spelling
 
 
 def test_a_flag_given_with_a_heads_recipe_wins_and_an_env_without_one_keeps_the_defaults():
@@ -247,9 +248,12 @@ def test_a_flag_given_with_a_heads_recipe_wins_and_an_env_without_one_keeps_the_
         ).quantiles
         == 7
     )
-    mountain_car = rainbow_flags("--env", "MountainCar-v0", "--distributional", "c51")
-    assert mountain_car == dataclasses.replace(
-        default_config("MountainCar-v0"), distributional="c51"
-    )
+    arm = "qlearn/RobotArm-v0"  # no DQN recipe, no head recipe: DQNConfig's defaults
+    bare = dataclasses.replace(default_config(arm), distributional="c51")
+    assert rainbow_flags("--env", arm, "--distributional", "c51") == bare
+    assert default_config(arm, distributional="c51") == bare
     qr_rainbow = rainbow_flags("--rainbow", "--distributional", "qr", "--env", "Acrobot-v1")
     assert (qr_rainbow.distributional, qr_rainbow.quantiles, qr_rainbow.noisy) == ("qr", 25, True)
+    assert default_config("Acrobot-v1", rainbow=True, distributional="qr") == qr_rainbow
+    with pytest.raises(ValueError, match="distributional='c52'"):
+        default_config("Acrobot-v1", distributional="c52")

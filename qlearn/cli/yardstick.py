@@ -4,14 +4,16 @@ A greedy mean return alone says nothing to a learner ("-495.32 +- 33.20": good o
 :func:`evaluation_line` puts the optimum beside it where the env has a model (value
 iteration's policy, evaluated on the same episodes); :func:`yardstick` adds the env's
 solved threshold and what its recipe scored at its own budget (``qlearn.envs.recipes``'
-``SCORES``, measured in benchmarks/), with that budget when the run trained less.
+``SCORES``, measured in benchmarks/), with that budget when the run trained less; a run with
+a distributional head (or ``--rainbow``) is read against that head's recipe (``HEAD_SCORES``),
+never the plain DQN recipe's, and told where there is none.
 """
 
 import gymnasium as gym
 
 from qlearn.cli.agents import agent_kind
 from qlearn.drawing.plots import REFERENCE_RETURNS
-from qlearn.envs.recipes import SCORES
+from qlearn.envs.recipes import HEAD_SCORES, SCORES
 
 
 def evaluation_line(metrics, noise=None):
@@ -51,16 +53,40 @@ def yardstick(agent, config):
     if threshold is not None:
         line = f"solved: {threshold:g} (gymnasium's reward_threshold for {config.env})"
         lines.append(line + (f"; the most possible: {most[0]:g}" if most else ""))
-    score = SCORES.get(agent, {}).get(config.env)  # no score measured for it yet: none said
+    head = recipe_head(config)
+    if head is None:
+        score, recipe, flags, asked = SCORES.get(agent, {}).get(config.env), "", "", {}
+    else:  # QR-DQN, C51, Rainbow: their own recipe's score or none, never the DQN one's
+        score, recipe = HEAD_SCORES.get(head, {}).get(config.env), f" {HEAD_NAMES[head]}"
+        flags = " --rainbow" if head == "rainbow" else f" --distributional {head}"
+        asked = dict(rainbow=True) if head == "rainbow" else dict(distributional=head)
+        if score is None:
+            lines.append(
+                f"no reference: no{recipe} recipe for {config.env} has been measured "
+                "(the plain DQN recipe's score is not its own)"
+            )
     if score is not None:
         budget = kind.budget
-        ran, full = getattr(config, budget), getattr(kind.default_config(config.env), budget)
+        ran = getattr(config, budget)
+        full = getattr(kind.default_config(config.env, **asked), budget)
         unit = "env steps" if budget == "steps" else budget
         if ran < full:
             lines.append(
-                f"this run trained {ran} {unit}; the {config.env} recipe trains {full} and "
-                f"scored {score} (python -m qlearn train {agent} --env {config.env})"
+                f"this run trained {ran} {unit}; the {config.env}{recipe} recipe trains {full} "
+                f"and scored {score} (python -m qlearn train {agent} --env {config.env}{flags})"
             )
         else:
-            lines.append(f"the {config.env} recipe ({full} {unit}) scored {score}")
+            lines.append(f"the {config.env}{recipe} recipe ({full} {unit}) scored {score}")
     return lines
+
+
+HEAD_NAMES = {"qr": "QR-DQN", "c51": "C51", "rainbow": "Rainbow"}
+
+
+def recipe_head(config):
+    """Which recipe other than the agent's own a run is read against: ``"rainbow"`` for a
+    ``--rainbow`` run, ``"qr"`` or ``"c51"`` for a distributional head, else None."""
+    if getattr(config, "rainbow", False) is True:
+        return "rainbow"
+    head = getattr(config, "distributional", "none")
+    return head if head in HEAD_SCORES else None

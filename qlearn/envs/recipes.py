@@ -214,13 +214,30 @@ def presets(env_id, values):
 
     >>> presets("Acrobot-v1", {"distributional": "qr"})
     {'distributional': 'qr', 'quantiles': 25}
-    >>> presets("MountainCar-v0", {"distributional": "qr"})  # no recipe: the config's defaults
+    >>> presets("Pendulum-v1", {"distributional": "qr"})  # no recipe: the config's defaults
     {}
     """
     settings = rainbow(env_id) if values.get("rainbow") is True else {}
     head = values.get("distributional")
     heads = {"c51": C51, "qr": QR_DQN}.get(head if isinstance(head, str) else None, {})
     return settings | heads.get(env_id, {})
+
+
+def dqn_settings(env_id, rainbow=False, distributional=None):
+    """The config fields :func:`qlearn.dqn.default_config` gives ``env_id``, as the command
+    line does for ``--env ID [--rainbow] [--distributional HEAD]``: the env's DQN recipe,
+    :func:`presets` over it, the head asked for, and epsilon 0 where noisy nets explore.
+
+    >>> dqn_settings("CartPole-v1", distributional="qr")
+    {'distributional': 'qr', 'quantiles': 10}
+    >>> dqn_settings("CartPole-v1", rainbow=True)["epsilon"]
+    '0'
+    """
+    asked = dict(rainbow=True) if rainbow else {}
+    if distributional is not None:
+        asked["distributional"] = distributional
+    settings = DQN.get(env_id, {}) | presets(env_id, asked) | asked
+    return settings | (dict(epsilon="0") if settings.get("noisy") is True else {})
 
 
 # -- linear SARSA on tile features (issue 25; qlearn/linear.py) ------------------------------
@@ -278,5 +295,19 @@ SCORES = {
         + UNSEEN.format("-78.8 [-83.5, -76.6]"),
         "MountainCar-v0": "a median of -101.6 (worst -104.1) over seeds 0-4",
         "LunarLander-v3": "a median of 244.5 (worst 1.6) over seeds 0-4",
+    },
+}
+
+# What each head's recipe (:data:`QR_DQN`, :data:`C51`) scored at its own budget, as
+# SCORES (benchmarks/README.md, "QR-DQN and C51 recipes"): a run with --distributional is
+# read against its head's recipe, and one on an env where that head has none, or a
+# --rainbow run (no Rainbow recipe is measured yet), against none.
+HEAD_SCORES = {
+    "qr": {
+        "CartPole-v1": "a median of 499.9 (worst 497.0) over seeds 100-104",
+        "Acrobot-v1": "a median of -83.6 (worst -106.6) over seeds 100-104",
+    },
+    "c51": {
+        "CartPole-v1": "a median of 500.0 (worst 498.2) over seeds 100-104",
     },
 }

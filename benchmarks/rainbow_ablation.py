@@ -2,8 +2,8 @@
 idea, at classic-control scale; issue 27).
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/rainbow_ablation.py
-        [--envs CartPole-v1 Acrobot-v1] [--seeds 0-4] [--steps N] [--variants ...]
-        [--jobs 2] [--report]
+        [--envs CartPole-v1 Acrobot-v1 MountainCar-v0 LunarLander-v3] [--seeds 0-4]
+        [--steps N] [--variants ...] [--jobs 2] [--report] [--log FILE]
 
 Per env, per seed: ``dqn`` is the env's DQN recipe, ``qr`` and ``c51`` that recipe with
 QR-DQN's or C51's head (``qlearn.envs.recipes.QR_DQN``, ``C51``: what ``--env ID
@@ -24,10 +24,12 @@ Measured per run: the greedy score at the end (mean return of 100 episodes from 
 10000 + seed, on the mean weights of a noisy net, as the recipes are scored); a greedy
 evaluation of 10 episodes (from reset seed 20000 + seed + step) every tenth of the
 budget, for the curves; the CPU seconds of training (the evaluations excluded). Each
-finished run is appended to benchmarks/results/rainbow_ablation.jsonl (an interrupted
-sweep keeps what it did; delete the file to start over); the tables and
-benchmarks/results/rainbow_ablation.png come from its rows for the envs, variants, seeds
-and budget asked for. ``--report`` only prints and draws. Each process is single-threaded.
+finished run is appended to benchmarks/results/rainbow_ablation.jsonl, or ``--log FILE``
+there (one file per set of recipe settings tried: rows are keyed by env, variant, seed and
+steps only; an interrupted sweep keeps what it did; delete the file to start over); the
+tables and benchmarks/results/rainbow_ablation.png come from its rows for the envs,
+variants, seeds and budget asked for. ``--report`` only prints and draws. Each process is
+single-threaded.
 """
 
 import argparse
@@ -52,7 +54,7 @@ from qlearn.harness.run import Run, TrainingDiverged  # noqa: E402
 RESULTS = Path(__file__).parent / "results"
 EVAL_EPISODES, EVAL_SEED = 100, 10_000
 CURVE_EPISODES, CURVE_SEED = 10, 20_000
-ENVS = ("CartPole-v1", "Acrobot-v1")
+ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3")
 
 
 def base_config(name, env_id):
@@ -232,8 +234,11 @@ def main():
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
     parser.add_argument("--jobs", type=int, default=1, help="processes [default: 1]")
     parser.add_argument("--report", action="store_true", help="only the tables and figure")
+    parser.add_argument(
+        "--log", default="rainbow_ablation.jsonl", help="rows file in benchmarks/results/"
+    )
     args = parser.parse_args()
-    log, seeds = RESULTS / "rainbow_ablation.jsonl", seed_list(args.seeds)
+    log, seeds = RESULTS / args.log, seed_list(args.seeds)
     steps = {e: args.steps or default_config(e).steps for e in args.envs}
     RESULTS.mkdir(parents=True, exist_ok=True)
     print(

@@ -207,27 +207,30 @@ def test_rainbow_true_on_the_config_alone_is_refused_naming_where_the_preset_is(
         DQNConfig(rainbow=True)
 
 
-def test_qr_dqn_recipes_take_rl_zoos_quantiles_over_the_dqn_recipe():
+def test_qr_dqn_recipes_take_rl_zoos_quantiles_over_the_dqn_recipe_or_say_why_not():
     # rl-baselines3-zoo, hyperparams/qrdqn.yml: n_quantiles 10 for CartPole-v1, 25 for
-    # Acrobot-v1, written out here; the rest is each env's DQN recipe.
+    # Acrobot-v1, written out here; the rest is each env's DQN recipe. MountainCar-v0 (RL-Zoo:
+    # 25) takes 10, for CPU (recipes.py says so, benchmarks/README.md has what it scored).
     from qlearn.envs.recipes import QR_DQN
 
-    rl_zoo = {"CartPole-v1": 10, "Acrobot-v1": 25}
-    assert {env: r["quantiles"] for env, r in QR_DQN.items()} == rl_zoo
+    quantiles = {"CartPole-v1": 10, "Acrobot-v1": 25, "MountainCar-v0": 10}
+    assert {env: r["quantiles"] for env, r in QR_DQN.items()} == quantiles
     for env_id, settings in QR_DQN.items():
         config = rainbow_flags(
-            "--env", env_id, "--distributional", "qr", "--quantiles", str(rl_zoo[env_id])
+            "--env", env_id, "--distributional", "qr", "--quantiles", str(quantiles[env_id])
         )
         assert config == dataclasses.replace(default_config(env_id), **settings)
 
 
-# Written out by hand: RL-Zoo's n_quantiles (hyperparams/qrdqn.yml) and the C51 support of
-# the discounted returns of +1 (CartPole) or -1 (Acrobot) a step at gamma 0.99.
+# Written out by hand: the quantiles above and the C51 support of the discounted returns
+# of +1 (CartPole) or -1 (Acrobot) a step at gamma 0.99, -1 a step at 0.98 (MountainCar).
 HEAD_RECIPES = {
     ("qr", "CartPole-v1"): dict(quantiles=10),
     ("qr", "Acrobot-v1"): dict(quantiles=25),
+    ("qr", "MountainCar-v0"): dict(quantiles=10),
     ("c51", "CartPole-v1"): dict(atoms=51, v_min=0.0, v_max=100.0),
     ("c51", "Acrobot-v1"): dict(atoms=51, v_min=-100.0, v_max=0.0),
+    ("c51", "MountainCar-v0"): dict(atoms=51, v_min=-50.0, v_max=0.0),
 }
 
 

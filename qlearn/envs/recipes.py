@@ -146,19 +146,28 @@ DQN = {
 # 500.0 (worst 500.0) on seeds 0-4, 499.9 (worst 497.0) on seeds 100-104 (RL-Zoo: 500).
 # Acrobot, 100k steps, seeds 100-104 only: a median of -83.6 (worst -106.6), short of
 # RL-Zoo's -69.1 and of the DQN recipe's -78.3: not yet a recipe that meets its anchor.
+# MountainCar, 120k steps: RL-Zoo's QR-DQN settings are its DQN ones, so this is the DQN
+# recipe (3-step returns, lr decaying to a tenth, 128-128: RL-Zoo 1-step, constant lr,
+# 256-256) with 10 quantiles (RL-Zoo: 25, whose (B, N, N) loss made a 12k-step probe cost
+# 3.7x the DQN recipe's CPU). Not tuned: a median of -101.6 (worst -104.4) on seeds 0-4,
+# -100.4 (worst -105.2) on seeds 100-104 (RL-Zoo: -106.0).
 QR_DQN = {
     "CartPole-v1": dict(distributional="qr", quantiles=10),
     "Acrobot-v1": dict(distributional="qr", quantiles=25),
+    "MountainCar-v0": dict(distributional="qr", quantiles=10),
 }
 
 # C51 (Bellemare et al. 2017): `--env ID --distributional c51` is the env's DQN recipe
 # with a categorical head of 51 atoms on the support of the returns the env can give
 # (RAINBOW_SUPPORT below: [0, 100] for +1 a step at gamma 0.99, [-100, 0] for -1 a step).
 # CartPole, 50k steps: a median of 500.0 (worst 485.3) on seeds 0-4, 500.0 (worst 498.2)
-# on seeds 100-104 (CleanRL's c51.py: 498.5 at 500k).
+# on seeds 100-104 (CleanRL's c51.py: 498.5 at 500k). MountainCar, 120k steps, the DQN
+# recipe's (3-step, gamma 0.98: [-50, 0]), not tuned and run on seeds 100-104 only: a
+# median of -100.2 (worst -103.2) (CleanRL's c51.py: -167.7 at 500k).
 C51 = {
     "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0),
     "Acrobot-v1": dict(distributional="c51", atoms=51, v_min=-100.0, v_max=0.0),
+    "MountainCar-v0": dict(distributional="c51", atoms=51, v_min=-50.0, v_max=0.0),
 }
 
 
@@ -306,8 +315,10 @@ HEAD_SCORES = {
     "qr": {
         "CartPole-v1": "a median of 499.9 (worst 497.0) over seeds 100-104",
         "Acrobot-v1": "a median of -83.6 (worst -106.6) over seeds 100-104",
+        "MountainCar-v0": "a median of -100.4 (worst -105.2) over seeds 100-104",
     },
     "c51": {
         "CartPole-v1": "a median of 500.0 (worst 498.2) over seeds 100-104",
+        "MountainCar-v0": "a median of -100.2 (worst -103.2) over seeds 100-104",
     },
 }

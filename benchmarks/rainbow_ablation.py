@@ -67,8 +67,8 @@ def variant_settings(name, env_id):
     recipe = default_config(env_id)  # without Rainbow: the recipe's own epsilon
     return {
         "dqn": {},
-        "qr": QR_DQN[env_id],
-        "c51": C51[env_id],
+        "qr": QR_DQN.get(env_id, dict(distributional="qr")),  # no recipe: the head alone
+        "c51": C51.get(env_id, dict(distributional="c51")),
         "rainbow": {},
         "no-double": dict(double=False),
         "no-dueling": dict(dueling=False),

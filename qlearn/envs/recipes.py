@@ -162,8 +162,8 @@ QR_DQN = {
 # (RAINBOW_SUPPORT below: [0, 100] for +1 a step at gamma 0.99, [-100, 0] for -1 a step).
 # CartPole, 50k steps: a median of 500.0 (worst 485.3) on seeds 0-4, 500.0 (worst 498.2)
 # on seeds 100-104 (CleanRL's c51.py: 498.5 at 500k). MountainCar, 120k steps, the DQN
-# recipe's (3-step, gamma 0.98: [-50, 0]), not tuned and run on seeds 100-104 only: a
-# median of -100.2 (worst -103.2) (CleanRL's c51.py: -167.7 at 500k).
+# recipe's (3-step, gamma 0.98: [-50, 0]), not tuned: a median of -100.2 (worst -103.2)
+# on seeds 100-104, -103.0 (worst -138.5) on seeds 0-4 (CleanRL's c51.py: -167.7 at 500k).
 C51 = {
     "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0),
     "Acrobot-v1": dict(distributional="c51", atoms=51, v_min=-100.0, v_max=0.0),

@@ -42,6 +42,8 @@ ANCHORS = {
     ("dqn+qr", "Acrobot-v1"): (-69.1, "RL-Zoo QR-DQN -69.1"),
     ("dqn+c51", "CartPole-v1"): (498.5, "CleanRL C51 498.5 (500k)"),
     ("dqn+c51", "Acrobot-v1"): (-88.8, "CleanRL C51 -88.8 (500k)"),
+    ("dqn+qr", "MountainCar-v0"): (-106.0, "RL-Zoo QR-DQN -106.0"),
+    ("dqn+c51", "MountainCar-v0"): (-167.7, "CleanRL C51 -167.7 (500k)"),
     ("linear", "MountainCar-v0"): (-110.0, "solved -110"),
     ("linear", "CartPole-v1"): (500.0, "maximum 500"),
 }

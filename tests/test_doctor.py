@@ -193,3 +193,13 @@ def test_a_distributional_run_is_held_against_its_heads_recipe_and_rainbow_again
         distributional="c51",
     )
     assert "no reference for a Rainbow run: diagnoses only" in doctor.report(rainbow)
+
+
+def test_overestimation_in_a_linear_run_names_the_linear_learners_own_settings(tmp_path):
+    # Mountain Car's w = 0 is optimistic on purpose: the advice is the linear learner's
+    # (its q_init, more episodes), not DQN's target network or Double DQN
+    out = tmp_path / "lin"
+    assert commands.main(["train", "linear", "--episodes", "2", "--out", str(out)]) == 0
+    found = doctor.diagnose(out)[1]
+    over = [f for f in found if "overestimation" in f.name]
+    assert over and "--q-init" in over[0].change and "--double" not in over[0].change, found

@@ -199,9 +199,18 @@ def overestimation(r, episodes=5, horizon=100):
         "Q-values far above the returns earned (overestimation)",
         f"along {episodes} greedy episodes the agent predicts Q = {q:.3g} on average, and "
         f"the discounted return it earns from there is {g:.3g}",
-        "try --double (Double DQN), a slower target (--target-update-every, --tau), or a "
-        "lower --lr",
+        OVERESTIMATION_CHANGE[r.agent],
     )
+
+
+OVERESTIMATION_CHANGE = {  # the agent's own flags
+    "dqn": "try --double (Double DQN), a slower target (--target-update-every, --tau), or a "
+    "lower --lr",
+    "tabular": "try --algorithm double_q_learning (two tables, van Hasselt 2010), or a "
+    "smaller --alpha",
+    "linear": "q starts at --q-init (0 is above all returns if each step pays -1: that "
+    "optimism explores at epsilon 0) and falls only where it goes; train longer, or lower it",
+}
 
 
 def horizon_too_short(r):

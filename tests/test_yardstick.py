@@ -6,7 +6,7 @@ from pathlib import Path
 
 from qlearn.cli.experiment import resolve_config
 from qlearn.cli.yardstick import yardstick
-from qlearn.envs.recipes import C51, DQN, HEAD_SCORES, QR_DQN, SCORES, TABULAR
+from qlearn.envs.recipes import C51, DQN, HEAD_SCORES, LINEAR, QR_DQN, SCORES, TABULAR
 
 
 def test_a_short_run_is_told_the_solved_line_and_what_the_recipe_scored_at_its_budget():
@@ -33,7 +33,7 @@ def test_every_recipe_score_is_a_number_of_the_benchmark_tables():
     """recipes.SCORES quotes benchmarks/README.md, where each was measured."""
     tables = (Path(__file__).resolve().parent.parent / "benchmarks" / "README.md").read_text()
     for agent, scores in SCORES.items():
-        recipes = {"dqn": DQN, "tabular": TABULAR}[agent]
+        recipes = {"dqn": DQN, "tabular": TABULAR, "linear": {"MountainCar-v0": 0} | LINEAR}[agent]
         for env_id, text in scores.items():
             assert env_id in recipes or env_id == "qlearn/RobotArm-v0", env_id
             for number in re.findall(r"-?\d+\.\d+|-13\b", text):

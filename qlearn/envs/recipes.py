@@ -311,6 +311,12 @@ SCORES = {
         "LunarLander-v3": "a median of 244.5 (worst 1.6) over seeds 0-4"
         + UNSEEN.format("146.0 [75.0, 189.2]"),
     },
+    "linear": {  # benchmarks/README.md: "Linear SARSA on tile features", "Reference curves"
+        "MountainCar-v0": "a median of -117.9 (worst -121.1) over seeds 0-4"
+        + UNSEEN.format("-119.0 [-125.7, -111.8]"),
+        "CartPole-v1": "500 on seeds 0 and 1; on unseen seeds 100-109 an IQM of 376.4 "
+        "[217.4, 495.5] (95% CI; 5 of 10 at 475), its best weights 477.3 (evaluate --best)",
+    },
 }
 
 # What each head's recipe (:data:`QR_DQN`, :data:`C51`) scored at its own budget, as

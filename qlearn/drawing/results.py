@@ -53,7 +53,8 @@ def table(refs, anchors):
     rows = [head]
     for ref in refs:
         r = final_row(ref)
-        s = f"{r['cpu']:.1f} CPU" if r["cpu"] is not None else f"{r['wall']:.0f} wall"
+        s = "-" if r["wall"] is None else f"{r['wall']:.0f} wall"  # a file with no times
+        s = s if r["cpu"] is None else f"{r['cpu']:.1f} CPU"
         anchor = anchors.get((ref.agent, ref.env))
         rows.append(
             (

@@ -274,3 +274,18 @@ def test_a_run_folder_from_before_eval_every_is_not_a_disagreement():
     assert experiment.settings_differ(saved | {"eval_every": 7}, "tabular", config) == [
         "eval_every"
     ]
+
+
+def test_a_run_with_a_single_evaluation_draws_it_on_its_learning_curve(tmp_path, monkeypatch):
+    from qlearn.cli import run_folder
+
+    drawn, plot = [], run_folder.plot_learning_curve
+    monkeypatch.setattr(
+        run_folder, "plot_learning_curve", lambda *a, **k: drawn.append(k) or plot(*a, **k)
+    )
+    config = experiment.resolve_config("tabular", flags=TABULAR | {"episodes": 10})
+    assert experiment.start("tabular", config, out=tmp_path / "run") == 0
+    rows = read_evaluations(tmp_path / "run" / "evaluations.csv")
+    episode, mean, std = drawn[-1]["evaluations"]
+    assert len(rows) == 1 and episode.tolist() == [10]  # at the end of the 10th episode
+    assert (mean.tolist(), std.tolist()) == (rows[:, 1].tolist(), rows[:, 2].tolist())

@@ -141,3 +141,16 @@ def test_each_panel_draws_the_band_between_the_quartiles_and_the_median_inside_i
     lines = {line.get_label(): line.get_ydata() for line in ax.lines}
     assert (min(lines["median of 2 seeds"]), max(lines["median of 2 seeds"])) == (2.0, 8.0)
     assert list(lines["anchor 7.5"]) == [7.5, 7.5]
+
+
+def test_a_seeds_final_score_is_its_last_evaluation_not_its_best(tmp_path):
+    from qlearn.drawing.results import finals, table
+
+    (tmp_path / "tabular-Fall-v0.csv").write_text(  # seed 0 peaks at 9, then falls to 2
+        "# by hand\nseed,step,mean,std,episodes\n"
+        "0,100,9,0,5\n0,200,2,0,5\n1,100,1,0,5\n1,200,3,0,5\n"
+    )
+    fall = reference("Fall-v0", "tabular", tmp_path)
+    assert finals(fall).tolist() == [2.0, 3.0]
+    row = table([fall], {}).splitlines()[1].split()
+    assert row[:2] == ["tabular", "Fall-v0"] and row[-1] == "-"  # no anchor: a dash

@@ -328,11 +328,13 @@ HEAD_SCORES = {
         "CartPole-v1": "a median of 499.9 (worst 497.0) over seeds 100-104",
         "Acrobot-v1": "a median of -83.6 (worst -106.6) over seeds 100-104; an IQM of -80.7 "
         "[-86.2, -78.8] (95% CI) over 100-109",
-        "MountainCar-v0": "a median of -100.4 (worst -105.2) over seeds 100-104",
+        "MountainCar-v0": "a median of -100.4 (worst -105.2) over seeds 100-104; an IQM of "
+        "-100.1 [-101.5, -99.1] (95% CI) over 100-109",
     },
     "c51": {
         "CartPole-v1": "a median of 500.0 (worst 498.2) over seeds 100-104",
-        "MountainCar-v0": "a median of -100.2 (worst -103.2) over seeds 100-104",
+        "MountainCar-v0": "a median of -100.2 (worst -103.2) over seeds 100-104; an IQM of "
+        "-100.3 [-104.4, -99.2] (95% CI; worst -121.4) over 100-109",
         "Acrobot-v1": "an IQM of -69.6 [-73.1, -68.6] (95% CI; worst -78.2) over seeds "
         "100-109, chosen on none",
     },

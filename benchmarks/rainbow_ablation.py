@@ -3,14 +3,15 @@ idea, at classic-control scale; issue 27).
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/rainbow_ablation.py
         [--envs CartPole-v1 Acrobot-v1 MountainCar-v0 LunarLander-v3] [--seeds 0-4]
-        [--steps N] [--variants ...] [--jobs 2] [--report] [--log FILE]
+        [--steps N] [--variants ...] [--set FIELD=VALUE ...] [--jobs 2] [--report] [--log FILE]
 
 Per env, per seed: ``dqn`` is the env's DQN recipe, ``qr`` and ``c51`` that recipe with
 QR-DQN's or C51's head (``qlearn.envs.recipes.QR_DQN``, ``C51``: what ``--env ID
 --distributional qr|c51`` gives), for comparison; ``rainbow`` is ``--rainbow`` over
 the env's DQN recipe (``qlearn.dqn.default_config(env, rainbow=True)``, settings in
 qlearn/envs/recipes.py, ``RAINBOW``), and each ``no-X`` is that with one component taken
-out, the way Hessel et al. take it out:
+out, the way Hessel et al. take it out (``--set FIELD=VALUE ...`` puts config fields over
+every variant, to try a setting: give it its own ``--log``):
 
 - ``no-double``: max_a' over the target net's own values (``double=False``);
 - ``no-dueling``: a plain head (``dueling=False``);
@@ -33,6 +34,7 @@ single-threaded.
 """
 
 import argparse
+import dataclasses
 import json
 import os
 
@@ -45,7 +47,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from grid_runs import machine_line, run_logged  # noqa: E402  (this folder's)
 
-from qlearn.dqn import default_config, greedy_evaluate, train  # noqa: E402
+from qlearn.dqn import DQNConfig, default_config, greedy_evaluate, train  # noqa: E402
 from qlearn.envs import make  # noqa: E402
 from qlearn.envs.recipes import C51, QR_DQN  # noqa: E402
 from qlearn.harness.run import Run, TrainingDiverged  # noqa: E402
@@ -94,8 +96,8 @@ VARIANTS = (
 
 def one_run(task):
     """Train one (env, variant, seed, steps); returns its row."""
-    env_id, variant, seed, steps = task
-    settings = variant_settings(variant, env_id) | dict(steps=steps)
+    env_id, variant, seed, steps, extra = task
+    settings = variant_settings(variant, env_id) | extra | dict(steps=steps)
     eval_every = steps // 10
     curve, holder, eval_cpu = [], {}, [0.0]
 
@@ -134,6 +136,19 @@ def one_run(task):
         diverged=diverged,
         cpu_seconds=cpu,
     )
+
+
+def overrides(pairs):
+    """``["quantiles=10", "gamma=0.999"]`` as config fields: a str field (lr, epsilon)
+    keeps its text, any other is read as JSON (``hidden=[256,256]``)."""
+    kinds = {f.name: f.type for f in dataclasses.fields(DQNConfig)}
+    out = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        if not sep or name not in kinds:
+            raise ValueError(f"--set {pair!r}: expected FIELD=VALUE with FIELD a DQNConfig field")
+        out[name] = value if kinds[name] in (str, "str") else json.loads(value)
+    return out
 
 
 def seed_list(text):
@@ -238,13 +253,14 @@ def main():
     parser.add_argument("--seeds", default="0-4", help="seeds [default: 0-4]")
     parser.add_argument("--steps", type=int, help="env steps per run [default: the recipe's]")
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--set", nargs="+", default=[], help="FIELD=VALUE over every variant")
     parser.add_argument("--jobs", type=int, default=1, help="processes [default: 1]")
     parser.add_argument("--report", action="store_true", help="only the tables and figure")
     parser.add_argument(
         "--log", default="rainbow_ablation.jsonl", help="rows file in benchmarks/results/"
     )
     args = parser.parse_args()
-    log, seeds = RESULTS / args.log, seed_list(args.seeds)
+    log, seeds, extra = RESULTS / args.log, seed_list(args.seeds), overrides(args.set)
     steps = {e: args.steps or default_config(e).steps for e in args.envs}
     RESULTS.mkdir(parents=True, exist_ok=True)
     print(machine_line(args.jobs), flush=True)
@@ -254,7 +270,7 @@ def main():
             for r in load(log, args.envs, VARIANTS, seeds, steps)
         }
         tasks = [
-            (e, v, s, steps[e])
+            (e, v, s, steps[e], extra)
             for e in args.envs
             for s in seeds
             for v in args.variants

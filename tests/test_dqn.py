@@ -1187,3 +1187,143 @@ def test_without_target_network_and_replay_q_grows_past_any_return_where_the_rec
     ]
     assert recipe < bound, f"the recipe's largest |Q| {recipe:.1f} >= {bound}"
     assert sum(q > bound for q in neither) >= 2, f"without both: {neither}, bound {bound}"
+
+
+# --- issue 33, fifth mutation pass: what dqn.py's own tests did not reach -----------------
+
+
+def test_a_noisy_agent_takes_epsilon_0_in_either_spelling_and_refuses_others_in_one_sentence():
+    assert DQNConfig(noisy=True, epsilon="0.0").epsilon == "0.0"
+    assert DQNConfig(noisy=True, epsilon=" 0 ").epsilon == " 0 "
+    with pytest.raises(ValueError) as info:
+        DQNConfig(noisy=True, epsilon="0.1")
+    assert str(info.value) == (
+        "epsilon='0.1' with noisy=True: noisy networks explore by themselves; leave "
+        "epsilon at its default (it becomes 0) or set 0"
+    )
+
+
+@pytest.mark.parametrize(
+    "component",
+    [dict(double=True), dict(dueling=True), dict(prioritized=True), dict(noisy=True),
+     dict(distributional="c51"), dict(distributional="qr")],
+    ids=lambda c: next(iter(c)) + (f"={c['distributional']}" if "distributional" in c else ""),
+)  # fmt: skip
+def test_rainbow_needs_one_of_its_components_on_and_alone_is_refused_in_one_sentence(component):
+    assert DQNConfig(rainbow=True, **component).rainbow is True  # any one component will do
+    with pytest.raises(ValueError) as info:
+        DQNConfig(rainbow=True)
+    assert str(info.value) == (
+        "rainbow=True with none of Rainbow's components on: the preset is applied by "
+        "qlearn.dqn.default_config(env, rainbow=True) or --rainbow"
+    )
+
+
+def test_a_bad_seed_or_learning_starts_at_the_run_length_is_refused_in_one_sentence():
+    env = gym.make("CartPole-v1")
+    with pytest.raises(ValueError) as info:
+        train(env, short_config(), seed=-1)
+    assert str(info.value) == "seed=-1 must be an integer >= 0"
+    with pytest.raises(ValueError) as info:  # learning_starts = steps: no update at all
+        train(env, short_config(steps=30, learning_starts=30))
+    assert str(info.value) == (
+        "learning_starts=30 >= steps=30: nothing would be learned; lower learning_starts "
+        "or raise steps"
+    )
+    assert len(train(env, short_config(steps=30, learning_starts=29)).losses) == 1
+
+
+def test_a_run_stopped_mid_episode_and_resumed_ends_as_the_uninterrupted_run_to_the_bit():
+    """Through train's own hooks: the snapshot must hold the replay buffer and the n-step
+    window, and the resumed loop must start at the step the cut one stopped after."""
+    config = short_config(n_step=3, target_update_every=10)
+    whole = train(gym.make("CartPole-v1"), config, seed=2)
+    polls = []  # stop() is polled once after each env step: stop after the 57th
+    stop = lambda: polls.append(0) or len(polls) == 57  # noqa: E731
+    cut = train(gym.make("CartPole-v1"), config, seed=2, run=Run(stop=stop))
+    assert cut.env_steps == 57 and cut.snapshot is not None
+    arrays, _ = cut.snapshot
+    assert len(arrays["window.action"]) > 0, "no n-step transitions pending at the cut"
+    rest = train(gym.make("CartPole-v1"), config, seed=2, run=Run(resume=cut.snapshot))
+    assert rest.snapshot is None and rest.env_steps == whole.env_steps == 120
+    assert rest.losses == whole.losses and rest.returns == whole.returns
+    np.testing.assert_array_equal(rest.agent.online.flat_params, whole.agent.online.flat_params)
+    mine, reference = rest.buffer.state(), whole.buffer.state()
+    assert sorted(mine) == sorted(reference)
+    for name in reference:
+        np.testing.assert_array_equal(mine[name], reference[name], err_msg=name)
+
+
+def test_prioritized_training_follows_the_lr_schedule_and_names_it_when_it_diverges():
+    # As test_the_learning_rate_schedule_is_followed_step_by_step: 0.00559 at step index 49.
+    config = short_config(steps=50, lr="linear(0.01, 0.001, 100)", prioritized=True)
+    result = train(gym.make("CartPole-v1"), config)
+    assert result.agent.optimizer.lr == pytest.approx(0.00559, rel=1e-12)
+    from qlearn.harness.run import TrainingDiverged
+
+    with pytest.raises(TrainingDiverged) as e, np.errstate(all="ignore"):
+        train(gym.make("CartPole-v1"), short_config(lr="1e10", prioritized=True), seed=0)
+    assert str(e.value) == (
+        "the loss became inf at env step 22 (gradient step 2); the learning rate (1e10) is "
+        "probably too high"
+    )
+
+
+@pytest.mark.parametrize("distributional", ["c51", "qr"])
+def test_a_distributional_burst_is_its_updates_one_after_another(distributional):
+    """A C51 or QR burst computes all its batches' target distributions in pieces (the
+    head's own targets); the plain loop must give the same network."""
+    heads = dict(distributional=distributional, atoms=11, quantiles=5)
+    config = DQNConfig(hidden=[16], batch_size=8, gradient_steps=4, **heads)
+    agents, buffers = [], []
+    for _ in range(2):
+        rng = np.random.default_rng(0)
+        agents.append(DQNAgent(4, 2, config, rng))
+        buffers.append(make_buffer(config, 4, rng))
+        data = np.random.default_rng(1)
+        for _ in range(50):
+            obs, action, reward = data.normal(size=4), data.integers(2), 50 * data.random()
+            buffers[-1].add(obs, action, reward, data.normal(size=4), data.random() < 0.1, 0.99)
+    for p in agents[0].target.params + agents[1].target.params:  # target != online
+        p *= 0.5
+    losses = [agents[0].update(buffers[0].sample(8), lr=1e-3)[0] for _ in range(4)]
+    run = Run()
+    burst(agents[1], buffers[1], config, 1e-3, run, hint="")
+    np.testing.assert_allclose(run.losses, losses, rtol=1e-5)
+    np.testing.assert_allclose(
+        agents[1].online.flat_params, agents[0].online.flat_params, rtol=1e-5, atol=1e-7
+    )
+
+
+def test_the_memory_guard_counts_56_bytes_a_row_for_4_floats_and_refuses_past_4_gib(monkeypatch):
+    """A row holds obs and next_obs as float32 (8 bytes per dimension) and 24 bytes of
+    action, reward, terminated and discount. No buffer is allocated: the classes are
+    replaced by a recorder."""
+    import qlearn.dqn
+
+    made = []
+    monkeypatch.setattr(qlearn.dqn, "ReplayBuffer", lambda n, shape, **kw: made.append((n, shape)))
+    rng = np.random.default_rng(0)
+    # obs_dim 1: 32 bytes a row; 2**27 rows are 4 GiB exactly, which is allowed
+    make_buffer(DQNConfig(buffer_size=2**27), 1, rng)
+    assert made == [(2**27, (1,))]
+    # obs_dim 5: 64 bytes a row; 69,531,250 rows are 4,450,000,000 bytes: 4.45 GB, "4.5"
+    with pytest.raises(ValueError) as info:
+        make_buffer(DQNConfig(buffer_size=69_531_250), 5, rng)
+    assert str(info.value) == (
+        "buffer_size=69531250: the replay buffer would need 4.5 GB of memory; make it smaller"
+    )
+    # obs_dim 4: 56 bytes a row; 4 GiB / 56 = 76,695,844.6 rows
+    make_buffer(DQNConfig(buffer_size=76_695_844), 4, rng)
+    with pytest.raises(ValueError, match="would need 4.3 GB"):
+        make_buffer(DQNConfig(buffer_size=76_695_845), 4, rng)
+
+
+def test_default_config_puts_rainbow_or_a_heads_recipe_over_the_envs():
+    from qlearn.dqn import default_config
+
+    c = default_config("Acrobot-v1", rainbow=True)  # Hessel et al. 2018's six, n = 3
+    assert (c.rainbow, c.double, c.dueling, c.prioritized, c.noisy) == (True,) * 5
+    assert (c.distributional, c.n_step, c.epsilon, c.lr) == ("c51", 3, "0", "6.3e-4")
+    qr = default_config("Acrobot-v1", distributional="qr")  # RL-Zoo's QR-DQN: 25 quantiles
+    assert (qr.distributional, qr.quantiles, qr.rainbow, qr.double) == ("qr", 25, False, False)

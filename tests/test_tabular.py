@@ -331,12 +331,15 @@ class TwoStates(gymnasium.Env):
 ALPHA, GAMMA, EPS = 0.5, 0.9, 0.6
 
 
-def by_hand(algorithm, log, snapshots):
+def by_hand(algorithm, log, snapshots, history=None):
     """The table each algorithm must hold after the logged steps, updated with scalars:
-    Q(s, a) += alpha * (r + gamma * (1 - terminated) * v_next - Q(s, a))."""
+    Q(s, a) += alpha * (r + gamma * (1 - terminated) * v_next - Q(s, a)). ``history``
+    (a list) gets the tables ``(q, q2)`` as they were before each step."""
     q = [[0.0, 0.0], [0.0, 0.0]]
     q2 = [[0.0, 0.0], [0.0, 0.0]]
     for t, (s, a, r, s_next, terminated, truncated) in enumerate(log):
+        if history is not None:
+            history.append((np.array(q), np.array(q2)))
         learn, other = q, q2
         if terminated:
             v_next = 0.0
@@ -561,12 +564,23 @@ def test_the_first_action_after_a_truncation_is_chosen_in_the_new_episodes_state
         {"algorithm": "sarsa"},
         {"algorithm": "double_q_learning"},
         {"algorithm": "expected_sarsa", "alpha_clock": "visits"},
+        {"algorithm": "dyna_q"},
+        {"algorithm": "n_step_sarsa"},
+        {"algorithm": "sarsa_lambda"},
     ],
-    ids=["sarsa", "double_q_learning", "expected_sarsa with the visits clock"],
+    ids=[
+        "sarsa",
+        "double_q_learning",
+        "expected_sarsa with the visits clock",
+        "dyna_q",
+        "n_step_sarsa",
+        "sarsa_lambda",
+    ],
 )
 def test_a_resumed_run_ends_with_the_uninterrupted_runs_tables_to_the_bit(settings):
-    # SARSA's pending a', Double Q-learning's second table and the visit counts of the
-    # visits clock are state too: each must come back with the snapshot
+    # SARSA's pending a', Double Q-learning's second table, the visit counts of the
+    # visits clock, a planner's model, an n-step window and the eligibility traces are
+    # state too: each must come back with the snapshot
     config = TabularConfig(
         env_kwargs={"width": 4, "height": 3, "target": [3, 2], "start": None, "max_steps": 15},
         episodes=25,
@@ -728,3 +742,216 @@ def test_a_save_hook_is_called_every_save_every_seconds_of_training(monkeypatch)
     # each save is the run as it stood then: its step count and the episodes finished
     for arrays, meta in saves:
         assert int(np.sum(arrays["lengths"])) + len(arrays["episode_actions"]) == meta["env_steps"]
+
+
+# --- issue 33, fifth mutation pass: what tabular.py's own tests did not reach -------------
+
+
+class Spy:
+    """A learner that learns nothing and records what train hands it at each step."""
+
+    def __init__(self, on_policy=False):
+        self.on_policy, self.parts, self.steps = on_policy, {}, []
+
+    def learn(self, q, s, a, r, s_next, a_next, terminated, truncated, alpha, epsilon, rng):
+        self.steps.append((s, a, r, s_next, a_next, terminated, truncated, alpha, epsilon))
+        return 0.0
+
+
+def episode_of_each_step(log):
+    """The episode index of each logged step: a new episode after each end."""
+    episodes, k = [], 0
+    for *_, terminated, truncated in log:
+        episodes.append(k)
+        k += bool(terminated or truncated)
+    return episodes
+
+
+def test_a_learner_given_by_hand_is_handed_each_step_as_the_env_returned_it():
+    # alpha linear(0.5, 0.1, 10) of the episode: 0.5 - 0.04 k; epsilon 0.6 throughout
+    env, spy = TwoStates(), Spy()
+    train(env, episodes=6, alpha="linear(0.5, 0.1, 10)", epsilon=EPS, seed=2, learner=spy)
+    assert len(spy.steps) == len(env.log) and any(step[5] for step in env.log)  # a truncation
+    for mine, step, k in zip(spy.steps, env.log, episode_of_each_step(env.log), strict=True):
+        s, a, r, s_next, terminated, truncated = step
+        assert mine[:4] == ((s,), a, r, (s_next,)) and mine[5:7] == (terminated, truncated)
+        assert mine[7] == pytest.approx(0.5 - 0.04 * k) and mine[8] == EPS, (mine, k)
+
+
+def test_an_on_policy_learners_next_action_is_the_action_taken_next_action_0_too():
+    env, spy = TwoStates(), Spy(on_policy=True)
+    train(env, episodes=12, epsilon=EPS, seed=2, learner=spy)
+    ongoing = [t for t, step in enumerate(env.log) if not (step[4] or step[5])]
+    assert {spy.steps[t][4] for t in ongoing} == {0, 1}, "both actions chosen as a'"
+    for t in ongoing:
+        assert spy.steps[t][4] == env.log[t + 1][1], (t, spy.steps[t], env.log[t + 1])
+
+
+def test_the_visits_clock_gives_each_update_alpha_of_its_entrys_updates_so_far():
+    # alpha linear(0.5, 0.1, 10) of N(s, a): 0.5 - 0.04 n for n < 10, then 0.1
+    env, spy, counts = TwoStates(), Spy(), {}
+    settings = dict(alpha="linear(0.5, 0.1, 10)", alpha_clock="visits", epsilon=EPS, seed=2)
+    result = train(env, episodes=20, learner=spy, **settings)
+    for (s, a, *_), mine in zip(env.log, spy.steps, strict=True):
+        n = counts.get((s, a), 0)
+        assert mine[7] == pytest.approx(0.5 - 0.04 * n if n < 10 else 0.1), (s, a, n, mine)
+        counts[s, a] = n + 1
+    assert max(counts.values()) > 10 and result.visits[A].sum() == 20
+
+
+def test_progress_reports_each_episodes_epsilon():
+    records = []  # epsilon linear(0.6, 0.1, 5) of the episode: 0.6 - 0.1 k, then 0.1
+    train(TwoStates(), episodes=7, epsilon="linear(0.6, 0.1, 5)", run=Run(progress=records.append))
+    assert [r["episode"] for r in records] == list(range(1, 8))
+    expected = [0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.1]
+    np.testing.assert_allclose([r["epsilon"] for r in records], expected, atol=1e-12)
+
+
+def test_double_q_learning_acts_greedily_on_the_sum_of_its_two_tables():
+    env = TwoStates()
+    settings = dict(alpha=ALPHA, gamma=GAMMA, epsilon=0.0, seed=2)
+    snapshots, history = [], []
+    run = Run(callback=lambda n, q: snapshots.append(q.tolist()))
+    result = train(env, episodes=30, algorithm="double_q_learning", run=run, **settings)
+    q, q2 = by_hand("double_q_learning", env.log, snapshots, history)
+    np.testing.assert_allclose(result.tables[0], q)
+    np.testing.assert_allclose(result.tables[1], q2)
+    for (s, a, *_), (q1_t, q2_t) in zip(env.log, history, strict=True):
+        both = q1_t[s] + q2_t[s]
+        assert both[a] == both.max(), (s, a, q1_t, q2_t)
+    assert {a for s, a, *_ in env.log if s == A} == {0, 1}, "tried both actions at A"
+
+
+class OneAction(gymnasium.Env):
+    """A single action: 0 -> 1 (reward 1), then 1 -> 2, terminal (reward 1). A terminal
+    step's next action is masked, but it must still be a valid action: 0."""
+
+    observation_space = gymnasium.spaces.Discrete(3)
+    action_space = gymnasium.spaces.Discrete(1)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = 0
+        return 0, {}
+
+    def step(self, action):
+        self.s += 1
+        return self.s, 1.0, self.s == 2, False, {}
+
+
+@pytest.mark.parametrize(
+    "algorithm", ["sarsa", "n_step_sarsa", "sarsa_lambda", "watkins_q_lambda"]
+)
+def test_on_policy_learners_train_on_an_env_of_one_action(algorithm):
+    result = train(OneAction(), episodes=3, algorithm=algorithm, alpha=0.5, gamma=0.9, n=1)
+    if algorithm == "sarsa":  # by hand, episode by episode
+        q0 = q1 = 0.0
+        for _ in range(3):
+            q0 += 0.5 * (1 + 0.9 * q1 - q0)
+            q1 += 0.5 * (1 - q1)
+        np.testing.assert_allclose(result.q[:, 0], [q0, q1, 0.0])
+    assert result.lengths == [2, 2, 2]
+
+
+def test_a_changing_grid_resumes_on_its_own_clock():
+    """GridWorld's layout changes after change_at env steps counted across episodes: the
+    snapshot must hold that clock, or the resumed run walks the old layout."""
+    from qlearn.envs.gridworld import GridWorldEnv
+
+    def env():
+        return GridWorldEnv("S...\n....\n...G", changed_layout="S...\n.###\n...G", change_at=40)
+
+    config = TabularConfig(episodes=12, epsilon="0.3", alpha="0.5", gamma=0.9)
+    uncut = train(env(), config, seed=1)
+    polls = []
+    cut = train(env(), config, seed=1, run=Run(stop=lambda: polls.append(0) or len(polls) == 60))
+    resumed = train(env(), config, seed=1, run=Run(resume=cut.snapshot))
+    np.testing.assert_array_equal(resumed.q, uncut.q)
+    assert resumed.returns == uncut.returns and resumed.lengths == uncut.lengths
+
+
+def test_a_bad_seed_and_a_visits_clock_for_a_planner_are_refused_in_one_sentence():
+    with pytest.raises(ValueError) as e:
+        train(TwoStates(), episodes=1, seed=-1)
+    assert str(e.value) == "seed=-1 must be an integer >= 0"
+    with pytest.raises(ValueError) as e:
+        TabularConfig(algorithm="dyna_q", alpha_clock="visits")
+    assert str(e.value) == (
+        "alpha_clock='visits' needs a one-step algorithm (q_learning, sarsa, expected_sarsa, "
+        "double_q_learning); dyna_q also updates pairs other than the one visited"
+    )
+    with pytest.raises(ValueError) as e:
+        TabularConfig(alpha="linear(0.5, -0.1, 1000)", alpha_clock="visits")
+    assert str(e.value).endswith(
+        " (alpha_clock='visits': t counts one entry's updates, which has no bound, so alpha "
+        "must stay in range at every t)"
+    ), str(e.value)
+
+
+def test_train_counts_double_q_learnings_second_table_against_the_memory_limit():
+    # one table of 8192 x 2048 x 4 is 2^30 bytes with its visits, exactly the limit; two
+    # are 1.5 * 2^30 (test_double_q_learnings_second_table_counts_against_the_limit)
+    space = Spaces(spaces.MultiDiscrete([8192, 2048]), spaces.Discrete(4))
+    with pytest.raises(ValueError, match=r"^2 Q-tables of shape \(8192, 2048, 4\) would need"):
+        train(space, algorithm="double_q_learning")
+
+
+def test_refusals_name_the_space_and_the_table_in_one_sentence():
+    with pytest.raises(ValueError) as e:
+        q_table_shape(Spaces(spaces.Discrete(3, start=1)))
+    assert str(e.value) == (
+        "tabular Q-learning needs a Discrete, MultiDiscrete or Tuple of Discrete observation "
+        "space (starting at 0); got Discrete(3, start=1): wrap a Box observation with "
+        "qlearn.envs.DiscretizeObservation (--bins)"
+    )
+    # 2^26 + 1 states x 1 action x 16 bytes = 1,073,741,840 bytes: 1.1 GB
+    with pytest.raises(ValueError) as e:
+        q_table_shape(Spaces(spaces.Discrete(2**26 + 1), spaces.Discrete(1)))
+    assert str(e.value) == (
+        "a Q-table of shape (67108865, 1) would need 1.1 GB of memory; use fewer bins "
+        "(--bins) or a smaller observation space"
+    )
+
+
+@pytest.mark.parametrize("obs", [1.5, np.array([2, 0.5]), (1, 2.5), np.nan, np.array([np.inf])])
+def test_an_observation_that_is_not_integer_cells_is_refused_in_one_sentence(obs):
+    with pytest.raises(ValueError) as e:
+        state_index(obs)
+    assert str(e.value) == (
+        f"observation {obs!r} is not integer cells; a Q-table is indexed by discrete "
+        "states (discretise a Box observation with bins)"
+    )
+
+
+def test_the_greedy_policy_takes_the_first_largest_q_of_the_observed_state():
+    q = np.zeros((2, 3, 3))
+    q[1, 2] = [0.5, 2.0, 2.0]  # a tie: the first of the two
+    q[0, 1] = [-1.0, -3.0, -0.5]
+    policy = greedy_policy(q)
+    assert policy((1, 2)) == 1 and policy(np.array([0, 1])) == 2 and policy((0, 0)) == 0
+    assert greedy_policy(np.array([[0.0, 1.0], [3.0, 2.0]]))(1) == 0  # an int state
+
+
+def test_make_learner_builds_each_algorithm_with_the_configs_settings():
+    from qlearn.planning import DynaQ, PrioritizedSweeping
+    from qlearn.tabular import make_learner
+
+    shape = (3, 2)
+
+    def learner(**settings):
+        return make_learner(TabularConfig(**settings), np.zeros(0), shape)
+
+    plus = learner(algorithm="dyna_q_plus", kappa=0.01, planning_steps=7, gamma=0.8)
+    assert isinstance(plus.planner, DynaQ) and plus.planner.kappa == 0.01
+    assert plus.planner.planning_steps == 7 and plus.gamma == 0.8
+    sweeping = learner(algorithm="prioritized_sweeping", theta=0.3)
+    assert isinstance(sweeping.planner, PrioritizedSweeping) and sweeping.planner.theta == 0.3
+    backup, n_step = learner(algorithm="tree_backup", n=3), learner(algorithm="n_step_sarsa")
+    assert (backup.tree_backup, backup.on_policy, backup.window.n) == (True, False, 3)
+    assert (n_step.tree_backup, n_step.on_policy, n_step.window.n) == (False, True, 4)
+    settings = dict(gamma=0.7, lam=0.6, trace="replacing")
+    watkins = learner(algorithm="watkins_q_lambda", **settings)
+    assert (watkins.watkins, watkins.gamma, watkins.lam, watkins.trace) == (
+        True, 0.7, 0.6, "replacing",
+    )  # fmt: skip
+    assert learner(algorithm="sarsa_lambda").watkins is False

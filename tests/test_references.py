@@ -154,3 +154,78 @@ def test_a_seeds_final_score_is_its_last_evaluation_not_its_best(tmp_path):
     assert finals(fall).tolist() == [2.0, 3.0]
     row = table([fall], {}).splitlines()[1].split()
     assert row[:2] == ["tabular", "Fall-v0"] and row[-1] == "-"  # no anchor: a dash
+
+
+# -- issue 33, fifth mutation pass: what test_references.py did not reach ------------------
+
+THREE = (  # three evaluations a seed: the last one is not the second
+    "# X-ray of a made-up run\nseed,step,mean,std,episodes\n"
+    "0,100,0,0,5\n0,200,10,0,5\n0,300,20,0,5\n1,100,4,0,5\n1,200,6,0,5\n1,400,8,0,5\n"
+)
+
+
+@pytest.fixture
+def three(tmp_path):
+    (tmp_path / "tabular-Three-v0.csv").write_text(THREE)
+    return reference("Three-v0", "tabular", tmp_path)
+
+
+def test_a_seeds_curve_holds_up_to_and_at_its_last_evaluation(hand, three):
+    assert hand.at(200).tolist() == [10.0, 6.0]  # seed 1: 4 + 4 * 100 / 200
+    assert three.at(250).tolist() == [15.0, 6.5]  # seed 1: 6 + 2 * 50 / 200
+    assert three.at(300).tolist() == [20.0, 7.0] and three.at(400)[1] == 8.0
+    assert three.made == "X-ray of a made-up run"  # only '#' and spaces are stripped
+
+
+def test_the_band_ends_at_the_earliest_last_evaluation_on_100_points_by_default(three):
+    steps, median, *_ = three.band()
+    assert len(steps) == 100 and (steps[0], steps[-1]) == (100.0, 300.0)
+    assert median[-1] == (20.0 + 7.0) / 2  # at 300: seed 0 at 20, seed 1 at 7
+
+
+def test_a_damaged_reference_names_its_header_and_steps_must_rise_strictly(tmp_path):
+    path = tmp_path / "tabular-Bad-v0.csv"
+    path.write_text("# x\nseed,step\n0,1\n")
+    with pytest.raises(ValueError) as e:
+        reference("Bad-v0", "tabular", tmp_path)
+    assert str(e.value) == (
+        f"reference {path} is damaged (its header is ['seed', 'step'], not "
+        "['seed', 'step', 'mean', 'std', 'episodes']); restore it from git"
+    )
+    path.write_text("# x\nseed,step,mean,std,episodes\n0,100,1,0,5\n0,100,2,0,5\n")
+    with pytest.raises(ValueError, match="a seed's steps do not rise"):  # a repeated step
+        reference("Bad-v0", "tabular", tmp_path)
+    path.write_text("# x\nseed,step,mean,std,episodes\n0,1,1,0,5\n0,2,2,0,5\n")
+    assert reference("Bad-v0", "tabular", tmp_path).steps[0].tolist() == [1.0, 2.0]
+
+
+def test_two_stored_agents_are_named_in_the_refusal_with_the_first_as_the_example(tmp_path):
+    for agent in ("linear", "dqn"):
+        (tmp_path / f"{agent}-Hand-v0.csv").write_text(HAND)
+    with pytest.raises(ValueError) as e:
+        reference("Hand-v0", folder=tmp_path)
+    assert (
+        str(e.value) == "Hand-v0 has a reference for each of dqn, linear: name one (agent='dqn')"
+    )
+
+
+def test_available_reads_each_files_name_as_its_agent_and_env_id():
+    found = available()
+    for pair in [
+        ("dqn+c51", "Acrobot-v1"),
+        ("dqn", "CartPole-v1"),
+        ("tabular", "qlearn/RobotArm-v0"),
+    ]:
+        assert pair in found, (pair, found)
+    assert ("tabular", "FrozenLake8x8-v1") in found  # no 'qlearn_': left as it is
+    assert all(references.path_of(env, agent).is_file() for agent, env in found)
+
+
+def test_recipe_of_names_the_agent_or_its_head_and_none_for_rainbow():
+    from qlearn.dqn import DQNConfig
+    from qlearn.tabular import TabularConfig
+
+    assert references.recipe_of("dqn", DQNConfig()) == "dqn"
+    assert references.recipe_of("dqn", DQNConfig(distributional="c51")) == "dqn+c51"
+    assert references.recipe_of("dqn", DQNConfig(rainbow=True, double=True)) is None
+    assert references.recipe_of("tabular", TabularConfig()) == "tabular"  # no such fields

@@ -260,3 +260,25 @@ def test_a_flag_given_with_a_heads_recipe_wins_and_an_env_without_one_keeps_the_
     assert default_config("Acrobot-v1", rainbow=True, distributional="qr") == qr_rainbow
     with pytest.raises(ValueError, match="distributional='c52'"):
         default_config("Acrobot-v1", distributional="c52")
+
+
+# -- issue 33, fifth mutation pass: what test_recipes.py did not reach ---------------------
+
+
+def test_rainbow_on_an_env_without_a_support_keeps_the_configs_and_is_not_the_default():
+    from qlearn.envs.recipes import RAINBOW, dqn_settings, rainbow
+
+    assert rainbow("Pendulum-v1") == RAINBOW and "v_min" not in RAINBOW
+    settings = dqn_settings("Pendulum-v1", rainbow=True)
+    assert settings["rainbow"] is True and settings["distributional"] == "c51"
+    assert (DQNConfig(**settings).v_min, DQNConfig(**settings).v_max) == (0.0, 100.0)
+    # no --rainbow: the env's recipe alone, nothing of Rainbow's
+    assert dqn_settings("Pendulum-v1") == {} and "rainbow" not in dqn_settings("Acrobot-v1")
+
+
+def test_a_head_that_is_not_a_name_has_no_recipe_and_is_left_to_the_configs_check():
+    from qlearn.envs.recipes import presets
+
+    assert presets("CartPole-v1", {"distributional": ["c51"]}) == {}  # a list from a file
+    with pytest.raises(ValueError, match=r"^distributional=\['c51'\]"):
+        DQNConfig(distributional=["c51"])

@@ -158,3 +158,135 @@ def test_a_database_server_locks_its_own_rows_and_is_left_to_it():
     study = Study()
     for url in ("postgresql://u@127.0.0.1:5432/db", "sqlite:///:memory:"):
         assert studies.take_in_turn(study, url) is study and "ask" not in vars(study)
+
+
+# -- issue 33, fifth mutation pass: what test_study.py did not reach -----------------------
+
+SPACE = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
+
+
+def sqlite(tmp_path):
+    return studies.open_storage(f"sqlite:///{tmp_path / 's.db'}")
+
+
+def test_the_storage_beats_every_5_seconds_and_requeues_a_trial_silent_for_20(tmp_path):
+    storage = sqlite(tmp_path)
+    assert (storage.heartbeat_interval, storage.grace_period) == (5, 20)
+    assert storage.heartbeat_stale_trial_callback is studies.requeue
+
+
+def test_a_database_that_cannot_be_opened_is_named_with_the_errors_first_line(monkeypatch):
+    def refuse(error):
+        def storage(*args, **kwargs):
+            raise error
+
+        monkeypatch.setattr(optuna.storages, "RDBStorage", storage)
+
+    refuse(RuntimeError("connection refused\n(details on a second line)"))
+    with pytest.raises(ValueError) as e:
+        studies.open_storage("postgresql://db/x")
+    assert str(e.value) == (
+        "--storage postgresql://db/x: cannot open the study's database: connection refused"
+    )
+    refuse(RuntimeError("  "))  # no words: the error's kind
+    with pytest.raises(ValueError) as e:
+        studies.open_storage("postgresql://db/x")
+    assert str(e.value).endswith("cannot open the study's database: RuntimeError")
+
+
+def test_only_optunas_experimental_warning_is_hidden_when_the_storage_opens(monkeypatch):
+    import warnings
+
+    def storage(*args, **kwargs):
+        warnings.warn("heartbeat", optuna.exceptions.ExperimentalWarning, stacklevel=1)
+        warnings.warn("something else", UserWarning, stacklevel=1)
+        return "storage"
+
+    monkeypatch.setattr(optuna.storages, "RDBStorage", storage)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        assert studies.open_storage("sqlite://") == "storage"
+    assert [str(w.message) for w in said] == ["something else"]
+
+
+def test_a_worker_samples_as_optunas_tpe_seeded_seed_plus_worker_and_starts_after_5(tmp_path):
+    storage = sqlite(tmp_path)
+
+    def first_params(seed):  # Optuna itself, seeded by hand: the reference
+        sampler = optuna.samplers.TPESampler(seed=seed)
+        return optuna.create_study(sampler=sampler).ask(SPACE).params
+
+    assert studies.load(storage, "a", seed=3).ask(SPACE).params == first_params(3)  # worker 0
+    assert studies.load(storage, "b", seed=3, worker=2).ask(SPACE).params == first_params(5)
+    study = studies.load(storage, "c", seed=3)
+    assert study.sampler._n_startup_trials == 5 and study.pruner._n_startup_trials == 5
+    assert study.pruner._n_warmup_steps == 3
+
+
+def test_a_study_is_the_named_one_in_the_storage_and_loading_it_again_continues_it(tmp_path):
+    storage = sqlite(tmp_path)
+    study = studies.load(storage, "mine", seed=0)
+    study.tell(study.ask(), 1.0)
+    again = studies.load(storage, "mine", seed=0)
+    assert again.study_name == "mine" and [t.value for t in again.trials] == [1.0]
+    assert optuna.study.get_all_study_names(storage) == ["mine"]
+
+
+def test_a_trial_asked_in_turn_on_sqlite_keeps_its_fixed_distributions(tmp_path):
+    study = studies.load(sqlite(tmp_path), "s", seed=0)
+    assert set(study.ask(fixed_distributions=SPACE).params) == {"x"}
+
+
+def test_counts_tally_each_state_and_done_is_the_finished_and_pruned(tmp_path):
+    study = studies.load(sqlite(tmp_path), "s", seed=0)
+    pruned = study.ask()
+    study.tell(pruned, state=optuna.trial.TrialState.PRUNED)
+    assert studies.done(study) == 1  # no finished trial yet
+    for value in (1.0, 2.0):
+        study.tell(study.ask(), value)
+    study.tell(study.ask(), state=optuna.trial.TrialState.FAIL)
+    assert studies.counts(study) == {"PRUNED": 1, "COMPLETE": 2, "FAIL": 1}
+    assert studies.done(study) == 3
+
+
+def test_two_cut_trials_are_both_queued_and_counted(tmp_path):
+    study = studies.load(sqlite(tmp_path), "s", seed=0)
+    for _ in range(2):
+        trial = study.ask(SPACE)
+        studies.mark_cut(trial)
+        assert trial.user_attrs == {"cut": True}
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+    assert studies.recover(study) == 2
+    queued = [t for t in study.trials if t.state.name == "WAITING"]
+    assert [t.user_attrs["repeats"] for t in queued] == [0, 1]
+
+
+def test_a_worker_that_is_someone_elses_process_counts_as_alive(monkeypatch):
+    def kill(pid, signal):
+        raise PermissionError(pid)
+
+    monkeypatch.setattr(os, "kill", kill)
+    assert studies._alive(12345) is True
+
+
+@pytest.mark.parametrize("clock", ["env_steps", "episodes"])
+def test_the_pruner_evaluates_the_run_on_its_own_clock_only(clock):
+    reported = []
+
+    class Trial:
+        def report(self, value, step):
+            reported.append((step, value))
+
+        def should_prune(self):
+            return False
+
+    class FakeRun:
+        env_steps, returns, score = 0, [], 7.0
+
+    watcher = studies.Pruning(Trial(), lambda run: run.score, 2, clock, 10)
+    run = FakeRun()
+    for t in range(1, 7):  # six steps that each end an episode
+        run.env_steps, run.returns = t, [0.0] * t
+        watcher.after_step(run)
+        watcher.after_episode(run)
+    assert watcher.scores == [(2, 7.0), (4, 7.0), (6, 7.0)] and len(reported) == 3

@@ -195,3 +195,33 @@ def test_side_by_side_episodes_are_those_a_plain_loop_plays_one_seed_after_anoth
 def test_side_by_side_needs_one_seed_per_env():
     with pytest.raises(ValueError, match="2 envs and 1 seeds"):
         evaluate_side_by_side(lean_towards_the_pole, [gym.make("CartPole-v1")] * 2, [0])
+
+
+# -- issue 33, fifth mutation pass ----------------------------------------------------------
+
+
+def test_a_greedy_path_starts_from_the_reset_at_seed_0_and_may_take_all_max_steps():
+    import gymnasium
+
+    from qlearn.rollout import greedy_path_length
+
+    env = gymnasium.make("Taxi-v4")  # a random start: the seed decides the path
+    q = value_iteration(env, 0.9)
+
+    def plain(seed):  # the greedy policy played by hand from reset(seed)
+        obs, _ = env.reset(seed=seed)
+        for step in range(1, 101):
+            obs, _, terminated, truncated, _ = env.step(int(np.argmax(q[obs])))
+            if terminated or truncated:
+                return step
+
+    assert plain(0) != plain(1)
+    assert greedy_path_length(env, q, 100) == plain(0)
+    assert greedy_path_length(env, q, plain(0)) == plain(0)  # ends on its last allowed step
+    assert greedy_path_length(env, q, plain(0) - 1) is None
+
+
+def test_side_by_side_refuses_a_negative_seed_in_one_sentence():
+    with pytest.raises(ValueError) as e:
+        evaluate_side_by_side(lean_towards_the_pole, [gym.make("CartPole-v1")], [-1])
+    assert str(e.value) == "seed=-1 must be an integer >= 0"

@@ -10,6 +10,7 @@ from qlearn.cli import commands, flags
 from qlearn.cli.agents import AGENTS
 from qlearn.cli.tune import SPACES
 from qlearn.dqn import DQNConfig
+from qlearn.harness.config import doc
 from qlearn.tabular import TabularConfig
 
 
@@ -302,3 +303,124 @@ def test_a_list_of_negative_decimals_without_leading_zeros_is_its_flags_value():
     # were it not joined to it, and then JSON must read the items
     args = parsed("train", "tabular", "--low", "-.5,-.25", "--high", "-1e-3,2")
     assert (args.low, args.high) == ([-0.5, -0.25], [-0.001, 2])
+
+
+# -- issue 33, fifth mutation pass: what test_flags.py did not reach -----------------------
+
+
+def field_of(cls, name):
+    return next(f for f in dataclasses.fields(cls) if f.name == name)
+
+
+def dqn_parser():
+    parser = argparse.ArgumentParser(prog="qlearn train dqn")
+    flags.add_config_flags(parser, DQNConfig, skip=("env",))
+    return parser
+
+
+def help_of(parser, dest):
+    return next(a.help for a in parser._actions if a.dest == dest)
+
+
+def test_a_bad_number_integer_or_list_flag_is_named_in_one_sentence():
+    number, integer = (flags._parse_field(field_of(DQNConfig, n)) for n in ("gamma", "steps"))
+    hidden, kwargs = (flags._parse_field(field_of(DQNConfig, n)) for n in ("hidden", "env_kwargs"))
+    for parse, text, message in [
+        (number, "abc", "'abc' is not a number"),
+        (integer, "2.5", "'2.5' is not an integer"),
+        (hidden, "6" * 50 + ",x", f"'{'6' * 40}' is not a comma-separated list, e.g. 64,64"),
+        (kwargs, "{" + "x" * 50, f"'{{{'x' * 39}' is not valid JSON: Expecting property name "
+         "enclosed in double quotes: line 1 column 2 (char 1)"),
+        (kwargs, "[" * 100_000, f"'{'[' * 40}' is not valid JSON: nested too deeply"),
+    ]:  # fmt: skip
+        with pytest.raises(argparse.ArgumentTypeError) as e:
+            parse(text)
+        assert str(e.value) == message, (str(e.value), message)
+    assert hidden("[64, 32]") == [64, 32] and hidden("64,32") == [64, 32]
+
+
+def test_an_integer_written_as_a_float_must_be_below_2_to_the_53():
+    assert flags._integer("9.007199254740991e15") == 2**53 - 1
+    for text in ("9.007199254740992e15", "1e16", "2.5"):  # 2^53 itself: not every integer
+        with pytest.raises(ValueError) as e:
+            flags._integer(text)
+        assert str(e.value) == text
+
+
+@dataclasses.dataclass
+class Little:
+    """A config of the field kinds qlearn's configs lack: a two-word bool, a dict default."""
+
+    use_this: bool = doc(False, "a switch")
+    extra: dict = doc({"a": 1}, "a dict")
+    size: int = doc(3, "an integer")
+    seed: int = doc(0, "a seed, which --grid leaves to --seeds")
+
+
+def test_each_flag_has_its_help_hint_and_default_and_skipping_one_keeps_the_rest():
+    parser = dqn_parser()
+    assert help_of(parser, "steps") == "total env steps [default: 50000]"
+    assert help_of(parser, "env_kwargs") == "keyword arguments for gymnasium.make (JSON)"
+    assert (
+        help_of(parser, "double")
+        == "Double DQN targets (van Hasselt et al. 2016) [default: False]"
+    )
+    assert vars(parser.parse_args(["--steps", "5", "--double"])) == {"steps": 5, "double": True}
+    little = argparse.ArgumentParser()
+    flags.add_config_flags(little, Little)
+    assert help_of(little, "extra") == 'a dict (JSON) [default: {"a": 1}]'
+    assert vars(little.parse_args(["--no-use-this"])) == {"use_this": False}
+    assert flags.as_flag("use_this", False) == ["--no-use-this"]
+    assert flags.as_flag("gamma", 0.9) == ["--gamma", "0.9"]
+
+
+def test_a_word_already_joined_with_its_flag_is_not_joined_again():
+    assert flags.join_negative_values(["--low=-1,-2", "-3"]) == ["--low=-1,-2", "-3"]
+
+
+def test_unrecognized_words_get_one_hint_each_from_what_stands_before_them():
+    parser, u = dqn_parser(), "unrecognized arguments: "
+    switch, mean = "--double is a switch and takes no value", "did you mean --"
+    long = "--gama=0.123456789"  # split at '=': the value would hide the name
+    two = ["--gama", "--stepz"]
+    cases = [
+        (["yes"], ["yes", "--double"], u + "yes"),  # nothing stands before it
+        (["yes"], ["--double", "yes"], f"{u}yes; {switch}"),
+        (["--foo"], [], u + "--foo"),  # a word not in argv
+        (["--dubble"], ["--double", "--dubble"], f"{u}--dubble; {mean}double?"),
+        ([long], [long], f"{u}{long}; {mean}gamma?"),
+        (two, two, f"{u}--gama --stepz; {mean}gamma?; {mean}steps?"),
+    ]  # fmt: skip
+    for words, argv, message in cases:
+        assert flags.unrecognized(parser, words, argv) == message
+
+
+def test_grid_values_split_on_commas_outside_brackets_whatever_the_letters():
+    assert flags.split_values("X1,X2") == ["X1", "X2"]
+    hidden, kwargs = field_of(DQNConfig, "hidden"), field_of(DQNConfig, "env_kwargs")
+    assert flags.parse_value(hidden, "64,64") == [64, 64]
+    assert flags.parse_value(kwargs, '{"a": 1}') == {"a": 1}
+    for f, text, kind in [
+        (field_of(DQNConfig, "gamma"), "x", "a number"),
+        (hidden, "[", "a list like [64,64]"),
+        (kwargs, "{", "a JSON object"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            flags.parse_value(f, text)
+        assert str(e.value) == f"--grid {f.name}={text}: {text!r} is not {kind}"
+    assert flags.parse_seeds("3-3") == [3]
+
+
+def test_a_grid_item_splits_at_its_first_equals_sign_and_names_what_is_wrong():
+    assert flags.parse_grid(DQNConfig, ["env=A=1,B=2"]) == [
+        ("env", [("A=1", "A=1"), ("B=2", "B=2")])
+    ]
+    with pytest.raises(ValueError) as e:
+        flags.parse_grid(DQNConfig, ["gamma="])
+    assert str(e.value) == "--grid 'gamma=': expected NAME=VALUE1,VALUE2,..."
+    with pytest.raises(ValueError) as e:
+        flags.parse_grid(Little, ["seed=1,2"])
+    assert str(e.value) == (
+        "--grid 'seed=1,2': unknown setting 'seed'; use --seeds for seeds; valid: "
+        "use_this, extra, size"
+    )

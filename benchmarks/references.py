@@ -16,9 +16,16 @@ max) and how many seeds reach the env's reward_threshold.
         --env CartPole-v1 --seeds 100-119
     OPENBLAS_NUM_THREADS=1 python benchmarks/references.py --env Taxi-v4 --seeds 100-109 \\
         --no-store                                         # the scores alone, nothing written
+    OPENBLAS_NUM_THREADS=1 python benchmarks/references.py --agent dqn --env CartPole-v1 \\
+        --seeds 204,217,200-202 --set steps=60000 --no-store   # a candidate change, screened
+
+``--set FIELD=VALUE`` (repeatable; the value read as a ``train`` flag's) puts a setting over
+the recipe, as that flag would: for trying a change before it is a recipe (nothing is
+stored).
 """
 
 import argparse
+import dataclasses
 import datetime
 import os
 import subprocess
@@ -31,6 +38,7 @@ import numpy as np
 from qlearn.cli.agents import agent_kind
 from qlearn.cli.evaluations import Evaluator
 from qlearn.cli.experiment import resolve_config
+from qlearn.cli.flags import parse_value
 from qlearn.cli.saved_run import EVAL_SEED_OFFSET
 from qlearn.envs import recipes
 from qlearn.envs.references import COLUMNS, FOLDER, path_of, recipe_of
@@ -51,12 +59,14 @@ def commit():
         return "unknown"
 
 
-def one_seed(agent, env_id, seed, head=None):
+def one_seed(agent, env_id, seed, head=None, changes=None):
     """The recipe trained on ``seed`` (``head``: a DQN head's recipe, as ``train dqn
-    --distributional HEAD`` gives it): its evaluation rows ``(k, 4)``, the test score of its
-    last and of its best weights, the step of the best evaluation, wall and CPU seconds."""
+    --distributional HEAD`` gives it; ``changes``: settings over it, as flags): its
+    evaluation rows ``(k, 4)``, the test score of its last and of its best weights, the step
+    of the best evaluation, wall and CPU seconds."""
     kind = agent_kind(agent)
-    config = resolve_config(agent, flags={"env": env_id, "seed": seed} | head_flags(head))
+    flags = {"env": env_id, "seed": seed} | head_flags(head) | dict(changes or {})
+    config = resolve_config(agent, flags=flags)
     evaluator = Evaluator(agent, config)
     wall, cpu = time.perf_counter(), time.process_time()
     result = kind.train(kind.make_env(config), config, run=Run(watchers={"evaluation": evaluator}))
@@ -72,6 +82,32 @@ def one_seed(agent, env_id, seed, head=None):
 
 def head_flags(head):
     return {} if head is None else {"distributional": head}
+
+
+def seed_list(text):
+    """``"204,217,200-202"`` -> ``[204, 217, 200, 201, 202]``."""
+    seeds = []
+    for part in text.split(","):
+        first, _, last = part.partition("-")
+        seeds.extend(range(int(first), int(last or first) + 1))
+    return seeds
+
+
+def settings_of(agent, items):
+    """``["steps=60000", "lr=linear(1e-3, 1e-4, 60000)"]`` -> the config fields they set,
+    each value read as a ``train`` flag's text for that field (its range is checked when
+    the config is built)."""
+    fields = {f.name: f for f in dataclasses.fields(agent_kind(agent).config)}
+    settings = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in fields:
+            raise ValueError(
+                f"--set {item!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}"
+            )
+        settings[name] = parse_value(fields[name], text.strip())
+    return settings
 
 
 def line(name, scores, goal):
@@ -95,7 +131,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--agent", default="tabular", choices=("tabular", "dqn", "linear"))
     p.add_argument("--env", action="append", help="env id (repeatable) [default: the cheap ones]")
-    p.add_argument("--seeds", default="0-9", help="first-last [default: 0-9]")
+    p.add_argument("--seeds", default="0-9", help="first-last or a,b,c-d [default: 0-9]")
     p.add_argument("--head", choices=("qr", "c51"), help="dqn: a distributional head's recipe")
     p.add_argument(
         "--store",
@@ -103,8 +139,15 @@ def main():
         default=True,
         help="write the curves to qlearn/envs/references/ [default: yes]",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="a setting over the recipe (repeatable); implies --no-store",
+    )
     args = p.parse_args()
-    first, last = map(int, args.seeds.split("-"))
+    seeds, changes = seed_list(args.seeds), settings_of(args.agent, args.set)
     every = {  # LinearConfig's own env (MountainCar-v0), then the linear recipes
         "tabular": CHEAP,
         "dqn": list({"qr": recipes.QR_DQN, "c51": recipes.C51}.get(args.head, recipes.DQN)),
@@ -114,15 +157,15 @@ def main():
     name = recipe_of(args.agent, resolve_config(args.agent, flags=head_flags(args.head)))
     for env_id in envs:
         goal = gym.spec(env_id).reward_threshold
-        print(f"\n{name} {env_id}, seeds {first}-{last} (goal: {goal})")
+        print(f"\n{name} {env_id}, seeds {args.seeds} (goal: {goal}) {changes or ''}")
         print(
             "| seed | last eval. (validation) | last (test) | best (test) | best at step "
             "| wall s | CPU s |"
         )
         print("| --- | --- | --- | --- | --- | --- | --- |")
         runs = {}
-        for seed in range(first, last + 1):
-            r = runs[seed] = one_seed(args.agent, env_id, seed, args.head)
+        for seed in seeds:
+            r = runs[seed] = one_seed(args.agent, env_id, seed, args.head, changes)
             print(
                 f"| {seed} | {r['rows'][-1, 1]:.3f} | {r['last']:.3f} | {r['best']:.3f} | "
                 f"{r['at']} | {r['wall']:.0f} | {r['cpu']:.1f} |",
@@ -132,12 +175,13 @@ def main():
         cpu = sum(r["cpu"] for r in runs.values())
         load = os.getloadavg()[0]
         made = (
-            f"# {name} recipe on {env_id}, seeds {first}-{last}: made by "
+            f"# {name} recipe{f' with {changes}' if changes else ''} on {env_id}, seeds "
+            f"{args.seeds}: made by "
             f"benchmarks/references.py at commit {commit()} on "
             f"{datetime.date.today().isoformat()} in {wall:.0f} s ({cpu:.0f} CPU s; load "
             f"average {load:.1f} at the end)"
         )
-        if args.store:
+        if args.store and not changes:
             FOLDER.mkdir(exist_ok=True)
             write(path_of(env_id, name), made, runs)
         print(made[2:])

@@ -89,6 +89,10 @@ def seed_list(text):
     seeds = []
     for part in text.split(","):
         first, _, last = part.partition("-")
+        if not (first.strip().isdigit() and (last.strip() or first).strip().isdigit()):
+            raise ValueError(
+                f"--seeds {text!r}: expected first-last or a list like 204,217,300-302"
+            )
         seeds.extend(range(int(first), int(last or first) + 1))
     return seeds
 
@@ -106,7 +110,10 @@ def settings_of(agent, items):
             raise ValueError(
                 f"--set {item!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}"
             )
-        settings[name] = parse_value(fields[name], text.strip())
+        try:
+            settings[name] = parse_value(fields[name], text.strip())
+        except ValueError as e:
+            raise ValueError(str(e).replace("--grid", "--set")) from None
     return settings
 
 
@@ -147,7 +154,10 @@ def main():
         help="a setting over the recipe (repeatable); implies --no-store",
     )
     args = p.parse_args()
-    seeds, changes = seed_list(args.seeds), settings_of(args.agent, args.set)
+    try:
+        seeds, changes = seed_list(args.seeds), settings_of(args.agent, args.set)
+    except ValueError as e:
+        p.error(str(e))  # one line, exit code 2
     every = {  # LinearConfig's own env (MountainCar-v0), then the linear recipes
         "tabular": CHEAP,
         "dqn": list({"qr": recipes.QR_DQN, "c51": recipes.C51}.get(args.head, recipes.DQN)),

@@ -150,8 +150,8 @@ DQN = {
 # RL-Zoo's -69.1 and of the DQN recipe's -78.3: not yet a recipe that meets its anchor.
 # Its settings also keep DQNConfig's grad_clip 10 (sb3-contrib's QRDQN clips nothing).
 # Tried on seeds 0-1 against it (-81.8, -78.7): 10 quantiles and the lr decaying to a
-# tenth (each within 4 of it), kappa 10 (-82.0, -132.2); none near -70, so nothing changed
-# (benchmarks/README.md).
+# tenth, no clipping (each within 4 of it), kappa 10 (-82.0, -132.2); none near -70, so
+# nothing changed (benchmarks/README.md).
 # MountainCar, 120k steps: RL-Zoo's QR-DQN settings are its DQN ones, so this is the DQN
 # recipe (3-step returns, lr decaying to a tenth, 128-128: RL-Zoo 1-step, constant lr,
 # 256-256) with 10 quantiles (RL-Zoo: 25, whose (B, N, N) loss made a 12k-step probe cost

@@ -157,6 +157,7 @@ QR_DQN = {
     "CartPole-v1": dict(distributional="qr", quantiles=10),
     "Acrobot-v1": dict(distributional="qr", quantiles=25),
     "MountainCar-v0": dict(distributional="qr", quantiles=10),
+    "LunarLander-v3": dict(distributional="qr", quantiles=25),
 }
 
 # C51 (Bellemare et al. 2017): `--env ID --distributional c51` is the env's DQN recipe

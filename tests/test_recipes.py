@@ -177,10 +177,13 @@ def rainbow_flags(*words):
     return experiment.resolve_config("dqn", None, flags.given(args, DQNConfig))
 
 
-@pytest.mark.parametrize("env_id, support", [("CartPole-v1", (0, 100)), ("Acrobot-v1", (-100, 0))])
+@pytest.mark.parametrize(
+    "env_id, support",
+    [("CartPole-v1", (0, 100)), ("Acrobot-v1", (-100, 0)), ("LunarLander-v3", (-200, 200))],
+)
 def test_rainbow_flag_sets_hessel_et_al_settings_over_the_recipe_and_nothing_else(env_id, support):
     # The discounted return of +1 (CartPole) or -1 (Acrobot) a step at gamma 0.99 lies in
-    # [0, 100] or [-100, 0]: the C51 support.
+    # [0, 100] or [-100, 0]: the C51 support; LunarLander's: its C51 recipe's (HEAD_RECIPES).
     config = rainbow_flags("--rainbow", "--env", env_id)
     want = dataclasses.asdict(default_config(env_id)) | HESSEL_TABLE_1
     want |= dict(v_min=support[0], v_max=support[1])
@@ -210,10 +213,11 @@ def test_rainbow_true_on_the_config_alone_is_refused_naming_where_the_preset_is(
 def test_qr_dqn_recipes_take_rl_zoos_quantiles_over_the_dqn_recipe_or_say_why_not():
     # rl-baselines3-zoo, hyperparams/qrdqn.yml: n_quantiles 10 for CartPole-v1, 25 for
     # Acrobot-v1, written out here; the rest is each env's DQN recipe. MountainCar-v0 (RL-Zoo:
-    # 25) takes 10, for CPU (recipes.py says so, benchmarks/README.md has what it scored).
+    # 25) takes 10 and LunarLander-v3 (RL-Zoo: 170) 25, for CPU (recipes.py says so,
+    # benchmarks/README.md has what they scored).
     from qlearn.envs.recipes import QR_DQN
 
-    quantiles = {"CartPole-v1": 10, "Acrobot-v1": 25, "MountainCar-v0": 10}
+    quantiles = {"CartPole-v1": 10, "Acrobot-v1": 25, "MountainCar-v0": 10, "LunarLander-v3": 25}
     assert {env: r["quantiles"] for env, r in QR_DQN.items()} == quantiles
     for env_id, settings in QR_DQN.items():
         config = rainbow_flags(
@@ -223,14 +227,18 @@ def test_qr_dqn_recipes_take_rl_zoos_quantiles_over_the_dqn_recipe_or_say_why_no
 
 
 # Written out by hand: the quantiles above and the C51 support of the discounted returns
-# of +1 (CartPole) or -1 (Acrobot) a step at gamma 0.99, -1 a step at 0.98 (MountainCar).
+# of +1 (CartPole) or -1 (Acrobot) a step at gamma 0.99, -1 a step at 0.98 (MountainCar),
+# and LunarLander's at 0.99, a crash's -100 to a landing's +100 with shaping on either side
+# (benchmarks/lunar_returns.py: every G_t of a random and a landing policy, -315 to 172).
 HEAD_RECIPES = {
     ("qr", "CartPole-v1"): dict(quantiles=10),
     ("qr", "Acrobot-v1"): dict(quantiles=25),
     ("qr", "MountainCar-v0"): dict(quantiles=10),
+    ("qr", "LunarLander-v3"): dict(quantiles=25),
     ("c51", "CartPole-v1"): dict(atoms=51, v_min=0.0, v_max=100.0),
     ("c51", "Acrobot-v1"): dict(atoms=51, v_min=-100.0, v_max=0.0),
     ("c51", "MountainCar-v0"): dict(atoms=51, v_min=-50.0, v_max=0.0),
+    ("c51", "LunarLander-v3"): dict(atoms=51, v_min=-200.0, v_max=200.0),
 }
 
 

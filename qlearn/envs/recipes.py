@@ -171,6 +171,7 @@ C51 = {
     "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0),
     "Acrobot-v1": dict(distributional="c51", atoms=51, v_min=-100.0, v_max=0.0),
     "MountainCar-v0": dict(distributional="c51", atoms=51, v_min=-50.0, v_max=0.0),
+    "LunarLander-v3": dict(distributional="c51", atoms=51, v_min=-200.0, v_max=200.0),
 }
 
 
@@ -196,16 +197,16 @@ RAINBOW = dict(
 # 50M-frame budgets; each env keeps its DQN recipe's lr, batch, cadence, target syncs and
 # network. Its support [-10, 10] is for Atari's clipped rewards; here [v_min, v_max] spans
 # the discounted returns the env can give, 1 / (1 - gamma) = 100 steps of reward at
-# gamma 0.99 (MountainCar: 50 at 0.98). LunarLander's [-100, 100] is CleanRL's c51.py
-# default, not measured here. Measured on CartPole only, at 20,000 steps, seeds 0-1: a
-# greedy 111 and 109, against the plain recipe's 467 and 500; without noisy nets 490 and
-# 500 (benchmarks/README.md, "Rainbow's ablation"): the preset is Hessel et al.'s, not yet
-# a recipe tuned for classic control.
+# gamma 0.99 (MountainCar: 50 at 0.98); LunarLander's is its C51 recipe's (CleanRL's c51.py
+# default [-100, 100] would clip the states near a landing, worth up to 171). Measured on
+# CartPole only, at 20,000 steps, seeds 0-1: a greedy 111 and 109, against the plain
+# recipe's 467 and 500; without noisy nets 490 and 500 (benchmarks/README.md, "Rainbow's
+# ablation"): the preset is Hessel et al.'s, not yet a recipe tuned for classic control.
 RAINBOW_SUPPORT = {
     "CartPole-v1": dict(v_min=0.0, v_max=100.0),  # +1 a step
     "Acrobot-v1": dict(v_min=-100.0, v_max=0.0),  # -1 a step
     "MountainCar-v0": dict(v_min=-50.0, v_max=0.0),  # -1 a step, gamma 0.98
-    "LunarLander-v3": dict(v_min=-100.0, v_max=100.0),
+    "LunarLander-v3": dict(v_min=-200.0, v_max=200.0),  # C51's (its comment says why)
 }
 
 

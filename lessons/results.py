@@ -25,7 +25,9 @@ from qlearn.teaching import show
 # the figure to read each recipe against: the optimum where the env has a model (value
 # iteration's policy; for the stochastic envs its median over the same 1,000 test
 # episodes, benchmarks/README.md "Tabular toy-text"), CartPole's maximum, and the
-# published RL-Zoo DQN score (rl-baselines3-zoo's benchmark table; LunarLander: its v2)
+# published RL-Zoo DQN score (rl-baselines3-zoo's benchmark table; LunarLander: its v2);
+# for the heads RL-Zoo's QR-DQN and CleanRL's C51, which has no LunarLander score: there,
+# gymnasium's "solved" 200
 ANCHORS = {
     ("tabular", "qlearn/RobotArm-v0"): (-32.387, "optimum -32.387"),
     ("tabular", "CliffWalking-v1"): (-13.0, "optimum -13"),
@@ -44,6 +46,8 @@ ANCHORS = {
     ("dqn+c51", "Acrobot-v1"): (-88.8, "CleanRL C51 -88.8 (500k)"),
     ("dqn+qr", "MountainCar-v0"): (-106.0, "RL-Zoo QR-DQN -106.0"),
     ("dqn+c51", "MountainCar-v0"): (-167.7, "CleanRL C51 -167.7 (500k)"),
+    ("dqn+qr", "LunarLander-v3"): (70.2, "RL-Zoo QR-DQN 70.2 (v2)"),
+    ("dqn+c51", "LunarLander-v3"): (200.0, "solved 200 (CleanRL C51: none)"),
     ("linear", "MountainCar-v0"): (-110.0, "solved -110"),
     ("linear", "CartPole-v1"): (500.0, "maximum 500"),
 }

@@ -152,7 +152,9 @@ DQN = {
 # recipe (3-step returns, lr decaying to a tenth, 128-128: RL-Zoo 1-step, constant lr,
 # 256-256) with 10 quantiles (RL-Zoo: 25, whose (B, N, N) loss made a 12k-step probe cost
 # 3.7x the DQN recipe's CPU). Not tuned: a median of -101.6 (worst -104.4) on seeds 0-4,
-# -100.4 (worst -105.2) on seeds 100-104 (RL-Zoo: -106.0).
+# -100.4 (worst -105.2) on seeds 100-104 (RL-Zoo: -106.0). LunarLander, 100k steps, 25
+# quantiles (RL-Zoo: 170, whose loss costs ~30x 25's an update), run once: a median of
+# 235.3 (worst 14.2) on seeds 100-104 (RL-Zoo: 70.2 on v2; DQN recipe: 153.0 on 100-109).
 QR_DQN = {
     "CartPole-v1": dict(distributional="qr", quantiles=10),
     "Acrobot-v1": dict(distributional="qr", quantiles=25),
@@ -331,6 +333,7 @@ HEAD_SCORES = {
         "Acrobot-v1": "a median of -83.6 (worst -106.6) over seeds 100-104; an IQM of -80.7 "
         "[-86.2, -78.8] (95% CI) over 100-109",
         "MountainCar-v0": "a median of -100.4 (worst -105.2) over seeds 100-104",
+        "LunarLander-v3": "a median of 235.3 (worst 14.2) over seeds 100-104",
     },
     "c51": {
         "CartPole-v1": "a median of 500.0 (worst 498.2) over seeds 100-104",

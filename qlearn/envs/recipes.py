@@ -169,6 +169,9 @@ QR_DQN = {
 # on seeds 100-104 (CleanRL's c51.py: 498.5 at 500k). MountainCar, 120k steps, the DQN
 # recipe's (3-step, gamma 0.98: [-50, 0]), not tuned: a median of -100.2 (worst -103.2)
 # on seeds 100-104, -103.0 (worst -138.5) on seeds 0-4 (CleanRL's c51.py: -167.7 at 500k).
+# LunarLander, 100k: [-200, 200] holds every G_t of a landing policy (-164 to 172; random
+# play's worst, to -315, sit on v_min: benchmarks/lunar_returns.py), which [-100, 100] would
+# clip; run once: a median of 196.7 (worst 164.7) on seeds 100-104 (CleanRL: no score).
 C51 = {
     "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0),
     "Acrobot-v1": dict(distributional="c51", atoms=51, v_min=-100.0, v_max=0.0),
@@ -340,5 +343,6 @@ HEAD_SCORES = {
         "MountainCar-v0": "a median of -100.2 (worst -103.2) over seeds 100-104",
         "Acrobot-v1": "an IQM of -69.6 [-73.1, -68.6] (95% CI; worst -78.2) over seeds "
         "100-109, chosen on none",
+        "LunarLander-v3": "a median of 196.7 (worst 164.7) over seeds 100-104",
     },
 }

@@ -143,24 +143,20 @@ DQN = {
 # 128-128, not 256-256), Acrobot's 1,000 steps before learning (RL-Zoo: 0) and, on
 # CartPole, the DQN recipe's 20-step returns (RL-Zoo: 1) and target sync every 256 env
 # steps (RL-Zoo: 10; with 128 updates every 256 steps either leaves each burst one frozen
-# copy of the net before it). Not tuned: seeds 0-4 agreed, and seeds 100-104 report
-# (benchmarks/README.md, "QR-DQN and C51 recipes"). CartPole, 50k steps: a median of
-# 500.0 (worst 500.0) on seeds 0-4, 499.9 (worst 497.0) on seeds 100-104 (RL-Zoo: 500).
-# Acrobot, 100k steps: a median of -83.6 (worst -106.6) on seeds 100-104, short of
-# RL-Zoo's -69.1 and of the DQN recipe's -78.3: not yet a recipe that meets its anchor.
-# Its settings also keep DQNConfig's grad_clip 10 (sb3-contrib's QRDQN clips nothing).
-# Tried on seeds 0-1 against it (-81.8, -78.7): 10 quantiles and the lr decaying to a
-# tenth, no clipping (each within 4 of it), kappa 10 (-82.0, -132.2); none near -70, so
-# nothing changed (benchmarks/README.md).
+# copy of the net before it). Their scores: HEAD_SCORES (benchmarks/README.md, "QR-DQN and
+# C51 recipes"). Acrobot is short of RL-Zoo's -69.1; tried on seeds 0-1 against it (-81.8,
+# -78.7): 10 quantiles, the lr decaying to a tenth, no gradient clipping (RL-Zoo's) each
+# within 4, kappa 10 (-82.0, -132.2) worse; none near -70, so nothing changed.
 # MountainCar, 120k steps: RL-Zoo's QR-DQN settings are its DQN ones, so this is the DQN
 # recipe (3-step returns, lr decaying to a tenth, 128-128: RL-Zoo 1-step, constant lr,
 # 256-256) with 10 quantiles (RL-Zoo: 25, whose (B, N, N) loss made a 12k-step probe cost
-# 3.7x the DQN recipe's CPU). Not tuned: a median of -101.6 (worst -104.4) on seeds 0-4,
-# -100.4 (worst -105.2) on seeds 100-104 (RL-Zoo: -106.0).
+# 3.7x the DQN recipe's CPU). LunarLander, 100k steps, 25 quantiles (RL-Zoo: 170, whose
+# loss costs ~30x 25's an update), run once on seeds 100-104 (RL-Zoo: 70.2 on v2).
 QR_DQN = {
     "CartPole-v1": dict(distributional="qr", quantiles=10),
     "Acrobot-v1": dict(distributional="qr", quantiles=25),
     "MountainCar-v0": dict(distributional="qr", quantiles=10),
+    "LunarLander-v3": dict(distributional="qr", quantiles=25),
 }
 
 # C51 (Bellemare et al. 2017): `--env ID --distributional c51` is the env's DQN recipe
@@ -170,10 +166,14 @@ QR_DQN = {
 # on seeds 100-104 (CleanRL's c51.py: 498.5 at 500k). MountainCar, 120k steps, the DQN
 # recipe's (3-step, gamma 0.98: [-50, 0]), not tuned: a median of -100.2 (worst -103.2)
 # on seeds 100-104, -103.0 (worst -138.5) on seeds 0-4 (CleanRL's c51.py: -167.7 at 500k).
+# LunarLander, 100k: [-200, 200] holds every G_t of a landing policy (-164 to 172; random
+# play's worst, to -315, sit on v_min: benchmarks/lunar_returns.py), which [-100, 100] would
+# clip; run once: a median of 196.7 (worst 164.7) on seeds 100-104 (CleanRL: no score).
 C51 = {
     "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0),
     "Acrobot-v1": dict(distributional="c51", atoms=51, v_min=-100.0, v_max=0.0),
     "MountainCar-v0": dict(distributional="c51", atoms=51, v_min=-50.0, v_max=0.0),
+    "LunarLander-v3": dict(distributional="c51", atoms=51, v_min=-200.0, v_max=200.0),
 }
 
 
@@ -199,16 +199,16 @@ RAINBOW = dict(
 # 50M-frame budgets; each env keeps its DQN recipe's lr, batch, cadence, target syncs and
 # network. Its support [-10, 10] is for Atari's clipped rewards; here [v_min, v_max] spans
 # the discounted returns the env can give, 1 / (1 - gamma) = 100 steps of reward at
-# gamma 0.99 (MountainCar: 50 at 0.98). LunarLander's [-100, 100] is CleanRL's c51.py
-# default, not measured here. Measured on CartPole only, at 20,000 steps, seeds 0-1: a
-# greedy 111 and 109, against the plain recipe's 467 and 500; without noisy nets 490 and
-# 500 (benchmarks/README.md, "Rainbow's ablation"): the preset is Hessel et al.'s, not yet
-# a recipe tuned for classic control.
+# gamma 0.99 (MountainCar: 50 at 0.98); LunarLander's is its C51 recipe's (CleanRL's c51.py
+# default [-100, 100] would clip the states near a landing, worth up to 171). Measured on
+# CartPole only, at 20,000 steps, seeds 0-1: a greedy 111 and 109, against the plain
+# recipe's 467 and 500; without noisy nets 490 and 500 (benchmarks/README.md, "Rainbow's
+# ablation"): the preset is Hessel et al.'s, not yet a recipe tuned for classic control.
 RAINBOW_SUPPORT = {
     "CartPole-v1": dict(v_min=0.0, v_max=100.0),  # +1 a step
     "Acrobot-v1": dict(v_min=-100.0, v_max=0.0),  # -1 a step
     "MountainCar-v0": dict(v_min=-50.0, v_max=0.0),  # -1 a step, gamma 0.98
-    "LunarLander-v3": dict(v_min=-100.0, v_max=100.0),
+    "LunarLander-v3": dict(v_min=-200.0, v_max=200.0),  # C51's (its comment says why)
 }
 
 
@@ -334,6 +334,7 @@ HEAD_SCORES = {
         "[-86.2, -78.8] (95% CI) over 100-109",
         "MountainCar-v0": "a median of -100.4 (worst -105.2) over seeds 100-104; an IQM of "
         "-100.1 [-101.5, -99.1] (95% CI) over 100-109",
+        "LunarLander-v3": "a median of 235.3 (worst 14.2) over seeds 100-104",
     },
     "c51": {
         "CartPole-v1": "a median of 500.0 (worst 498.2) over seeds 100-104",
@@ -341,5 +342,6 @@ HEAD_SCORES = {
         "-100.3 [-104.4, -99.2] (95% CI; worst -121.4) over 100-109",
         "Acrobot-v1": "an IQM of -69.6 [-73.1, -68.6] (95% CI; worst -78.2) over seeds "
         "100-109, chosen on none",
+        "LunarLander-v3": "a median of 196.7 (worst 164.7) over seeds 100-104",
     },
 }

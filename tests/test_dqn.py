@@ -64,6 +64,25 @@ def test_targets_equal_td_target_from_the_target_network():
     )
 
 
+def twin_agents(config, rows, reward_scale):
+    """Two agents and buffers made the same from seed 0, each buffer filled with the same
+    ``rows`` random transitions (rewards N(0, 1), or U[0, reward_scale)), the target nets
+    halved so that they differ from the online ones."""
+    agents, buffers = [], []
+    for _ in range(2):
+        rng = np.random.default_rng(0)
+        agents.append(DQNAgent(4, 2, config, rng))
+        buffers.append(make_buffer(config, 4, rng))
+        data = np.random.default_rng(1)
+        for _ in range(rows):
+            obs, action = data.normal(size=4), data.integers(2)
+            reward = data.normal() if reward_scale is None else reward_scale * data.random()
+            buffers[-1].add(obs, action, reward, data.normal(size=4), data.random() < 0.1, 0.99)
+    for p in agents[0].target.params + agents[1].target.params:  # target != online
+        p *= 0.5
+    return agents, buffers
+
+
 @pytest.mark.parametrize(
     "double, batch, pieces",
     [
@@ -77,23 +96,7 @@ def test_a_burst_is_its_updates_one_after_another(double, batch, pieces):
     """burst() draws all batches first and computes their targets in pieces; the plain
     loop (draw a batch, update on it, repeat) must give the same network."""
     config = DQNConfig(hidden=[256, 256], batch_size=batch, gradient_steps=5, double=double)
-    agents, buffers = [], []
-    for _ in range(2):
-        rng = np.random.default_rng(0)
-        agents.append(DQNAgent(4, 2, config, rng))
-        buffers.append(make_buffer(config, 4, rng))
-        data = np.random.default_rng(1)
-        for _ in range(300):
-            buffers[-1].add(
-                data.normal(size=4),
-                data.integers(2),
-                data.normal(),
-                data.normal(size=4),
-                data.random() < 0.1,
-                0.99,
-            )
-    for p in agents[0].target.params + agents[1].target.params:  # target != online
-        p *= 0.5
+    agents, buffers = twin_agents(config, 300, reward_scale=None)
     losses = []
     for _ in range(5):
         loss, _ = agents[0].update(buffers[0].sample(batch), lr=1e-3)
@@ -1275,17 +1278,7 @@ def test_a_distributional_burst_is_its_updates_one_after_another(distributional)
     head's own targets); the plain loop must give the same network."""
     heads = dict(distributional=distributional, atoms=11, quantiles=5)
     config = DQNConfig(hidden=[16], batch_size=8, gradient_steps=4, **heads)
-    agents, buffers = [], []
-    for _ in range(2):
-        rng = np.random.default_rng(0)
-        agents.append(DQNAgent(4, 2, config, rng))
-        buffers.append(make_buffer(config, 4, rng))
-        data = np.random.default_rng(1)
-        for _ in range(50):
-            obs, action, reward = data.normal(size=4), data.integers(2), 50 * data.random()
-            buffers[-1].add(obs, action, reward, data.normal(size=4), data.random() < 0.1, 0.99)
-    for p in agents[0].target.params + agents[1].target.params:  # target != online
-        p *= 0.5
+    agents, buffers = twin_agents(config, 50, reward_scale=50)
     losses = [agents[0].update(buffers[0].sample(8), lr=1e-3)[0] for _ in range(4)]
     run = Run()
     burst(agents[1], buffers[1], config, 1e-3, run, hint="")

@@ -334,7 +334,8 @@ HEAD_SCORES = {
         "[-86.2, -78.8] (95% CI) over 100-109",
         "MountainCar-v0": "a median of -100.4 (worst -105.2) over seeds 100-104; an IQM of "
         "-100.1 [-101.5, -99.1] (95% CI) over 100-109",
-        "LunarLander-v3": "a median of 235.3 (worst 14.2) over seeds 100-104",
+        "LunarLander-v3": "a median of 235.3 (worst 14.2) over seeds 100-104; an IQM of "
+        "187.2 [116.7, 229.2] (95% CI) over 100-109",
     },
     "c51": {
         "CartPole-v1": "a median of 500.0 (worst 498.2) over seeds 100-104",
@@ -342,6 +343,7 @@ HEAD_SCORES = {
         "-100.3 [-104.4, -99.2] (95% CI; worst -121.4) over 100-109",
         "Acrobot-v1": "an IQM of -69.6 [-73.1, -68.6] (95% CI; worst -78.2) over seeds "
         "100-109, chosen on none",
-        "LunarLander-v3": "a median of 196.7 (worst 164.7) over seeds 100-104",
+        "LunarLander-v3": "a median of 196.7 (worst 164.7) over seeds 100-104; an IQM of "
+        "215.6 [175.9, 242.5] (95% CI) over 100-109",
     },
 }

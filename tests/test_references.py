@@ -156,6 +156,21 @@ def test_a_seeds_final_score_is_its_last_evaluation_not_its_best(tmp_path):
     assert row[:2] == ["tabular", "Fall-v0"] and row[-1] == "-"  # no anchor: a dash
 
 
+def test_the_seconds_column_is_cpu_per_seed_else_wall_per_seed_else_a_dash(hand):
+    from qlearn.drawing.results import table
+
+    def cell(made):
+        hand.made = made
+        return table([hand], {}).splitlines()[1].split()[-3:-1]
+
+    # 2 seeds: 20 s of wall and 8 of CPU are 10 and 4 a run; CPU wins where both are told
+    assert cell("x in 20 s (8 CPU s; load average 3.0 at the end)") == ["4.0", "CPU"]
+    assert cell("x at commit 701efce on 2026-12-21 in 64 s") == ["32", "wall"]
+    hand.made = "made by hand"  # no time at all: a dash, not a made-up 0
+    row = table([hand], {}).splitlines()[1].split()
+    assert row[-2:] == ["-", "-"]  # the seconds, then the missing anchor
+
+
 # -- issue 33, fifth mutation pass: what test_references.py did not reach ------------------
 
 THREE = (  # three evaluations a seed: the last one is not the second

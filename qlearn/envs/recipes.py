@@ -70,16 +70,17 @@ TABULAR = {
 }
 
 
-# `python -m qlearn train dqn --env ID` starts from these; CartPole-v1 is DQNConfig's
-# defaults. Each starts from RL-Zoo's tuned DQN settings for the env (rl-baselines3-zoo,
-# hyperparams/dqn.yml); the score is the greedy mean return over 100 episodes from reset
-# seed 10000 + seed, median and worst of seeds 0-4 (benchmarks/dqn_suite.py). What else was
-# tried, and why these won: benchmarks/README.md, "The recipes: how each was chosen".
-# eval_every: about 4 to 10 greedy evaluations of 10 episodes during a run (the defaults: 4,
-# every 12,500 of 50,000 steps: 5% of CartPole's default run, benchmarks/eval_cost.py; fewer,
-# longer evaluations choose the best weights better, benchmarks/eval_oracle.py).
+# `python -m qlearn train dqn --env ID` starts from these. Each starts from RL-Zoo's tuned
+# DQN settings for the env (rl-baselines3-zoo, hyperparams/dqn.yml); the score is the greedy
+# mean return over 100 episodes from reset seed 10000 + seed, median and worst of seeds 0-4
+# (benchmarks/dqn_suite.py). What else was tried, and why these won: benchmarks/README.md,
+# "The recipes: how each was chosen". eval_every: about 4 to 10 greedy evaluations of 10
+# episodes during a run (5% of CartPole's run at 50k, benchmarks/eval_cost.py; fewer, longer
+# evaluations choose the best weights better, benchmarks/eval_oracle.py).
 DQN = {
-    "CartPole-v1": {},
+    # DQNConfig's defaults (RL-Zoo's 50k steps: 36 of 40 seeds at 475), twice as long with
+    # the lr falling to a tenth (benchmarks/README.md, "A recipe that learns on every seed").
+    "CartPole-v1": dict(steps=100_000, eval_every=20_000, lr="linear(2.3e-3, 2.3e-4, 100000)"),
     # RL-Zoo's settings on a 128-128 network (not 256-256), one-step targets. Median
     # -78.25, worst -81.45 (RL-Zoo: -76.6); seeds 5-9: median -77.6, worst -81.2.
     "Acrobot-v1": dict(
@@ -136,6 +137,9 @@ DQN = {
     ),
 }
 
+# The heads and Rainbow on CartPole were measured on DQNConfig's 50k steps at a constant lr.
+CARTPOLE_50K = dict(steps=50_000, eval_every=12_500, lr="2.3e-3")
+
 # QR-DQN (Dabney et al. 2018): `python -m qlearn train dqn --env ID --distributional qr`
 # is the env's DQN recipe with these over it (:func:`presets`; a flag such as --quantiles
 # still wins). N is RL-Zoo's (rl-baselines3-zoo, hyperparams/qrdqn.yml: 10 for CartPole,
@@ -153,7 +157,7 @@ DQN = {
 # 3.7x the DQN recipe's CPU). LunarLander, 100k steps, 25 quantiles (RL-Zoo: 170, whose
 # loss costs ~30x 25's an update), run once on seeds 100-104 (RL-Zoo: 70.2 on v2).
 QR_DQN = {
-    "CartPole-v1": dict(distributional="qr", quantiles=10),
+    "CartPole-v1": dict(distributional="qr", quantiles=10, **CARTPOLE_50K),
     "Acrobot-v1": dict(distributional="qr", quantiles=25),
     "MountainCar-v0": dict(distributional="qr", quantiles=10),
     "LunarLander-v3": dict(distributional="qr", quantiles=25),
@@ -170,7 +174,7 @@ QR_DQN = {
 # play's worst, to -315, sit on v_min: benchmarks/lunar_returns.py), which [-100, 100] would
 # clip; run once: a median of 196.7 (worst 164.7) on seeds 100-104 (CleanRL: no score).
 C51 = {
-    "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0),
+    "CartPole-v1": dict(distributional="c51", atoms=51, v_min=0.0, v_max=100.0, **CARTPOLE_50K),
     "Acrobot-v1": dict(distributional="c51", atoms=51, v_min=-100.0, v_max=0.0),
     "MountainCar-v0": dict(distributional="c51", atoms=51, v_min=-50.0, v_max=0.0),
     "LunarLander-v3": dict(distributional="c51", atoms=51, v_min=-200.0, v_max=200.0),
@@ -205,7 +209,7 @@ RAINBOW = dict(
 # recipe's 467 and 500; without noisy nets 490 and 500 (benchmarks/README.md, "Rainbow's
 # ablation"): the preset is Hessel et al.'s, not yet a recipe tuned for classic control.
 RAINBOW_SUPPORT = {
-    "CartPole-v1": dict(v_min=0.0, v_max=100.0),  # +1 a step
+    "CartPole-v1": dict(v_min=0.0, v_max=100.0, **CARTPOLE_50K),  # +1 a step; measured at 50k
     "Acrobot-v1": dict(v_min=-100.0, v_max=0.0),  # -1 a step
     "MountainCar-v0": dict(v_min=-50.0, v_max=0.0),  # -1 a step, gamma 0.98
     "LunarLander-v3": dict(v_min=-200.0, v_max=200.0),  # C51's (its comment says why)
@@ -282,12 +286,9 @@ LINEAR = {
 
 
 # What each recipe scored at its own budget: the greedy mean return over its eval_episodes
-# from reset seed + 10000, over the seeds named (benchmarks/README.md: "DQN suite",
-# dqn_cartpole.py, tabular_cartpole.py, tabular_toytext.py). `train` prints it beside a
-# run's own score, so that a shorter run has something to be read against.
-# with, where measured, the last weights' IQM and 95% interval on 10 seeds that no recipe was
-# chosen on (benchmarks/README.md, "Reference curves, and every recipe on seeds it was not
-# chosen on")
+# from reset seed + 10000, over the seeds named, and where measured the last weights' IQM
+# and 95% interval on 10 seeds no recipe was chosen on (benchmarks/README.md: "DQN suite",
+# "Reference curves"). `train` prints it beside a run's own score.
 UNSEEN = "; on unseen seeds 100-109 an IQM of {} (95% CI)"
 SCORES = {
     "tabular": {

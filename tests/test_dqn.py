@@ -661,7 +661,16 @@ def test_default_config_applies_the_recipe_of_the_env_and_defaults_elsewhere():
         "huber",
         1,
     )
-    assert default_config("CartPole-v1") == DQNConfig()
+    # CartPole's recipe: the defaults twice as long (100k steps), the lr falling to a tenth
+    cartpole = default_config("CartPole-v1")
+    assert (cartpole.steps, cartpole.lr, cartpole.eval_every) == (
+        2 * DQNConfig().steps,
+        "linear(2.3e-3, 2.3e-4, 100000)",
+        20_000,
+    )
+    assert (
+        dataclasses.replace(cartpole, steps=50_000, lr="2.3e-3", eval_every=12_500) == DQNConfig()
+    )
     assert default_config("qlearn/Unknown-v0") == DQNConfig(env="qlearn/Unknown-v0")
 
 

@@ -22,9 +22,11 @@ HAS_BOX2D = importlib.util.find_spec("Box2D") is not None
 NO_BOX2D = 'Box2D is not installed: pip install -e ".[box2d]"'
 
 
-def test_cartpole_recipe_is_the_defaults():
-    assert RECIPES["CartPole-v1"] == {}
-    assert default_config("CartPole-v1") == DQNConfig()
+def test_cartpole_recipe_is_the_defaults_trained_twice_as_long_with_the_lr_falling_to_a_tenth():
+    twice = dict(steps=100_000, eval_every=20_000, lr="linear(2.3e-3, 2.3e-4, 100000)")
+    assert RECIPES["CartPole-v1"] == twice
+    assert default_config("CartPole-v1") == DQNConfig(**twice)
+    assert DQNConfig().steps * 2 == twice["steps"] and DQNConfig().lr == "2.3e-3"
 
 
 @pytest.mark.parametrize("env_id", sorted(RECIPES))
@@ -231,11 +233,14 @@ def test_qr_dqn_recipes_take_rl_zoos_quantiles_over_the_dqn_recipe_or_say_why_no
 # and LunarLander's at 0.99, a crash's -100 to a landing's +100 with shaping on either side
 # (benchmarks/lunar_returns.py: every G_t of a random and a landing policy, -315 to 172).
 HEAD_RECIPES = {
-    ("qr", "CartPole-v1"): dict(quantiles=10),
+    # on CartPole, the 50k steps at a constant lr they were measured at (DQNConfig's)
+    ("qr", "CartPole-v1"): dict(quantiles=10, steps=50_000, eval_every=12_500, lr="2.3e-3"),
     ("qr", "Acrobot-v1"): dict(quantiles=25),
     ("qr", "MountainCar-v0"): dict(quantiles=10),
     ("qr", "LunarLander-v3"): dict(quantiles=25),
-    ("c51", "CartPole-v1"): dict(atoms=51, v_min=0.0, v_max=100.0),
+    ("c51", "CartPole-v1"): dict(
+        atoms=51, v_min=0.0, v_max=100.0, steps=50_000, eval_every=12_500, lr="2.3e-3"
+    ),
     ("c51", "Acrobot-v1"): dict(atoms=51, v_min=-100.0, v_max=0.0),
     ("c51", "MountainCar-v0"): dict(atoms=51, v_min=-50.0, v_max=0.0),
     ("c51", "LunarLander-v3"): dict(atoms=51, v_min=-200.0, v_max=200.0),

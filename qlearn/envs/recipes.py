@@ -137,7 +137,7 @@ DQN = {
     ),
 }
 
-# The heads and Rainbow on CartPole were measured on DQNConfig's 50k steps at a constant lr.
+# The heads on CartPole were measured on DQNConfig's 50k steps at a constant lr, and keep them.
 CARTPOLE_50K = dict(steps=50_000, eval_every=12_500, lr="2.3e-3")
 
 # QR-DQN (Dabney et al. 2018): `python -m qlearn train dqn --env ID --distributional qr`
@@ -209,7 +209,7 @@ RAINBOW = dict(
 # recipe's 467 and 500; without noisy nets 490 and 500 (benchmarks/README.md, "Rainbow's
 # ablation"): the preset is Hessel et al.'s, not yet a recipe tuned for classic control.
 RAINBOW_SUPPORT = {
-    "CartPole-v1": dict(v_min=0.0, v_max=100.0, **CARTPOLE_50K),  # +1 a step; measured at 50k
+    "CartPole-v1": dict(v_min=0.0, v_max=100.0),  # +1 a step
     "Acrobot-v1": dict(v_min=-100.0, v_max=0.0),  # -1 a step
     "MountainCar-v0": dict(v_min=-50.0, v_max=0.0),  # -1 a step, gamma 0.98
     "LunarLander-v3": dict(v_min=-200.0, v_max=200.0),  # C51's (its comment says why)
@@ -247,8 +247,8 @@ def dqn_settings(env_id, rainbow=False, distributional=None):
     line does for ``--env ID [--rainbow] [--distributional HEAD]``: the env's DQN recipe,
     :func:`presets` over it, the head asked for, and epsilon 0 where noisy nets explore.
 
-    >>> dqn_settings("CartPole-v1", distributional="qr")
-    {'distributional': 'qr', 'quantiles': 10}
+    >>> dqn_settings("CartPole-v1", distributional="qr")  # the head's recipe wins
+    {'steps': 50000, 'eval_every': 12500, 'lr': '2.3e-3', 'distributional': 'qr', 'quantiles': 10}
     >>> dqn_settings("CartPole-v1", rainbow=True)["epsilon"]
     '0'
     """

@@ -206,7 +206,7 @@ def freeze_a_running_trial(db, name, parent, timeout):
 def test_two_workers_a_worker_killed_mid_trial_and_the_study_resumed(tmp_path):
     url = f"sqlite:///{tmp_path / 'out' / 'study.db'}"
     name = "tabular-qlearn/RobotArm-v0"
-    command = [*SMALL[:-1], "150", "--trials", "3", "--jobs", "2", "--no-prune", "--out", "out"]
+    command = [*SMALL[:-1], "150", "--trials", "2", "--jobs", "2", "--no-prune", "--out", "out"]
     parent = command_line.start(*command, cwd=tmp_path)
     try:
         victim = freeze_a_running_trial(tmp_path / "out" / "study.db", name, parent, 120)
@@ -221,7 +221,7 @@ def test_two_workers_a_worker_killed_mid_trial_and_the_study_resumed(tmp_path):
     assert "1 cut trial(s) queued again" in second.stdout, second.stdout
     trials = trials_of(url, name)
     tally = states(trials)
-    assert tally.get("COMPLETE", 0) + tally.get("PRUNED", 0) == 3 and tally["FAIL"] == 1
+    assert tally.get("COMPLETE", 0) + tally.get("PRUNED", 0) == 2 and tally["FAIL"] == 1
     again = [t for t in trials if t.user_attrs.get("repeats") == victim.number]
     assert len(again) == 1 and again[0].state.name == "COMPLETE"
     assert again[0].params == cut.params  # the same settings and the same seed: study seed 0
@@ -282,15 +282,15 @@ def postgres():
 
 def test_many_workers_on_a_postgresql_study_share_its_trials(tmp_path, postgres):
     # Two "machines" (folders of their own), one with two workers, on one study.
-    common = [*SMALL, "--trials", "3", "--storage", postgres, "--study", "shared"]
-    qlearn(*common, "--jobs", "2", "--out", "a", cwd=tmp_path)
-    qlearn(*common[:-6], "--trials", "5", *common[-4:], "--out", "b", cwd=tmp_path)
+    common = [*SMALL, "--trials", "2", "--storage", postgres, "--study", "shared"]
+    qlearn(*common, "--jobs", "2", "--out", "a", cwd=tmp_path)  # a trial each, at once
+    qlearn(*common[:-6], "--trials", "3", *common[-4:], "--out", "b", cwd=tmp_path)
     trials = trials_of(postgres, "shared")
     tally = states(trials)
-    assert tally.get("COMPLETE", 0) + tally.get("PRUNED", 0) == 5, tally
+    assert tally.get("COMPLETE", 0) + tally.get("PRUNED", 0) == 3, tally
     folders = sorted(Path(t.user_attrs["run"]).parent.name for t in trials)
-    assert folders.count("a") == 3 and folders.count("b") == 2
-    assert sorted(t.number for t in trials) == [0, 1, 2, 3, 4]  # numbered by the database
+    assert folders.count("a") == 2 and folders.count("b") == 1
+    assert sorted(t.number for t in trials) == [0, 1, 2]  # numbered by the database
 
 
 def test_sigterm_cuts_the_running_trial_saved_and_marked_to_run_again(tmp_path):

@@ -142,7 +142,7 @@ print(
 assert np.isclose(R0, 1 + 0.99 + 0.99**2) and np.isclose(discount0, 0.99**3)
 
 # %% [markdown]
-# ## Solving CartPole-v1 with the default recipe
+# ## Solving CartPole-v1 with the defaults
 # The defaults and where each comes from are in `DQNConfig`'s docstring. Printed here,
 # the settings that decide *when* learning happens:
 
@@ -189,6 +189,12 @@ print(
 # idle machine (the whole lesson about 10 s; `benchmarks/README.md`, "BLAS threads").
 # (`QLEARN_FAST=1` trains 12,000 <!--out fast: trained-->: enough to see the returns
 # start to rise, not always enough to reach 475.)
+#
+# These defaults reach 475 on about 9 seeds in 10. `python -m qlearn train dqn --env
+# CartPole-v1` runs CartPole's *recipe* instead: the same settings for twice the steps,
+# with the learning rate falling to a tenth, so that the last updates polish the policy
+# instead of shaking it. Its last weights reached 475 on every one of 20 seeds it was not
+# chosen on (benchmarks/README.md, "A recipe that learns on every seed").
 
 # %%
 result = train(gym.make("CartPole-v1"), recipe, seed=0)

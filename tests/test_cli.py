@@ -114,9 +114,9 @@ def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_r
             assert out.splitlines()[-2:] == [
                 "solved: 475 (gymnasium's reward_threshold for CartPole-v1); the most "
                 "possible: 500",
-                "this run trained 1500 env steps; the CartPole-v1 recipe trains 50000 and "
-                "scored a median of 500.0 (worst 480.2) over seeds 0-9; on unseen seeds "
-                "100-119 an IQM of 499.1 [491.2, 500.0] (95% CI; 17 of 20 at 475 or more) "
+                "this run trained 1500 env steps; the CartPole-v1 recipe trains 100000 and "
+                "scored a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds "
+                "500-519 an IQM of 500.0 [499.8, 500.0] (95% CI; 20 of 20 at 475 or more) "
                 "(python -m qlearn train dqn --env CartPole-v1)",
             ], out
             assert "/1500 |" in out  # progress shows the budget

@@ -21,9 +21,9 @@ def test_a_short_run_is_told_the_solved_line_and_what_the_recipe_scored_at_its_b
     full = resolve_config("dqn", flags={"env": "CartPole-v1"})
     assert yardstick("dqn", full) == [
         "solved: 475 (gymnasium's reward_threshold for CartPole-v1); the most possible: 500",
-        "the CartPole-v1 recipe (50000 env steps) scored a median of 500.0 (worst 480.2) "
-        "over seeds 0-9; on unseen seeds 100-119 an IQM of 499.1 [491.2, 500.0] (95% CI; "
-        "17 of 20 at 475 or more)",
+        "the CartPole-v1 recipe (100000 env steps) scored a median of 500.0 (worst 498.3) "
+        "over seeds 100-119; on unseen seeds 500-519 an IQM of 500.0 [499.8, 500.0] (95% CI; "
+        "20 of 20 at 475 or more)",
     ]
     # an env with neither a threshold nor a recipe: nothing to say, nothing made up
     assert yardstick("dqn", resolve_config("dqn", flags={"env": "Pendulum-v1"})) == []

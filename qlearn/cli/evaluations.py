@@ -51,7 +51,7 @@ from qlearn.tabular import greedy_policy
 
 VALIDATION_SEED_OFFSET = 20_000  # evaluations during training: not the final's 10000
 # greedy episodes per evaluation (SB3's default is 5). DQN: 10, side by side, at the 4
-# evaluations of CartPole's default run (eval_every 12,500 of 50,000 steps) cost it 5.0% of
+# evaluations of DQNConfig's CartPole run (eval_every 12,500 of 50,000 steps) cost it 5.0% of
 # its CPU time (2 at 8, one after another: 2.4%); 20 of 5 one after another cost 23%
 # (benchmarks/eval_cost.py; benchmarks/README.md, "Evaluation during training")
 # linear: 5, at its recipes' 6-10 evaluations, cost 5.0-5.7% of a run (eval_cost.py)

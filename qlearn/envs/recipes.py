@@ -306,8 +306,8 @@ SCORES = {
     },
     "dqn": {
         "CartPole-v1": (
-            "a median of 500.0 (worst 480.2) over seeds 0-9; on unseen seeds 100-119 an "
-            "IQM of 499.1 [491.2, 500.0] (95% CI; 17 of 20 at 475 or more)"
+            "a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds 500-519 an "
+            "IQM of 500.0 [499.8, 500.0] (95% CI; 20 of 20 at 475 or more)"
         ),
         "Acrobot-v1": "a median of -78.3 (worst -81.5) over seeds 0-4"
         + UNSEEN.format("-78.8 [-83.5, -76.6]"),

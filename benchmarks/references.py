@@ -5,11 +5,12 @@ Each recipe is trained on the seeds given with evaluation during training (its r
 --eval-every, on the validation seeds seed + 20000). Each seed's evaluations are written as
 CSV rows, the file's first line naming the commit, the date and how long it took (wall and
 CPU seconds, and the load average). Then the final weights and the best evaluation's
-weights (best.npz in a run folder) are each scored greedily on the recipe's eval_episodes
-from seed + 10000: the test episodes of `qlearn evaluate`, never the validation episodes
-that chose the best. Prints one row per seed, then per env the last evaluation and both
-test scores over the seeds (IQM with its 95% stratified bootstrap interval, median, min,
-max) and how many seeds reach the env's reward_threshold.
+weights are each scored greedily on the recipe's eval_episodes from seed + 10000: the test
+episodes of `qlearn evaluate`, never the validation episodes that chose the best; and so
+is what best.npz in a run folder keeps after the last look (the best evaluation's weights
+or the last, qlearn/cli/evaluations.py). Prints one row per seed, then per env the last
+evaluation and the test scores over the seeds (IQM with its 95% stratified bootstrap
+interval, median, min, max) and how many seeds reach the env's reward_threshold.
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/references.py            # tabular
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/references.py --agent dqn \\
@@ -33,7 +34,6 @@ import sys
 import time
 
 import gymnasium as gym
-import numpy as np
 
 from qlearn.cli.agents import agent_kind
 from qlearn.cli.evaluations import Evaluator
@@ -73,11 +73,14 @@ def one_seed(agent, env_id, seed, head=None, changes=None):
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     env, test = kind.make_env(config), seed + EVAL_SEED_OFFSET
     last = evaluate(kind.policy(result), env, config.eval_episodes, seed=test).mean()
-    load_arrays(kind.keeps(result), evaluator.best)  # the best weights, in place
+    evaluator.last_look(kind, result)  # best.npz's weights: the best evaluation's or the last
+    kept = "last" if evaluator.look is not None and evaluator.look["kept"] == "last" else "best"
+    load_arrays(kind.keeps(result), evaluator.best)  # the best evaluation's weights, in place
     best = evaluate(kind.policy(result), env, config.eval_episodes, seed=test).mean()
     rows = evaluator.rows
-    at = int(rows[np.flatnonzero(rows[:, 1] == rows[:, 1].max())[-1], 0])
-    return dict(rows=rows, last=last, best=best, at=at, wall=wall, cpu=cpu)
+    at = int(rows[evaluator.best_row(), 0])
+    kept_score = last if kept == "last" else best
+    return dict(rows=rows, last=last, best=best, at=at, kept=kept_score, wall=wall, cpu=cpu)
 
 
 def head_flags(head):
@@ -170,15 +173,15 @@ def main():
         print(f"\n{name} {env_id}, seeds {args.seeds} (goal: {goal}) {changes or ''}")
         print(
             "| seed | last eval. (validation) | last (test) | best (test) | best at step "
-            "| wall s | CPU s |"
+            "| best.npz (test) | wall s | CPU s |"
         )
-        print("| --- | --- | --- | --- | --- | --- | --- |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
         runs = {}
         for seed in seeds:
             r = runs[seed] = one_seed(args.agent, env_id, seed, args.head, changes)
             print(
                 f"| {seed} | {r['rows'][-1, 1]:.3f} | {r['last']:.3f} | {r['best']:.3f} | "
-                f"{r['at']} | {r['wall']:.0f} | {r['cpu']:.1f} |",
+                f"{r['at']} | {r['kept']:.3f} | {r['wall']:.0f} | {r['cpu']:.1f} |",
                 flush=True,
             )
         wall = sum(r["wall"] for r in runs.values())
@@ -200,6 +203,9 @@ def main():
         )
         print(line("last weights (test)", [r["last"] for r in runs.values()], goal))
         print(line("best weights (test)", [r["best"] for r in runs.values()], goal))
+        print(
+            line("best.npz, after the last look (test)", [r["kept"] for r in runs.values()], goal)
+        )
     return 0
 
 

@@ -32,8 +32,16 @@ It is a :class:`qlearn.harness.run.Run` watcher: its rows and the best weights a
 every snapshot, so a stopped run resumes with its evaluations, exactly (each evaluation
 resets its envs from their seeds: nothing else to keep). The run folder gets
 ``evaluations.csv`` (``step, mean, std, episodes``: ``step`` counts env steps for every
-agent) and ``best.npz``, a checkpoint of the weights of the highest mean (the latest of
-equal ones), which ``evaluate --best`` and ``play --best`` load.
+agent) and ``best.npz``, which ``evaluate --best`` and ``play --best`` load: the weights of
+the highest mean (the latest of equal ones), or at the end of a finished run the last
+weights, if they do at least as well at the :meth:`Evaluator.last_look`.
+
+The last look: the highest of several noisy means is biased upward, so the best
+evaluation's weights can be worse than the last weights even where their validation mean
+was higher (seed 507 of the CartPole recipe: 472.5 on the test episodes, the last weights
+487.9; benchmarks/README.md, "A recipe that learns on every seed"). At the end of a run
+whose best evaluation is not its last weights, both are scored on the same fresh episodes,
+which chose neither (from ``seed + LAST_LOOK_SEED_OFFSET``), and best.npz keeps the better.
 """
 
 import csv
@@ -45,11 +53,12 @@ from gymnasium.wrappers import TimeLimit
 from qlearn import linear
 from qlearn.cli.agents import NO_LIMIT_STEPS, agent_kind
 from qlearn.harness import checkpoint
-from qlearn.harness.run import arrays_of
+from qlearn.harness.run import arrays_of, load_arrays
 from qlearn.rollout import evaluate, evaluate_side_by_side
 from qlearn.tabular import greedy_policy
 
 VALIDATION_SEED_OFFSET = 20_000  # evaluations during training: not the final's 10000
+LAST_LOOK_SEED_OFFSET = 30_000  # the last look's episodes: neither validation's nor the test's
 # greedy episodes per evaluation (SB3's default is 5). DQN: 10, side by side, at the 4
 # evaluations of DQNConfig's CartPole run (eval_every 12,500 of 50,000 steps) cost it 5.0% of
 # its CPU time (2 at 8, one after another: 2.4%); 20 of 5 one after another cost 23%
@@ -80,6 +89,7 @@ class Evaluator:
         self.seed = config.seed + VALIDATION_SEED_OFFSET
         self.rows = np.zeros((0, 4))
         self.best = {}
+        self.kept, self.look = None, None  # set by last_look at the end of a finished run
 
     def make_env(self):
         env = agent_kind(self.agent).make_env(self.config)
@@ -105,6 +115,7 @@ class Evaluator:
             raise ValueError(f"the saved evaluation rows ({rows.shape}) must be finite, (k, 4)")
         self.rows = rows.astype(np.float64)
         self.best = {k[len("best.") :]: v for k, v in arrays.items() if k.startswith("best.")}
+        self.kept, self.look = None, None
 
     # -- one evaluation ----------------------------------------------------------------------
     def evaluate_now(self, run):
@@ -135,6 +146,42 @@ class Evaluator:
         q, q2 = run.components["q"], run.components["q2"]
         return (q + q2) / 2 if q2.size else q
 
+    def last_look(self, kind, result):
+        """At the end of a finished run (``result``, of :func:`agent_kind` ``kind``): if its
+        best evaluation is not its last weights, score both on ``self.episodes`` fresh
+        episodes from the same seed; best.npz keeps the last weights if they score at least
+        as well.
+        ``self.look`` says what was seen. The rows and ``best`` stay as they were (a run
+        extended later goes on as if there had been no look), and so do the final weights."""
+        at = int(self.rows[self.best_row(), 0]) if self.best else None
+        if at is None or (self.best_row() == len(self.rows) - 1 and at == result.env_steps):
+            return
+        keeps = kind.keeps(result)
+        last, seed = arrays_of(keeps), self.config.seed + LAST_LOOK_SEED_OFFSET
+
+        def score():  # DQN: episode i from reset(seed=seed + i) for both, as validation's
+            if self.agent == "dqn":
+                seeds = range(seed, seed + self.episodes)
+                return float(
+                    evaluate_side_by_side(result.agent.greedy_actions, self.envs, seeds).mean()
+                )
+            return float(evaluate(kind.policy(result), self.env, self.episodes, seed=seed).mean())
+
+        last_mean = score()
+        load_arrays(keeps, self.best)
+        best_mean = score()
+        load_arrays(keeps, last)  # the final weights back, to the bit
+        kept = "last" if last_mean >= best_mean else "best"
+        self.kept = last if kept == "last" else None
+        self.look = dict(
+            kept=kept, best_step=at, best_mean=best_mean, last_step=result.env_steps,
+            last_mean=last_mean, episodes=self.episodes, seed=seed,
+        )  # fmt: skip
+
+    def best_row(self):
+        """The index of the best evaluation: the highest mean, the latest of equal ones."""
+        return int(np.flatnonzero(self.rows[:, 1] == self.rows[:, 1].max())[-1])
+
     def weights(self, run):
         """What ``best.npz`` holds: the arrays a finished run's checkpoint keeps."""
         if self.agent == "dqn":
@@ -155,9 +202,13 @@ class Evaluator:
             w.writerow([int(step), repr(float(mean)), repr(float(std)), int(episodes)])
         write(out / "evaluations.csv", lambda f: f.write(buf.getvalue().encode()))
         if self.best:
-            i = int(np.flatnonzero(self.rows[:, 1] == self.rows[:, 1].max())[-1])
-            best = dict(zip(COLUMNS, self.rows[i].tolist()))
-            checkpoint.save(out / "best.npz", self.best, evaluation=best, files=files, **header)
+            last = self.look is not None and self.look["kept"] == "last"
+            best = dict(zip(COLUMNS, self.rows[-1 if last else self.best_row()].tolist()))
+            look = {} if self.look is None else {"last_look": self.look}
+            weights = self.kept if last else self.best
+            checkpoint.save(
+                out / "best.npz", weights, evaluation=best, files=files, **look, **header
+            )
 
     def curve(self, lengths):
         """``(episode, mean, std)`` of each evaluation, the episode being the one under way

@@ -133,9 +133,11 @@ def train_and_save(
                 f"Continue with: python -m qlearn train --resume {shlex.quote(str(out))}"
             )
             return 130
-        # What the run needs to go on, packed before the evaluation steps the env: a
-        # changing maze's clock is env state, and the evaluation's episodes are no training.
+        # What the run needs to go on, packed before the evaluations step the env (a maze's
+        # clock is env state); then which weights best.npz keeps, the best or the last.
         arrays, meta = hooks.pack()
+        if evaluator is not None:
+            evaluator.last_look(kind, result)
         returns = evaluate(
             kind.policy(result), env, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET
         )
@@ -156,11 +158,10 @@ def train_and_save(
             # by chance; two standard errors of their difference say by how much.
             noise = 2 * math.sqrt((returns.var() + best.var()) / config.eval_episodes)
         # Every final file is written under a temporary name first, then all are renamed,
-        # the checkpoint that says "finished" last: until that rename the folder is the
-        # stopped run it was (the last periodic checkpoint, its resume state), after it the
-        # finished run, whole. A full disk or a crash in between loses nothing. The
-        # finished checkpoint keeps what the run needs to go on (`train --resume RUN
-        # --steps N` extends it): the state at its last step, as a stop would save it.
+        # the checkpoint that says "finished" last: until then the folder is the stopped
+        # run it was (the last periodic checkpoint), after it the finished run, whole; a
+        # full disk or a crash in between loses nothing. The finished checkpoint keeps the
+        # state at its last step (`train --resume RUN --steps N` extends it).
         with checkpoint.StagedWrites() as files:
             run_folder.write_history(
                 out, agent, config, result, metrics, wall, env, evaluator, files

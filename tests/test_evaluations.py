@@ -289,3 +289,126 @@ def test_a_run_with_a_single_evaluation_draws_it_on_its_learning_curve(tmp_path,
     episode, mean, std = drawn[-1]["evaluations"]
     assert len(rows) == 1 and episode.tolist() == [10]  # at the end of the 10th episode
     assert (mean.tolist(), std.tolist()) == (rows[:, 1].tolist(), rows[:, 2].tolist())
+
+
+# -- the last look: best.npz keeps the best evaluation's weights or the last -----------------
+def end_of_a_run(best_q, last_q, rows):
+    """An evaluator at the end of a RobotArm run whose best evaluation (the highest of
+    ``rows``, the latest of equals) held ``best_q`` and whose final table is ``last_q``."""
+    from types import SimpleNamespace
+
+    from qlearn.cli.agents import agent_kind
+
+    config = tabular.TabularConfig(**TABULAR)
+    ev = Evaluator("tabular", config)
+    ev.rows = np.array(rows, float)
+    visits = np.zeros(best_q.shape, np.int64)
+    ev.best = {"q": best_q.copy(), "visits": visits.copy()}
+    result = SimpleNamespace(q=last_q.copy(), visits=visits.copy(), env_steps=int(ev.rows[-1, 0]))
+    return ev, agent_kind("tabular"), result
+
+
+def q_star_and_a_table_that_never_arrives():
+    """Q* of the 4 x 3 arm by value iteration, and Q* with its greedy action made the worst:
+    a table whose greedy policy never reaches the target (the 200-step limit, -1 a step)."""
+    from qlearn.dynamic_programming import value_iteration
+
+    q_star = value_iteration(arm(), gamma=0.99)
+    wrong = q_star.copy()
+    best = q_star.argmax(axis=-1)
+    np.put_along_axis(wrong, best[..., None], q_star.min() - 1.0, axis=-1)
+    return q_star, wrong
+
+
+def look_by_hand(q, ev):
+    return greedy_returns_by_hand(q, arm(), ev.episodes, ev.config.seed + 30_000).mean()
+
+
+def test_the_last_look_keeps_the_last_weights_when_the_best_evaluation_was_a_fluke():
+    good, bad = q_star_and_a_table_that_never_arrives()
+    # the bad table's evaluation at step 100 was the highest (a lucky draw, say)
+    ev, kind, result = end_of_a_run(bad, good, [[100, -10.0, 0, 10], [200, -20.0, 0, 10]])
+    rows, best_q = ev.rows.copy(), ev.best["q"].copy()
+    ev.last_look(kind, result)
+    assert ev.look["kept"] == "last" and ev.look["best_step"] == 100
+    assert ev.look["last_mean"] == pytest.approx(look_by_hand(good, ev))
+    assert ev.look["best_mean"] == pytest.approx(look_by_hand(bad, ev))
+    assert ev.look["last_mean"] > ev.look["best_mean"]
+    np.testing.assert_array_equal(ev.kept["q"], good)  # best.npz: the last weights
+    np.testing.assert_array_equal(result.q, good)  # and the run's own final table, restored
+    np.testing.assert_array_equal(ev.rows, rows)  # the evaluator's state is as it was
+    np.testing.assert_array_equal(ev.best["q"], best_q)
+
+
+def test_the_last_look_keeps_the_best_evaluations_weights_when_they_do_better(tmp_path):
+    good, bad = q_star_and_a_table_that_never_arrives()
+    ev, kind, result = end_of_a_run(good, bad, [[100, -10.0, 0, 10], [200, -20.0, 0, 10]])
+    ev.last_look(kind, result)
+    assert ev.look["kept"] == "best" and ev.kept is None
+    assert ev.look["best_mean"] == pytest.approx(look_by_hand(good, ev))
+    np.testing.assert_array_equal(result.q, bad)  # the final table is left as it was
+    ev.write(tmp_path, dict(agent="tabular", env=ev.config.env, config={}))
+    arrays, header = checkpoint.load(tmp_path / "best.npz")
+    np.testing.assert_array_equal(arrays["q"], good)
+    assert header["evaluation"]["step"] == 100 and header["last_look"]["kept"] == "best"
+
+
+def test_a_tie_at_the_last_look_goes_to_the_last_weights_written_with_the_last_row(tmp_path):
+    good, _ = q_star_and_a_table_that_never_arrives()
+    later = good + 1.0  # another table with the same greedy policy: the same returns
+    ev, kind, result = end_of_a_run(good, later, [[100, -10.0, 0, 10], [200, -20.0, 0, 10]])
+    ev.last_look(kind, result)
+    assert ev.look["best_mean"] == ev.look["last_mean"] and ev.look["kept"] == "last"
+    ev.write(tmp_path, dict(agent="tabular", env=ev.config.env, config={}))
+    arrays, header = checkpoint.load(tmp_path / "best.npz")
+    np.testing.assert_array_equal(arrays["q"], later)
+    assert header["evaluation"] == {"step": 200, "mean": -20.0, "std": 0.0, "episodes": 10}
+
+
+@pytest.mark.parametrize(
+    "rows, steps, look",
+    [
+        ([[100, -20.0, 0, 10], [200, -10.0, 0, 10]], 200, False),  # the best is the last
+        ([[100, -10.0, 0, 10], [200, -10.0, 0, 10]], 200, False),  # equal: the latest
+        ([[100, -20.0, 0, 10], [200, -10.0, 0, 10]], 250, True),  # trained on after it
+    ],
+)
+def test_there_is_a_last_look_only_when_the_best_evaluation_is_not_the_final_weights(
+    rows, steps, look
+):
+    good, bad = q_star_and_a_table_that_never_arrives()
+    ev, kind, result = end_of_a_run(bad, good, rows)
+    result.env_steps = steps
+    ev.last_look(kind, result)
+    assert (ev.look is not None) == look and (ev.kept is not None) == look
+
+
+def test_a_dqn_last_look_plays_episode_i_from_seed_plus_i_for_both_and_restores_the_net():
+    from qlearn.cli.agents import agent_kind
+
+    config = dqn.DQNConfig(**DQN)
+    ev = Evaluator("dqn", config)
+    result = dqn.train(gym.make("CartPole-v1"), config, run=Run(watchers={"evaluation": ev}))
+    ev.rows[0, 1] = ev.rows[:, 1].max() + 1.0  # as if the first evaluation had been the best
+    best, final = dict(ev.best), arrays_of({"agent": result.agent})
+
+    def by_hand(arrays):
+        load_arrays({"agent": result.agent}, arrays)
+        returns = []
+        for i in range(ev.episodes):
+            env = gym.make("CartPole-v1")
+            obs, _ = env.reset(seed=config.seed + 30_000 + i)
+            total, done = 0.0, False
+            while not done:
+                obs, r, terminated, truncated, _ = env.step(result.agent.greedy_action(obs))
+                total, done = total + r, terminated or truncated
+            returns.append(total)
+        return np.mean(returns)
+
+    ev.last_look(agent_kind("dqn"), result)
+    for name, array in arrays_of({"agent": result.agent}).items():  # the final net, to the bit
+        np.testing.assert_array_equal(array, final[name], err_msg=name)
+    look = dict(ev.look)
+    assert look["best_mean"] == pytest.approx(by_hand(best))
+    assert look["last_mean"] == pytest.approx(by_hand(final))
+    assert look["kept"] == ("last" if look["last_mean"] >= look["best_mean"] else "best")

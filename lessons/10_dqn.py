@@ -193,8 +193,8 @@ print(
 # These defaults reach 475 on about 9 seeds in 10. `python -m qlearn train dqn --env
 # CartPole-v1` runs CartPole's *recipe* instead: the same settings for twice the steps,
 # with the learning rate falling to a tenth, so that the last updates polish the policy
-# instead of shaking it. Its last weights reached 475 on every one of 20 seeds it was not
-# chosen on (benchmarks/README.md, "A recipe that learns on every seed").
+# instead of shaking it. Its last weights reached 475 on 39 of 40 seeds it was not chosen
+# on (benchmarks/README.md, "A recipe that learns on every seed").
 
 # %%
 result = train(gym.make("CartPole-v1"), recipe, seed=0)

@@ -137,8 +137,7 @@ DQN = {
     ),
 }
 
-# The heads on CartPole were measured on DQNConfig's 50k steps at a constant lr, and keep them.
-CARTPOLE_50K = dict(steps=50_000, eval_every=12_500, lr="2.3e-3")
+CARTPOLE_50K = dict(steps=50_000, eval_every=12_500, lr="2.3e-3")  # DQNConfig's: the heads'
 
 # QR-DQN (Dabney et al. 2018): `python -m qlearn train dqn --env ID --distributional qr`
 # is the env's DQN recipe with these over it (:func:`presets`; a flag such as --quantiles
@@ -306,8 +305,9 @@ SCORES = {
     },
     "dqn": {
         "CartPole-v1": (
-            "a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds 500-519 an "
-            "IQM of 500.0 [499.8, 500.0] (95% CI; 20 of 20 at 475 or more)"
+            "a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds 500-519 and "
+            "600-619 IQMs of 500.0 [499.8, 500.0] and 500.0 [498.6, 500.0] (95% CI; 20 and 19 "
+            "of 20 at 475 or more)"
         ),
         "Acrobot-v1": "a median of -78.3 (worst -81.5) over seeds 0-4"
         + UNSEEN.format("-78.8 [-83.5, -76.6]"),

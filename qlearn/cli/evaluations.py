@@ -150,9 +150,9 @@ class Evaluator:
         """At the end of a finished run (``result``, of :func:`agent_kind` ``kind``): if its
         best evaluation is not its last weights, score both on ``self.episodes`` fresh
         episodes from the same seed; best.npz keeps the last weights if they score at least
-        as well.
-        ``self.look`` says what was seen. The rows and ``best`` stay as they were (a run
-        extended later goes on as if there had been no look), and so do the final weights."""
+        as well. ``self.look`` says what was seen. The rows and ``best`` stay as they were (a
+        run extended later goes on as if there had been no look), and so do the final
+        weights."""
         at = int(self.rows[self.best_row(), 0]) if self.best else None
         if at is None or (self.best_row() == len(self.rows) - 1 and at == result.env_steps):
             return

@@ -4,6 +4,7 @@ against those of one without (bit for bit); the best weights against the best ro
 and resumed run against an uncut one; the run folder's files and the CLI's flags."""
 
 import csv
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -245,16 +246,23 @@ def test_bad_input_is_one_line(argv, fragment, capsys, tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     "text, fragment",
     [
-        ("step,mean\n1,2\n", "its header is"),
+        ("step,mean\n1,2\n3,4\n", "its header is [['step', 'mean']], not"),
         ("step,mean,std,episodes\n10,1.0,0.0,5\n5,1.0,0.0,5\n", "steps must rise"),
+        ("step,mean,std,episodes\n10,1.0,0.0,5\n10,1.0,0.0,5\n", "steps must rise"),
         ("step,mean,std,episodes\n10,x,0.0,5\n", "could not convert"),
     ],
 )
 def test_a_damaged_evaluations_csv_is_one_line_naming_it(tmp_path, text, fragment):
     path = tmp_path / "evaluations.csv"
     path.write_text(text)
-    with pytest.raises(ValueError, match=fragment):
+    with pytest.raises(ValueError, match=re.escape(fragment)):
         read_evaluations(path)
+
+
+def test_an_evaluations_csv_whose_steps_rise_by_one_reads_back_as_written(tmp_path):
+    path = tmp_path / "evaluations.csv"
+    path.write_text("step,mean,std,episodes\n1,-3.5,0.5,2\n2,-2.0,0.0,2\n")
+    np.testing.assert_array_equal(read_evaluations(path), [[1, -3.5, 0.5, 2], [2, -2.0, 0.0, 2]])
 
 
 def test_a_run_saved_before_evaluations_resumes_with_none_and_bad_rows_are_refused():
@@ -263,6 +271,79 @@ def test_a_run_saved_before_evaluations_resumes_with_none_and_bad_rows_are_refus
     assert ev.rows.shape == (0, 4) and ev.best == {}
     with pytest.raises(ValueError, match=r"evaluation rows \(\(3,\)\) must be finite"):
         ev.load_state({"rows": np.zeros(3)})
+    with pytest.raises(ValueError, match=r"evaluation rows \(\(1, 4\)\) must be finite"):
+        ev.load_state({"rows": np.array([[10.0, np.nan, 0.0, 10.0]])})  # the right shape
+
+
+def test_a_snapshot_before_the_first_evaluation_holds_no_rows_and_no_weights():
+    ev = Evaluator("tabular", tabular.TabularConfig(**TABULAR))
+    state = ev.state()  # a run stopped before its first evaluation
+    assert list(state) == ["rows"] and state["rows"].shape == (0, 4)
+    ev.last_look(None, None)  # nothing evaluated: nothing to look at
+    assert ev.look is None and ev.kept is None
+
+
+def test_the_best_weights_come_back_from_the_snapshot_under_their_own_names():
+    q, visits = np.arange(12.0).reshape(4, 3, 1) * np.ones(4), np.ones((4, 3, 4), np.int64)
+    saved = {"rows": np.array([[10.0, -5.0, 1.0, 10.0]]), "best.q": q, "best.visits": visits}
+    ev = Evaluator("tabular", tabular.TabularConfig(**TABULAR))
+    ev.load_state(saved)
+    assert sorted(ev.best) == ["q", "visits"]
+    np.testing.assert_array_equal(ev.best["q"], q)
+    np.testing.assert_array_equal(ev.best["visits"], visits)
+    assert ev.rows.dtype == np.float64
+
+
+def test_double_q_learning_is_evaluated_on_the_mean_of_its_two_tables():
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(0)
+    q, q2 = rng.normal(size=(4, 3, 4)), rng.normal(size=(4, 3, 4))
+    ev = Evaluator("tabular", tabular.TabularConfig(**TABULAR))
+    run = SimpleNamespace(components={"q": q, "q2": q2})
+    np.testing.assert_allclose(ev.table(run), 0.5 * q + 0.5 * q2, rtol=0, atol=1e-15)
+    single = SimpleNamespace(components={"q": q, "q2": np.zeros(0)})
+    assert ev.table(single) is q  # plain Q-learning: its one table
+
+
+def test_an_env_with_no_time_limit_is_cut_at_the_evaluation_step_limit():
+    # CliffWalking has no TimeLimit; a greedy table of zeros always goes up (action 0): from
+    # the start it climbs to the top row and then pushes against the wall, -1 a step
+    from types import SimpleNamespace
+
+    config = tabular.TabularConfig(env="CliffWalking-v1", episodes=1, eval_every=1)
+    ev = Evaluator("tabular", config)
+    run = SimpleNamespace(components={"q": np.zeros((48, 4)), "q2": np.zeros(0)})
+    returns = ev.returns(run)
+    assert returns.tolist() == [-float(evaluations.EVAL_STEP_LIMIT)] * ev.episodes
+    assert evaluations.EVAL_STEP_LIMIT == 1_000
+
+
+def test_only_agents_that_evaluate_get_an_evaluator_and_the_files_line_says_what_was_written():
+    config = tabular.TabularConfig(**TABULAR)
+    assert set(evaluations.watchers("tabular", config)) == {"evaluation"}
+    assert evaluations.watchers("ppo", config) == {}  # not an agent that evaluates
+    assert evaluations.watchers("tabular", object()) == {}  # a config with no eval_every
+    assert evaluations.written(None) == ""
+    ev = Evaluator("tabular", config)
+    assert evaluations.written(ev) == ", evaluations.csv"  # no evaluation yet: no best.npz
+    ev.best = {"q": np.zeros(1)}
+    assert evaluations.written(ev) == ", evaluations.csv, best.npz"
+
+
+def test_the_evaluation_files_land_with_the_run_folders_other_files_not_before(tmp_path):
+    ev = Evaluator("tabular", tabular.TabularConfig(**TABULAR))
+    ev.rows = np.array([[10.0, -5.0, 1.0, 10.0], [20.0, -7.0, 1.0, 10.0]])
+    ev.best = {"q": np.zeros((4, 3, 4)), "visits": np.zeros((4, 3, 4), np.int64)}
+    header = dict(agent="tabular", env=ev.config.env, config={})
+    with checkpoint.StagedWrites() as files:
+        ev.write(tmp_path, header, files)
+        assert not (tmp_path / "evaluations.csv").exists()  # staged, not yet in place
+        assert not (tmp_path / "best.npz").exists()
+    raw = (tmp_path / "evaluations.csv").read_bytes()
+    assert raw == b"step,mean,std,episodes\n10,-5.0,1.0,10\n20,-7.0,1.0,10\n"  # no \r\n
+    _, saved = checkpoint.load(tmp_path / "best.npz")
+    assert "last_look" not in saved  # no look was made: the header says none
 
 
 def test_a_run_folder_from_before_eval_every_is_not_a_disagreement():
@@ -330,9 +411,15 @@ def test_the_last_look_keeps_the_last_weights_when_the_best_evaluation_was_a_flu
     ev, kind, result = end_of_a_run(bad, good, [[100, -10.0, 0, 10], [200, -20.0, 0, 10]])
     rows, best_q = ev.rows.copy(), ev.best["q"].copy()
     ev.last_look(kind, result)
-    assert ev.look["kept"] == "last" and ev.look["best_step"] == 100
-    assert ev.look["last_mean"] == pytest.approx(look_by_hand(good, ev))
-    assert ev.look["best_mean"] == pytest.approx(look_by_hand(bad, ev))
+    assert ev.look == dict(
+        kept="last",
+        best_step=100,
+        best_mean=pytest.approx(look_by_hand(bad, ev)),
+        last_step=200,
+        last_mean=pytest.approx(look_by_hand(good, ev)),
+        episodes=10,
+        seed=ev.config.seed + 30_000,
+    )
     assert ev.look["last_mean"] > ev.look["best_mean"]
     np.testing.assert_array_equal(ev.kept["q"], good)  # best.npz: the last weights
     np.testing.assert_array_equal(result.q, good)  # and the run's own final table, restored
@@ -356,13 +443,14 @@ def test_the_last_look_keeps_the_best_evaluations_weights_when_they_do_better(tm
 def test_a_tie_at_the_last_look_goes_to_the_last_weights_written_with_the_last_row(tmp_path):
     good, _ = q_star_and_a_table_that_never_arrives()
     later = good + 1.0  # another table with the same greedy policy: the same returns
-    ev, kind, result = end_of_a_run(good, later, [[100, -10.0, 0, 10], [200, -20.0, 0, 10]])
+    rows = [[100, -10.0, 0, 10], [200, -30.0, 0, 10], [300, -20.0, 0, 10]]
+    ev, kind, result = end_of_a_run(good, later, rows)
     ev.last_look(kind, result)
     assert ev.look["best_mean"] == ev.look["last_mean"] and ev.look["kept"] == "last"
     ev.write(tmp_path, dict(agent="tabular", env=ev.config.env, config={}))
     arrays, header = checkpoint.load(tmp_path / "best.npz")
     np.testing.assert_array_equal(arrays["q"], later)
-    assert header["evaluation"] == {"step": 200, "mean": -20.0, "std": 0.0, "episodes": 10}
+    assert header["evaluation"] == {"step": 300, "mean": -20.0, "std": 0.0, "episodes": 10}
 
 
 @pytest.mark.parametrize(

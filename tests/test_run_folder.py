@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import matplotlib
 import numpy as np
 import pytest
 
@@ -548,7 +549,7 @@ def test_a_finished_runs_history_lands_with_its_staged_files_and_draws_its_evalu
     assert _png_size(tmp_path / "learning_curve.png") == (700, 440)  # 7 x 4.4 in at 100 dpi
 
 
-def test_a_stopped_runs_history_is_written_at_once_with_the_models_optimum_and_no_greedy_mark(
+def test_a_stopped_runs_history_lands_at_once_with_the_models_optimum_in_a_700x440_png_any_rc(
     tmp_path, monkeypatch
 ):
     from qlearn.envs import make
@@ -558,9 +559,12 @@ def test_a_stopped_runs_history_is_written_at_once_with_the_models_optimum_and_n
     result = SimpleNamespace(returns=[0.0, 1.0], lengths=[3, 6], env_steps=9)
     figures = _drawn(monkeypatch)
     env = make("FrozenLake-v1", {"is_slippery": False})  # its one path: 6 steps, return 1
-    run_folder.write_history(
-        tmp_path, "tabular", config, result, {"interrupted": True}, 0.0004, env
-    )
+    # a matplotlibrc of the user's own must not change the picture: a PNG of 700 x 440
+    mine = {"savefig.format": "svg", "savefig.dpi": 50, "figure.dpi": 72}
+    with matplotlib.rc_context(mine):
+        run_folder.write_history(
+            tmp_path, "tabular", config, result, {"interrupted": True}, 0.0004, env
+        )
     assert json.loads((tmp_path / "metrics.json").read_text()) == {
         "interrupted": True,
         "episodes": 2,
@@ -572,7 +576,7 @@ def test_a_stopped_runs_history_is_written_at_once_with_the_models_optimum_and_n
     labels = _labels(fig)
     assert "optimal policy (1.00, value iteration)" in labels, labels
     assert not any(label.startswith("greedy") for label in labels), labels
-    assert _png_size(tmp_path / "learning_curve.png") == (700, 440)
+    assert _png_size(tmp_path / "learning_curve.png") == (700, 440)  # whatever the rc says
 
 
 def test_a_tiny_tabular_run_leaves_a_done_folder_whose_files_agree(tmp_path):

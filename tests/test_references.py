@@ -244,3 +244,129 @@ def test_recipe_of_names_the_agent_or_its_head_and_none_for_rainbow():
     assert references.recipe_of("dqn", DQNConfig(distributional="c51")) == "dqn+c51"
     assert references.recipe_of("dqn", DQNConfig(rainbow=True, double=True)) is None
     assert references.recipe_of("tabular", TabularConfig()) == "tabular"  # no such fields
+
+
+# -- issue 33, sixth mutation pass: the Results page's table and panels (drawing/results.py)
+
+EIGHT = (  # 8 seeds, three evaluations each; the last ones 1, 1.5, 2, 3, 4, 7, 8, 9
+    "# made by hand in 80 s (16.5 CPU s; load average 2.0 at the end)\n"
+    "seed,step,mean,std,episodes\n"
+    + "".join(
+        f"{seed},{step},{mean},0,5\n"
+        for seed, last in enumerate([3, 1, 4, 1.5, 7, 9, 2, 8])
+        for step, mean in ((1000, 0), (2000, 10 + seed), (3000, last))
+    )
+)
+
+
+@pytest.fixture
+def eight(tmp_path):
+    (tmp_path / "dqn-Eight-v0.csv").write_text(EIGHT)
+    return reference("Eight-v0", "dqn", tmp_path)
+
+
+def test_the_final_row_reads_each_seeds_last_of_three_evaluations_and_names_the_recipe(eight):
+    from qlearn.drawing.results import final_row, finals
+    from qlearn.statistics import summary
+
+    assert finals(eight).tolist() == [3, 1, 4, 1.5, 7, 9, 2, 8]  # not the second, 10 + seed
+    row = final_row(eight)
+    # sorted 1, 1.5, 2, 3, 4, 7, 8, 9: the IQM drops two at each end, (2+3+4+7)/4 = 4;
+    # the median is (3 + 4) / 2
+    assert (row["iqm"], row["median"], row["min"], row["max"]) == (4.0, 3.5, 1.0, 9.0)
+    assert (row["env"], row["agent"], row["seeds"], row["range"]) == ("Eight-v0", "dqn", 8, "0-7")
+    assert (row["wall"], row["cpu"]) == (10.0, 2.0625)  # 80 s and 16.5 CPU s over 8 seeds
+    # the page is the same at every build: the interval of the bootstrap seeded 0, which
+    # resamples the seeds' scores in the file's order
+    ci = summary([3, 1, 4, 1.5, 7, 9, 2, 8], seed=0)
+    assert (row["ci_low"], row["ci_high"]) == (ci["ci_low"], ci["ci_high"])
+    other = summary([3, 1, 4, 1.5, 7, 9, 2, 8], seed=1)
+    assert (other["ci_low"], other["ci_high"]) != (ci["ci_low"], ci["ci_high"])  # it tells
+
+
+def aligned(rows):
+    """The table's layout, by its definition: every column as wide as its widest cell, two
+    spaces between columns, nothing after the last character of a line."""
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)
+
+
+def test_the_table_is_its_header_then_a_row_a_recipe_with_its_anchor_or_a_dash(eight, hand):
+    from qlearn.drawing.results import table
+    from qlearn.statistics import summary
+
+    ci = summary([3, 1, 4, 1.5, 7, 9, 2, 8], seed=0)
+    interval = f"4 [{ci['ci_low']:.4g}, {ci['ci_high']:.4g}]"
+    anchors = {("dqn", "Eight-v0"): (5.0, "RL-Zoo 5.0"), ("dqn", "Hand-v0"): (1.0, "wrong")}
+    head = ("recipe", "seeds", "IQM [95% CI]", "median", "min", "max", "s/run", "anchor")
+    rows = [
+        head,
+        ("dqn Eight-v0", "0-7", interval, "3.5", "1", "9", "2.1 CPU", "RL-Zoo 5.0"),
+        # hand: seeds 0 and 1 end at 10 and 8; no time in its file, no anchor of its own
+        ("tabular Hand-v0", "0-1", f"9 [{final_ci(hand)}]", "9", "8", "10", "-", "-"),
+    ]
+    assert table([eight, hand], anchors) == aligned(rows)
+
+
+def final_ci(ref):
+    from qlearn.statistics import summary
+
+    s = summary([10.0, 8.0], seed=0)  # hand's finals
+    return f"{s['ci_low']:.4g}, {s['ci_high']:.4g}"
+
+
+def test_the_panels_are_three_a_row_each_the_same_size_the_spare_ones_hidden(eight, hand):
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    from qlearn.drawing.results import draw_bands
+
+    for refs, columns, grid in (
+        ([eight, hand, eight, hand], None, (2, 3)),  # by default three a row
+        ([eight, hand, eight], 2, (2, 2)),
+        ([hand], 1, (1, 1)),  # a single panel is still a grid of one
+    ):
+        fig = draw_bands(refs, {}) if columns is None else draw_bands(refs, {}, columns)
+        assert len(fig.axes) == grid[0] * grid[1], (columns, len(fig.axes))
+        assert [ax.get_visible() for ax in fig.axes] == [True] * len(refs) + [False] * (
+            len(fig.axes) - len(refs)
+        )
+        width, height = fig.get_size_inches()
+        sizes = (width / grid[1], height / grid[0])  # one panel's share of the figure
+        if columns is None:
+            first = sizes
+        assert sizes == pytest.approx(first), (columns, sizes, first)
+        assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)  # no overlaps
+
+
+def test_each_panel_draws_every_seed_faint_and_grey_under_the_median_and_a_dashed_anchor(eight):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import to_rgba
+
+    from qlearn.drawing.results import draw_bands
+
+    ax = draw_bands([eight], {("dqn", "Eight-v0"): (5.0, "RL-Zoo 5.0")}).axes[0]
+    seeds, (median, anchor) = ax.lines[:8], ax.lines[8:]
+    for line, s, m in zip(seeds, eight.steps, eight.means):
+        assert line.get_xdata().tolist() == s.tolist() and line.get_ydata().tolist() == m.tolist()
+        r, g, b, _ = to_rgba(line.get_color())
+        assert r == g == b and line.get_alpha() < 1, (line.get_color(), line.get_alpha())
+        assert line.get_linewidth() < median.get_linewidth()
+    steps, middle, q25, q75 = eight.band()
+    assert median.get_xdata().tolist() == steps.tolist()
+    assert median.get_ydata().tolist() == middle.tolist()
+    (band,) = ax.collections
+    assert to_rgba(band.get_facecolor()[0], 1) == to_rgba(median.get_color())  # its colour
+    assert band.get_alpha() < 1  # translucent: the seeds show through
+    assert list(anchor.get_ydata()) == [5.0, 5.0] and anchor.get_linestyle() == "--"
+    assert to_rgba(anchor.get_color()) != to_rgba(median.get_color())
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "25th-75th percentile",
+        "median of 8 seeds",
+        "RL-Zoo 5.0",
+    ]
+    assert ax.get_title() == "dqn Eight-v0"
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("env steps", "greedy evaluation return")
+    assert ax.xaxis.get_major_formatter()(2500.0, 0) == "2.5k"  # thousands of env steps
+    FigureCanvasAgg(ax.figure).draw()  # the legend in the corner the rising curves leave free
+    legend, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    assert legend.x0 > (box.x0 + box.x1) / 2 and legend.y1 < (box.y0 + box.y1) / 2

@@ -314,7 +314,7 @@ def test_the_legend_has_fewer_columns_the_longer_its_longest_label(length, colum
     from qlearn.drawing.plots import legend_below
 
     ax = Figure().subplots()
-    for i, label in enumerate(["m" * length, "x", "y"]):  # the longest, and two short ones
+    for i, label in enumerate(["m" * length, "x", "y", "z"]):  # the longest, three short
         ax.plot([0, 1], [i, i], label=label)
     legend_below(ax)
     assert _legend_columns(ax.figure) == columns
@@ -396,15 +396,18 @@ def test_several_seeds_are_their_iqm_in_a_band_of_their_colour_labelled_once():
     rng = np.random.default_rng(1)
     a = [rng.normal(size=12) for _ in range(2)]
     b = [rng.normal(size=12) + 5 for _ in range(3)]
-    ax = plot_runs({"a": a, "b": b}, window=3).axes[0]
+    one = [rng.normal(size=12) - 5]  # one seed between them: a line without a band
+    ax = plot_runs({"a": a, "one": one, "b": b}, window=3).axes[0]
+    assert [line.get_label() for line in ax.lines] == ["a", "one", "b"]
+    lines = [ax.lines[0], ax.lines[2]]
     # 2 and 3 seeds: the IQM trims none (n // 4 = 0), so it is the mean of the moving means
-    for line, runs in zip(ax.lines, (a, b)):
+    for line, runs in zip(lines, (a, b)):
         assert line.get_xdata().tolist() == list(range(1, 13))  # episodes from 1
         by_hand = np.mean([moving_mean(r, 3) for r in runs], axis=0)
         np.testing.assert_allclose(line.get_ydata(), by_hand, rtol=1e-12)
     bands = ax.collections
     assert len(bands) == 2
-    for line, band, runs in zip(ax.lines, bands, (a, b)):
+    for line, band, runs in zip(lines, bands, (a, b)):
         assert to_rgba(band.get_facecolor()[0], 1) == to_rgba(line.get_color())
         assert band.get_alpha() < 1
         means = np.stack([moving_mean(r, 3) for r in runs])

@@ -121,3 +121,19 @@ def test_the_heatmaps_legend_gives_each_action_the_colour_its_cells_are_drawn_in
 def test_a_heatmap_names_its_axes_theta_and_theta_dot_by_default():
     ax = plot_policy_heatmap(_heatmap_q(), 1, 2).axes[0]
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("theta bin", "theta_dot bin")
+
+
+def test_a_map_where_few_actions_are_chosen_still_draws_each_in_its_legend_colour():
+    from matplotlib.colors import to_rgba
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    q = np.zeros((1, 2, 2, 3))
+    q[0, :, :, 2] = 1.0  # every cell chooses the third action: blue and red appear nowhere
+    q[0, 1, 1] = [0.0, 2.0, 1.0]  # but one, the second
+    fig = plot_policy_heatmap(q, 1, 2, action_names=("a", "b", "c"))
+    ax = fig.axes[0]
+    image, patches = ax.images[0], ax.get_legend().get_patches()
+    for row, col, a in ((0, 0, 2), (1, 1, 1)):  # (y, x) of the image, the action chosen
+        drawn = image.to_rgba(image.get_array())[row, col]
+        assert tuple(drawn) == to_rgba(patches[a].get_facecolor()), (row, col, a)
+    assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)

@@ -127,13 +127,15 @@ def test_a_map_where_few_actions_are_chosen_still_draws_each_in_its_legend_colou
     from matplotlib.colors import to_rgba
     from matplotlib.layout_engine import ConstrainedLayoutEngine
 
-    q = np.zeros((1, 2, 2, 3))
-    q[0, :, :, 2] = 1.0  # every cell chooses the third action: blue and red appear nowhere
-    q[0, 1, 1] = [0.0, 2.0, 1.0]  # but one, the second
-    fig = plot_policy_heatmap(q, 1, 2, action_names=("a", "b", "c"))
-    ax = fig.axes[0]
-    image, patches = ax.images[0], ax.get_legend().get_patches()
-    for row, col, a in ((0, 0, 2), (1, 1, 1)):  # (y, x) of the image, the action chosen
-        drawn = image.to_rgba(image.get_array())[row, col]
-        assert tuple(drawn) == to_rgba(patches[a].get_facecolor()), (row, col, a)
-    assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+    for most, one in ((2, 1), (0, 1)):  # the first or the last colour appears nowhere
+        q = np.zeros((1, 2, 2, 3))
+        q[0, :, :, most] = 1.0  # every cell chooses action `most` ...
+        q[0, 1, 1] = 0.0
+        q[0, 1, 1, one] = 2.0  # ... but one, which chooses `one`
+        fig = plot_policy_heatmap(q, 1, 2, action_names=("a", "b", "c"))
+        ax = fig.axes[0]
+        image, patches = ax.images[0], ax.get_legend().get_patches()
+        for row, col, a in ((0, 0, most), (1, 1, one)):  # (y, x) of the image, the action
+            drawn = image.to_rgba(image.get_array())[row, col]
+            assert tuple(drawn) == to_rgba(patches[a].get_facecolor()), (most, row, col, a)
+        assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)

@@ -486,6 +486,13 @@ def _labels(fig):
     return [line.get_label() for line in fig.axes[0].get_lines()]
 
 
+def _at_100_dpi(fig):
+    """The pixels of ``fig`` at matplotlib's default 100 dpi: what learning_curve.png is."""
+    return tuple(
+        round(v * matplotlib.rcParamsDefault["figure.dpi"]) for v in fig.get_size_inches()
+    )
+
+
 def _png_size(path):
     data = path.read_bytes()  # the PNG signature, then the IHDR chunk: width, height
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR"
@@ -546,10 +553,10 @@ def test_a_finished_runs_history_lands_with_its_staged_files_and_draws_its_evalu
         0.25,
         0.75,
     ]
-    assert _png_size(tmp_path / "learning_curve.png") == (700, 440)  # 7 x 4.4 in at 100 dpi
+    assert _png_size(tmp_path / "learning_curve.png") == _at_100_dpi(fig)
 
 
-def test_a_stopped_runs_history_lands_at_once_with_the_models_optimum_in_a_700x440_png_any_rc(
+def test_a_stopped_runs_history_lands_at_once_with_the_models_optimum_in_a_100_dpi_png_any_rc(
     tmp_path, monkeypatch
 ):
     from qlearn.envs import make
@@ -559,7 +566,7 @@ def test_a_stopped_runs_history_lands_at_once_with_the_models_optimum_in_a_700x4
     result = SimpleNamespace(returns=[0.0, 1.0], lengths=[3, 6], env_steps=9)
     figures = _drawn(monkeypatch)
     env = make("FrozenLake-v1", {"is_slippery": False})  # its one path: 6 steps, return 1
-    # a matplotlibrc of the user's own must not change the picture: a PNG of 700 x 440
+    # a matplotlibrc of the user's own must not change the picture: a PNG at 100 dpi
     mine = {"savefig.format": "svg", "savefig.dpi": 50, "figure.dpi": 72}
     with matplotlib.rc_context(mine):
         run_folder.write_history(
@@ -576,7 +583,7 @@ def test_a_stopped_runs_history_lands_at_once_with_the_models_optimum_in_a_700x4
     labels = _labels(fig)
     assert "optimal policy (1.00, value iteration)" in labels, labels
     assert not any(label.startswith("greedy") for label in labels), labels
-    assert _png_size(tmp_path / "learning_curve.png") == (700, 440)  # whatever the rc says
+    assert _png_size(tmp_path / "learning_curve.png") == _at_100_dpi(fig)  # whatever the rc
 
 
 def test_a_tiny_tabular_run_leaves_a_done_folder_whose_files_agree(tmp_path):

@@ -329,6 +329,16 @@ def test_only_agents_that_evaluate_get_an_evaluator_and_the_files_line_says_what
     assert evaluations.written(ev) == ", evaluations.csv"  # no evaluation yet: no best.npz
     ev.best = {"q": np.zeros(1)}
     assert evaluations.written(ev) == ", evaluations.csv, best.npz"
+    ev.look = dict(kept="last", best_step=100, best_mean=-40.5, last_mean=-32.0)
+    assert evaluations.written(ev) == (
+        ", evaluations.csv, best.npz (the last weights: -32.00 on fresh episodes, step 100's "
+        "weights -40.50)"
+    )
+    ev.look |= dict(kept="best", best_mean=-30.0)
+    assert evaluations.written(ev) == (
+        ", evaluations.csv, best.npz (step 100's weights: -30.00 on fresh episodes, the last "
+        "weights -32.00)"
+    )
 
 
 def test_the_evaluation_files_land_with_the_run_folders_other_files_not_before(tmp_path):

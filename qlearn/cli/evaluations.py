@@ -229,6 +229,15 @@ def written(evaluator):
     """What the evaluator adds to a run folder, for the line that lists its files."""
     if evaluator is None:
         return ""
+    look = evaluator.look
+    if look is not None:  # the last look, and what it kept
+        best = f"step {look['best_step']}'s weights", look["best_mean"]
+        last = "the last weights", look["last_mean"]
+        (kept, score), (other, against) = (last, best) if look["kept"] == "last" else (best, last)
+        return (
+            f", evaluations.csv, best.npz ({kept}: {score:.2f} on fresh episodes, "
+            f"{other} {against:.2f})"
+        )
     return ", evaluations.csv" + (", best.npz" if evaluator.best else "")
 
 

@@ -1,6 +1,7 @@
 """What one Rainbow run costs, and proof that making it cheaper changed no number.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/rainbow_cost.py hashes          # ~1-2 CPU min
+    OPENBLAS_NUM_THREADS=1 python benchmarks/rainbow_cost.py parts [--env Acrobot-v1]
     OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/rainbow_cost.py time \\
         --trees /path/to/before /path/to/after [--env Acrobot-v1] [--steps 5000] [--pairs 3]
 
@@ -10,6 +11,13 @@ Rainbow with QR-DQN's head, each component alone and the plain recipe, on CartPo
 Acrobot-v1, seed 0, and prints a SHA-256 of the online and target weights, Adam's
 moments and every loss: run it on two commits (same machine, same NumPy build) and the
 two tables must be the same line for line.
+
+``parts`` trains 1,400 env steps of Rainbow on ``--env``'s recipe, then times each part
+of an env step's work on one prioritized batch (``--repeats`` times each, CPU
+microseconds): acting, the two noise draws, the target pass (the target net, the online
+net for Double, a*, the projection), the online forward, the loss, the backward, clipping,
+Adam and the sum tree; and, for scale, the matrix products alone at the net's shapes (the
+arithmetic no rewrite of the Python removes).
 
 ``time`` trains ``--steps`` env steps of Rainbow on ``--env``'s recipe (its ``--rainbow``
 config, seed 0) once per tree, alternating A, B, A, B, ... ``--pairs`` times, each run a
@@ -89,6 +97,64 @@ def hashes():
             print(f"{env_id:12s} {name:18s} {len(r.losses):7d}  {digest(r)}", flush=True)
 
 
+def parts(env_id, repeats):
+    import time
+
+    import gymnasium as gym
+
+    from qlearn.distributional import distributional_loss
+    from qlearn.dqn import default_config, train
+    from qlearn.noisy import noisy_layers, reset_noise
+    from qlearn.optim import clip_grad_norm
+
+    config = default_config(env_id, rainbow=True)
+    r = train(gym.make(env_id), config, 0, steps=1400)
+    agent, buffer, head = r.agent, r.buffer, r.agent.head
+    batch = buffer.sample(config.batch_size, beta=0.5)
+    rows = np.arange(len(batch.action))
+    y = agent.distributional_targets(batch)
+    out = agent.online.forward(batch.obs)
+    _, dtaken, td_errors = distributional_loss(head, out[rows, batch.action], y, batch.weights)
+    dout = np.zeros(out.shape, out.dtype)
+    dout[rows, batch.action] = dtaken
+    x = {layer: layer.x for layer in noisy_layers(agent.online)}  # each layer's input
+    products = []  # the forward, backward dW and dx products of one pass at these shapes
+    for layer, inputs in x.items():
+        dy = np.ones((len(rows), layer.W.shape[1]), np.float32)
+        products += [lambda i=inputs, w=layer.W: i.dot(w), lambda i=inputs, d=dy: i.T.dot(d),
+                     lambda d=dy, w=layer.W: d.dot(w.T)]  # fmt: skip
+    each = {
+        "act (noise draw, forward of 1 row)": lambda: agent.act(batch.obs[0]),
+        "update, all of it": lambda: agent.update(batch),
+        "  noise draws, online and target": lambda: (
+            reset_noise(agent.online, agent.rng),
+            reset_noise(agent.target, agent.rng),
+        ),
+        "  target pass (2 nets, a*, projection)": lambda: agent.distributional_targets(batch),
+        "  online forward": lambda: agent.online.forward(batch.obs),
+        "  loss (cross-entropy, priorities)": lambda: distributional_loss(
+            head, out[rows, batch.action], y, batch.weights
+        ),
+        "  online backward": lambda: agent.online.backward(dout),
+        "  gradient clipping": lambda: clip_grad_norm([agent.online.flat_grads], 1e9),
+        "  Adam": lambda: agent.optimizer.step([np.zeros_like(agent.online.flat_grads)]),
+        "PER sample": lambda: buffer.sample(config.batch_size, beta=0.5),
+        "PER update_priorities": lambda: buffer.update_priorities(batch.indices, td_errors),
+        "matrix products of 1 forward + dW + dx": lambda: [f() for f in products],
+    }
+    print(f"Rainbow on {env_id}'s recipe (batch {config.batch_size}, hidden "
+          f"{config.hidden}), CPU us per call, median of 5 rounds of {repeats}")  # fmt: skip
+    print("\n| part | CPU us |\n| --- | --- |")
+    for name, f in each.items():
+        rounds = []
+        for _ in range(5):
+            c0 = time.process_time()
+            for _ in range(repeats):
+                f()
+            rounds.append((time.process_time() - c0) / repeats * 1e6)
+        print(f"| {name} | {np.median(rounds):.0f} |", flush=True)
+
+
 def timed_run(tree, env_id, steps):
     env = os.environ | dict(PYTHONPATH=tree, OPENBLAS_NUM_THREADS="1")
     out = subprocess.run([sys.executable, "-c", TIMED, env_id, str(steps)], env=env,
@@ -116,6 +182,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="what", required=True)
     sub.add_parser("hashes", help="hashes of short runs of every combination")
+    q = sub.add_parser("parts", help="CPU us of each part of an update")
+    q.add_argument("--env", default="Acrobot-v1", choices=ENVS)
+    q.add_argument("--repeats", type=int, default=100)
     p = sub.add_parser("time", help="CPU s per run, two trees alternating")
     p.add_argument("--trees", nargs=2, required=True, metavar=("A", "B"))
     p.add_argument("--env", default="Acrobot-v1", choices=ENVS)
@@ -124,6 +193,8 @@ def main():
     args = parser.parse_args()
     if args.what == "hashes":
         hashes()
+    elif args.what == "parts":
+        parts(args.env, args.repeats)
     else:
         timing([os.path.abspath(t) for t in args.trees], args.env, args.steps, args.pairs)
 

@@ -67,6 +67,7 @@ class NoisyDense:
         self.mean_weights, self.x, self.dtype = False, None, np.dtype(dtype)
         self.eps_W, self.eps_b = np.zeros(shape, dtype), np.zeros(out_features, dtype)
         self.W, self._1 = np.zeros(shape, dtype), np.ones(0, dtype)  # forward's W; ones
+        self._W_predict = np.zeros(shape, dtype)  # predict's W, apart from forward's
         self.reset_noise(rng)
 
     def bind(self, params, grads):
@@ -87,11 +88,14 @@ class NoisyDense:
         np.multiply(eps_in[:, None], eps_out, out=self.eps_W)  # (p, q)
         self.eps_b[...] = eps_out  # (q,)
 
-    def weights(self):
-        """The ``(W, b)`` the forward pass uses now."""
+    def weights(self, out=None):
+        """The ``(W, b)`` the forward pass uses now; a noisy ``W`` is written into ``out``
+        (a ``(p, q)`` array) if given."""
         if self.mean_weights:
             return self.W_mu, self.b_mu
-        return self.W_mu + self.W_sigma * self.eps_W, self.b_mu + self.b_sigma * self.eps_b
+        w = np.multiply(self.W_sigma, self.eps_W, out=out)  # (p, q)
+        w += self.W_mu  # W = W_mu + W_sigma * eps_W
+        return w, self.b_mu + self.b_sigma * self.eps_b
 
     def forward(self, x):
         self.x = x  # kept for dW
@@ -106,7 +110,7 @@ class NoisyDense:
         return y
 
     def predict(self, x):
-        w, b = self.weights()
+        w, b = self.weights(out=self._W_predict)  # a kept array: no new (p, q) one a call
         y = x.dot(w)  # (B, q)
         y += b
         return y

@@ -67,6 +67,7 @@ class NoisyDense:
         self.mean_weights, self.x, self.dtype = False, None, np.dtype(dtype)
         self.eps_W, self.eps_b = np.zeros(shape, dtype), np.zeros(out_features, dtype)
         self.W, self._1 = np.zeros(shape, dtype), np.ones(0, dtype)  # forward's W; ones
+        self._W_predict = np.zeros(shape, dtype)  # predict's W, apart from forward's
         self.reset_noise(rng)
 
     def bind(self, params, grads):
@@ -78,14 +79,23 @@ class NoisyDense:
         """Draw new ``eps_in`` then ``eps_out`` from ``rng``; fixed until the next call."""
         eps_in = scale_noise(rng.standard_normal(self.W_mu.shape[0]))  # (p,) f(eps_in)
         eps_out = scale_noise(rng.standard_normal(self.W_mu.shape[1]))  # (q,) f(eps_out)
-        np.outer(eps_in, eps_out, out=self.eps_W)  # (p, q), in place: no new array
+        self.set_noise(eps_in, eps_out)
+
+    def set_noise(self, eps_in, eps_out):
+        """Use the scaled draws ``f(eps_in)`` (p,) and ``f(eps_out)`` (q,) as the noise."""
+        # outer(f(eps_in), f(eps_out)) written into eps_W: np.outer's own arithmetic,
+        # without its Python wrapper (a net draws noise at every acting step and update)
+        np.multiply(eps_in[:, None], eps_out, out=self.eps_W)  # (p, q)
         self.eps_b[...] = eps_out  # (q,)
 
-    def weights(self):
-        """The ``(W, b)`` the forward pass uses now."""
+    def weights(self, out=None):
+        """The ``(W, b)`` the forward pass uses now; a noisy ``W`` is written into ``out``
+        (a ``(p, q)`` array) if given."""
         if self.mean_weights:
             return self.W_mu, self.b_mu
-        return self.W_mu + self.W_sigma * self.eps_W, self.b_mu + self.b_sigma * self.eps_b
+        w = np.multiply(self.W_sigma, self.eps_W, out=out)  # (p, q)
+        w += self.W_mu  # W = W_mu + W_sigma * eps_W
+        return w, self.b_mu + self.b_sigma * self.eps_b
 
     def forward(self, x):
         self.x = x  # kept for dW
@@ -100,7 +110,7 @@ class NoisyDense:
         return y
 
     def predict(self, x):
-        w, b = self.weights()
+        w, b = self.weights(out=self._W_predict)  # a kept array: no new (p, q) one a call
         y = x.dot(w)  # (B, q)
         y += b
         return y
@@ -130,9 +140,18 @@ def noisy_layers(net):
 
 
 def reset_noise(net, rng):
-    """Draw new noise for every noisy layer of ``net`` from ``rng``."""
-    for layer in noisy_layers(net):
-        layer.reset_noise(rng)
+    """Draw new noise for every noisy layer of ``net`` from ``rng``: the numbers that
+    ``layer.reset_noise(rng)`` for each layer in turn would draw (the first layer's
+    eps_in, its eps_out, the next layer's eps_in, ...), in one draw from the generator
+    and one ``f`` instead of two of each per layer."""
+    layers = noisy_layers(net)
+    sizes = [n for layer in layers for n in layer.W_mu.shape]  # p_1, q_1, p_2, q_2, ...
+    f = scale_noise(rng.standard_normal(sum(sizes)))  # all f(eps_in), f(eps_out) in order
+    start = 0
+    for layer in layers:
+        p, q = layer.W_mu.shape
+        layer.set_noise(f[start : start + p], f[start + p : start + p + q])
+        start += p + q
 
 
 @contextmanager

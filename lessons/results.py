@@ -77,8 +77,7 @@ print("recipes with no reference yet:", ", ".join(recipes_without) or "none")
 # ## The curves: the median seed and the middle half
 # Each panel is one recipe: every seed's evaluations (grey), their median at each env step
 # (blue) and the band between the 25th and 75th percentiles over seeds, with the anchor
-# dashed. A tabular evaluation is 10 greedy episodes, a linear one 5 and a DQN one 10 (2
-# in the DQN LunarLander reference, made before DQN's went to 10), so
+# dashed. A tabular evaluation is 10 greedy episodes, a linear one 5 and a DQN one 10, so
 # a single seed's curve is noisy (FrozenLake's success rate moves in steps of 0.1); the
 # band is steadier. Tables and linear learners train for a number of episodes, so their seeds
 # end at different env steps (a CartPole seed that balances longer takes more): the band

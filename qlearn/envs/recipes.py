@@ -119,7 +119,7 @@ DQN = {
     # RL-Zoo's LunarLander-v2 settings, run on v3, on a 128-128 network (not 256-256),
     # one-step targets, the lr decaying to a tenth. Median 244.5, worst 1.6 (RL-Zoo: 154);
     # seeds 5-9: median 204.0, worst 144.7 (200 is "solved"). On unseen seeds 100-109 an
-    # IQM of 146.0 [75.0, 189.2] (2 of 10 at 200; best weights 163.4, 3 of 10): it does not
+    # IQM of 146.0 [75.0, 189.2] (2 of 10 at 200; best weights 179.4, 3 of 10): it does not
     # hold what seeds 0-9 showed; not re-tuned (benchmarks/README.md, "Reference curves").
     "LunarLander-v3": dict(
         steps=100_000,

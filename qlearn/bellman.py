@@ -272,9 +272,9 @@ def _check_support(support, next_probs):
             f"support {support.shape} must hold K >= 2 atoms and next_probs "
             f"{next_probs.shape} be (B, K)"
         )
-    steps = np.diff(support)  # each within 1e-4 of the first, relatively (np.allclose's
-    # test, written out: allclose's Python wrapper cost more than the projection's arithmetic)
-    if not (steps.min() > 0 and np.abs(steps - steps[0]).max() <= 1e-4 * steps[0]):
+    steps = np.diff(support)  # finite, and each within 1e-4 of the first, relatively
+    evenly = np.isfinite(support).all() and np.allclose(steps, steps[0], rtol=1e-4, atol=0)
+    if not (steps.min() > 0 and evenly):
         raise ValueError(
             f"support must be evenly spaced and increasing (np.linspace(v_min, v_max, K)); "
             f"got steps from {steps.min()} to {steps.max()}"

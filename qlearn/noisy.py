@@ -79,13 +79,7 @@ class NoisyDense:
         """Draw new ``eps_in`` then ``eps_out`` from ``rng``; fixed until the next call."""
         eps_in = scale_noise(rng.standard_normal(self.W_mu.shape[0]))  # (p,) f(eps_in)
         eps_out = scale_noise(rng.standard_normal(self.W_mu.shape[1]))  # (q,) f(eps_out)
-        self.set_noise(eps_in, eps_out)
-
-    def set_noise(self, eps_in, eps_out):
-        """Use the scaled draws ``f(eps_in)`` (p,) and ``f(eps_out)`` (q,) as the noise."""
-        # outer(f(eps_in), f(eps_out)) written into eps_W: np.outer's own arithmetic,
-        # without its Python wrapper (a net draws noise at every acting step and update)
-        np.multiply(eps_in[:, None], eps_out, out=self.eps_W)  # (p, q)
+        np.outer(eps_in, eps_out, out=self.eps_W)  # (p, q), in place: no new array
         self.eps_b[...] = eps_out  # (q,)
 
     def weights(self, out=None):
@@ -140,18 +134,9 @@ def noisy_layers(net):
 
 
 def reset_noise(net, rng):
-    """Draw new noise for every noisy layer of ``net`` from ``rng``: the numbers that
-    ``layer.reset_noise(rng)`` for each layer in turn would draw (the first layer's
-    eps_in, its eps_out, the next layer's eps_in, ...), in one draw from the generator
-    and one ``f`` instead of two of each per layer."""
-    layers = noisy_layers(net)
-    sizes = [n for layer in layers for n in layer.W_mu.shape]  # p_1, q_1, p_2, q_2, ...
-    f = scale_noise(rng.standard_normal(sum(sizes)))  # all f(eps_in), f(eps_out) in order
-    start = 0
-    for layer in layers:
-        p, q = layer.W_mu.shape
-        layer.set_noise(f[start : start + p], f[start + p : start + p + q])
-        start += p + q
+    """Draw new noise for every noisy layer of ``net`` from ``rng``."""
+    for layer in noisy_layers(net):
+        layer.reset_noise(rng)
 
 
 @contextmanager

@@ -632,3 +632,33 @@ def test_projection_refuses_a_support_or_next_probs_of_the_wrong_shape_in_one_se
                 terminated=np.zeros(2, bool), gamma=0.9, support=np.linspace(0, 1, 3))  # fmt: skip
     with pytest.raises(ValueError, match=f"^{message}$"):
         categorical_projection(**(args | change))
+
+
+@pytest.mark.parametrize(
+    "support, even",
+    [
+        # steps of 10000 and 10001: 1 apart, exactly 1e-4 of the first step: still even
+        (np.array([0.0, 10_000.0, 20_001.0]), True),
+        # the last step 1.00005 beyond the first: over 1e-4 of the first, though within
+        # 1e-4 of itself (the tolerance is the first step's)
+        (np.array([0.0, 10_000.0, 20_001.00005]), False),
+        (np.array([0.0, 1.0, 2.0005, 3.0005]), False),  # a step 5e-4 longer
+        (np.array([0.0, 1.0, 1.9995, 2.9995]), False),  # a step 5e-4 shorter
+        (np.array([0.0, 1.0, 2.00009, 3.00009]), True),  # 9e-5: float rounding's kind
+        (np.array([-np.inf, 0.0, 1.0]), False),  # an infinite end: no atom's value
+        (np.array([0.0, 1.0, np.inf]), False),
+        (np.array([-np.inf, 0.0, np.inf]), False),  # steps inf and inf: "equal" to allclose
+    ],
+)
+def test_a_support_is_even_when_every_step_is_within_1e_4_of_the_first_and_all_finite(
+    support, even
+):
+    k = len(support)
+    args = dict(reward=np.zeros(1), next_probs=np.full((1, k), 1 / k),
+                terminated=np.ones(1, bool), gamma=0.9, support=support)  # fmt: skip
+    if even:
+        m = categorical_projection(**args)  # terminal, r = 0: all mass on the atom at 0
+        assert m[0, 0] == pytest.approx(1.0)
+    else:
+        with pytest.raises(ValueError, match="support must be evenly spaced and increasing"):
+            categorical_projection(**args)

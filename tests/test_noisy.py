@@ -148,19 +148,3 @@ def test_backward_before_forward_is_refused_naming_the_layer():
     layer = NoisyDense(2, 2, rng=np.random.default_rng(16))
     with pytest.raises(ValueError, match=r"^NoisyDense\.backward\(dy\) called before forward"):
         layer.backward(np.ones((1, 2), np.float32))
-
-
-def test_reset_noise_of_a_net_draws_what_each_layers_reset_in_turn_would_draw():
-    rng = np.random.default_rng(13)
-    kw = dict(rng=rng, head="c51", atoms=3, dueling=True, noisy=True)
-    one_draw, layer_by_layer = build_net([4, 8, 8, 2], **kw), build_net([4, 8, 8, 2], **kw)
-    mine_rng, reference = np.random.default_rng(14), np.random.default_rng(14)
-    reset_noise(one_draw, mine_rng)
-    for layer in noisy_layers(layer_by_layer):  # the reference: one layer after another
-        layer.reset_noise(reference)
-    pairs = list(zip(noisy_layers(one_draw), noisy_layers(layer_by_layer)))
-    assert len(pairs) == 4
-    for mine, ref in pairs:
-        np.testing.assert_array_equal(mine.eps_W, ref.eps_W)
-        np.testing.assert_array_equal(mine.eps_b, ref.eps_b)
-    assert mine_rng.random() == reference.random()  # as many numbers drawn

@@ -222,7 +222,7 @@ def categorical_projection(reward, next_probs, terminated, gamma, support):
         reward: r, shape ``(B,)``; ``terminated`` likewise (1/True: no bootstrap).
         next_probs: ``(B, K)`` probabilities of Z(s'), each row summing to 1.
         gamma: in [0, 1]; a scalar or per sample ``(B,)`` (``gamma^m`` for n-step).
-        support: ``(K,)`` evenly spaced atoms, ``K >= 2``.
+        support: ``(K,)`` finite, evenly spaced atoms, ``K >= 2``.
 
     Returns the target probabilities m, ``(B, K)``, each row summing to 1.
 

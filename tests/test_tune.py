@@ -146,6 +146,81 @@ def test_bad_input_is_one_line_naming_the_setting(tmp_path, capsys, flags, named
     assert named in err and len(err.strip().splitlines()) == 1, err
 
 
+# -- a new study opened by several processes at once -----------------------------------------
+def open_at(url, start, outsider, results):
+    """Open ``url`` at the moment ``start`` (qlearn's way, or plainly with Optuna's, as a
+    dashboard would) and put "ok" or the first line of the error in ``results``."""
+    from qlearn.tuning import study as studies
+
+    while time.time() < start:
+        pass
+    try:
+        if outsider:
+            optuna.storages.RDBStorage(url)
+        else:
+            studies.open_storage(url)
+        results.put((outsider, "ok"))
+    except Exception as error:
+        results.put((outsider, str(error).splitlines()[0]))
+
+
+def test_processes_opening_a_new_study_at_once_all_open_it(tmp_path):
+    # Optuna's tables are made by whoever opens a new database first; two at once both see
+    # none and one fails (sqlalchemy#4936). Four rounds of three qlearn openers and one plain
+    # Optuna one, started together on a fresh file: without the lock and the second look,
+    # most rounds lose an opener (8 of 12 with four plain openers, measured).
+    import multiprocessing
+
+    context = multiprocessing.get_context("fork")  # optuna already imported: a fast start
+    for round_ in range(4):
+        url = f"sqlite:///{tmp_path / f'round{round_}.db'}"
+        results, start = context.Queue(), time.time() + 0.5
+        openers = [
+            context.Process(target=open_at, args=(url, start, outsider, results))
+            for outsider in (False, False, False, True)
+        ]
+        for p in openers:
+            p.start()
+        got = [results.get(timeout=60) for _ in openers]
+        for p in openers:
+            p.join(timeout=60)
+        ours = [message for outsider, message in got if not outsider]
+        assert ours == ["ok"] * 3, (round_, got)
+        assert not optuna.get_all_study_summaries(url)  # opened, no study made in it
+
+
+def test_losing_the_race_is_waited_out_a_bounded_number_of_times(monkeypatch):
+    from qlearn.tuning import study as studies
+
+    calls, naps = [], []
+
+    def always(message):
+        def refuse(*args, **kwargs):
+            calls.append(args[0])
+            raise RuntimeError(message)
+
+        return refuse
+
+    monkeypatch.setattr(studies.time, "sleep", naps.append)
+    monkeypatch.setattr(
+        optuna.storages,
+        "RDBStorage",
+        always("(sqlite3.OperationalError) table studies already exists"),
+    )
+    with pytest.raises(
+        ValueError,
+        match="^--storage postgresql://x/y: cannot open the study's "
+        r"database: \(sqlite3.OperationalError\) table studies already exists$",
+    ):
+        studies.open_storage("postgresql://x/y")
+    assert len(calls) == 5 and naps == pytest.approx([0.2, 0.4, 0.6, 0.8])
+    calls.clear()
+    monkeypatch.setattr(optuna.storages, "RDBStorage", always("could not connect to server"))
+    with pytest.raises(ValueError, match="could not connect to server$"):
+        studies.open_storage("postgresql://x/y")
+    assert len(calls) == 1  # a database that does not answer is not asked again
+
+
 # -- cut trials: kill -9, then the same command ----------------------------------------------
 def wait_for(condition, timeout, what):
     deadline = time.monotonic() + timeout

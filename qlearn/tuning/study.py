@@ -13,31 +13,83 @@ others that its trial is alive: one that stops beating for :data:`GRACE` seconds
 by whichever worker looks next; a worker killed on this machine is found at once by its pid.
 """
 
+import contextlib
 import os
 import socket
+import time
 import warnings
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
 
 from qlearn.tuning import need_optuna
 
 HEARTBEAT, GRACE = 5, 20  # seconds between a running trial's heartbeats; silence that fails it
 
 
-def open_storage(url):
+def open_storage(url, attempts=5):
     """Optuna's RDB storage at ``url`` (a SQLAlchemy URL), with heartbeats; a URL that does
-    not parse or a database that does not answer is one line naming it."""
+    not parse or a database that does not answer is one line naming it.
+
+    A new database gets its tables from the first process to open it, and SQLAlchemy's
+    ``create_all`` looks before it creates (sqlalchemy#4936): two processes opening a new
+    study at once both see no table and one fails ("table studies already exists"). The
+    workers of one machine open a SQLite file in turn (an OS lock on ``FILE.lock``, as
+    :func:`take_in_turn`); anyone else (another machine, a dashboard) who loses that race
+    is simply waited out: the tables are there when we look again.
+    """
     optuna = need_optuna()
-    try:
-        with warnings.catch_warnings():  # heartbeats are 'experimental', and say so
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(
-                url,
-                heartbeat_interval=HEARTBEAT,
-                grace_period=GRACE,
-                heartbeat_stale_trial_callback=requeue,  # the trial has failed by then
-            )
-    except Exception as e:  # SQLAlchemy's errors for a bad URL or a database that is down
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ValueError(f"--storage {url}: cannot open the study's database: {first}") from None
+    for attempt in range(1, attempts + 1):
+        try:
+            with warnings.catch_warnings(), in_turn(url):  # heartbeats are 'experimental'
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return optuna.storages.RDBStorage(
+                    url,
+                    heartbeat_interval=HEARTBEAT,
+                    grace_period=GRACE,
+                    heartbeat_stale_trial_callback=requeue,  # the trial has failed by then
+                )
+        except Exception as e:  # SQLAlchemy's errors for a bad URL or a database that is down
+            if attempt < attempts and lost_the_race_to_create(e):
+                time.sleep(0.2 * attempt)
+                continue
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            message = f"--storage {url}: cannot open the study's database: {first}"
+            raise ValueError(message) from None
+
+
+def lost_the_race_to_create(error):
+    """Whether ``error`` says another process made the study's tables while we made them."""
+    text = str(error)  # SQLite's words, then PostgreSQL's
+    return any(
+        words in text
+        for words in ("already exists", "UNIQUE constraint failed", "duplicate key value")
+    )
+
+
+def sqlite_lock(url):
+    """``FILE.lock`` beside a SQLite study's file, or None (a server, memory, or no fcntl)."""
+    prefix = "sqlite:///"
+    if not url.startswith(prefix) or url == prefix + ":memory:":
+        return None
+    if fcntl is None:  # not POSIX: there, the workers of one SQLite study may race
+        return None
+    return url[len(prefix) :] + ".lock"
+
+
+@contextlib.contextmanager
+def in_turn(url):
+    """Hold the OS lock of a SQLite study (released when the file closes, or the process
+    dies), so that this machine's workers take their turn; nothing for a server."""
+    path = sqlite_lock(url)
+    if path is None:
+        yield
+        return
+    with open(path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
 
 
 def load(storage, name, seed, worker=0, n_startup_trials=5, n_warmup_steps=3, prune=True):
@@ -72,19 +124,12 @@ def take_in_turn(study, url):
     SQLite; optuna#4002). For a SQLite file, ``study.ask`` (what ``optimize`` calls for each
     trial) first takes an OS lock on ``FILE.lock`` beside it: the workers of one machine,
     from any number of ``tune`` commands, then take trials in turn. Servers lock the row."""
-    prefix = "sqlite:///"
-    try:
-        import fcntl  # POSIX; elsewhere the workers of one SQLite study may race
-    except ImportError:
+    if sqlite_lock(url) is None:
         return study
-    if not url.startswith(prefix) or url == prefix + ":memory:":
-        return study
-    lock_path = url[len(prefix) :] + ".lock"
     ask = study.ask
 
     def ask_in_turn(*args, **kwargs):
-        with open(lock_path, "a") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, or the process dies
+        with in_turn(url):
             return ask(*args, **kwargs)
 
     study.ask = ask_in_turn

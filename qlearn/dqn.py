@@ -83,7 +83,7 @@ EPSILONS = tuple(f"linear(1.0, {e}, {t})" for e in (0.02, 0.1) for t in (5000, 1
 class DQNConfig:
     """Settings of ``python -m qlearn train dqn``; the defaults solve CartPole-v1 in 50k
     env steps on most seeds (benchmarks/dqn_cartpole.py), and CartPole's recipe trains them
-    100k with the lr falling to a tenth (qlearn/envs/recipes.py). Each field is a ``--flag``."""
+    150k with the lr falling to a tenth (qlearn/envs/recipes.py). Each field is a ``--flag``."""
 
     env: str = doc("CartPole-v1", "gymnasium env id (Box observation, Discrete actions)")
     env_kwargs: dict = doc({}, "keyword arguments for gymnasium.make")

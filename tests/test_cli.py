@@ -114,7 +114,7 @@ def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_r
             assert out.splitlines()[-2:] == [
                 "solved: 475 (gymnasium's reward_threshold for CartPole-v1); the most "
                 "possible: 500",
-                "this run trained 1500 env steps; the CartPole-v1 recipe trains 100000 and "
+                "this run trained 1500 env steps; the CartPole-v1 recipe trains 150000 and "
                 "scored a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds "
                 "500-519 and 600-619 IQMs of 500.0 [499.8, 500.0] and 500.0 [498.6, 500.0] "
                 "(95% CI; 20 and 19 of 20 at 475 or more) "

@@ -661,12 +661,12 @@ def test_default_config_applies_the_recipe_of_the_env_and_defaults_elsewhere():
         "huber",
         1,
     )
-    # CartPole's recipe: the defaults twice as long (100k steps), the lr falling to a tenth
+    # CartPole's recipe: the defaults three times as long (150k steps), the lr falling to a tenth
     cartpole = default_config("CartPole-v1")
     assert (cartpole.steps, cartpole.lr, cartpole.eval_every) == (
-        2 * DQNConfig().steps,
-        "linear(2.3e-3, 2.3e-4, 100000)",
-        20_000,
+        3 * DQNConfig().steps,
+        "linear(2.3e-3, 2.3e-4, 150000)",
+        25_000,
     )
     assert (
         dataclasses.replace(cartpole, steps=50_000, lr="2.3e-3", eval_every=12_500) == DQNConfig()

@@ -113,7 +113,7 @@ def test_settings_come_from_the_recipe_then_the_file_then_the_flags():
     )
     assert (config.episodes, config.gamma) == (7, 0.8)
     assert (config.bins, config.alpha) == (recipe.bins, recipe.alpha)  # from the recipe
-    assert experiment.resolve_config("dqn").steps == 100_000  # CartPole-v1's DQN recipe
+    assert experiment.resolve_config("dqn").steps == 150_000  # CartPole-v1's DQN recipe
     with pytest.raises(ValueError, match="env=3 must be a string"):
         experiment.resolve_config("tabular", {"env": 3})
     with pytest.raises(ValueError, match="unknown agent 'ppo'; valid: tabular, dqn"):

@@ -22,11 +22,11 @@ HAS_BOX2D = importlib.util.find_spec("Box2D") is not None
 NO_BOX2D = 'Box2D is not installed: pip install -e ".[box2d]"'
 
 
-def test_cartpole_recipe_is_the_defaults_trained_twice_as_long_with_the_lr_falling_to_a_tenth():
-    twice = dict(steps=100_000, eval_every=20_000, lr="linear(2.3e-3, 2.3e-4, 100000)")
-    assert RECIPES["CartPole-v1"] == twice
-    assert default_config("CartPole-v1") == DQNConfig(**twice)
-    assert DQNConfig().steps * 2 == twice["steps"] and DQNConfig().lr == "2.3e-3"
+def test_cartpole_recipe_is_the_defaults_three_times_as_long_with_the_lr_falling_to_a_tenth():
+    thrice = dict(steps=150_000, eval_every=25_000, lr="linear(2.3e-3, 2.3e-4, 150000)")
+    assert RECIPES["CartPole-v1"] == thrice
+    assert default_config("CartPole-v1") == DQNConfig(**thrice)
+    assert DQNConfig().steps * 3 == thrice["steps"] and DQNConfig().lr == "2.3e-3"
 
 
 @pytest.mark.parametrize("env_id", sorted(RECIPES))

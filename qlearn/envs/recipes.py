@@ -78,9 +78,9 @@ TABULAR = {
 # episodes during a run (5% of CartPole's run at 50k, benchmarks/eval_cost.py; fewer, longer
 # evaluations choose the best weights better, benchmarks/eval_oracle.py).
 DQN = {
-    # DQNConfig's defaults (RL-Zoo's 50k steps: 54 of 60 seeds at 475), twice as long with
-    # the lr falling to a tenth (benchmarks/README.md, "A recipe that learns on every seed").
-    "CartPole-v1": dict(steps=100_000, eval_every=20_000, lr="linear(2.3e-3, 2.3e-4, 100000)"),
+    # DQNConfig's defaults (RL-Zoo's 50k steps: 54 of 60 seeds at 475), three times as long
+    # with the lr falling to a tenth (benchmarks/README.md, "A recipe that learns on every seed").
+    "CartPole-v1": dict(steps=150_000, eval_every=25_000, lr="linear(2.3e-3, 2.3e-4, 150000)"),
     # RL-Zoo's settings on a 128-128 network (not 256-256), one-step targets. Median
     # -78.25, worst -81.45 (RL-Zoo: -76.6); seeds 5-9: median -77.6, worst -81.2.
     "Acrobot-v1": dict(

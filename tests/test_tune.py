@@ -164,16 +164,30 @@ def open_at(url, start, outsider, results):
         results.put((outsider, str(error).splitlines()[0]))
 
 
-def test_processes_opening_a_new_study_at_once_all_open_it(tmp_path):
+def new_databases(backend, tmp_path, request, rounds):
+    """``rounds`` URLs of databases that hold nothing yet: SQLite files, or databases made
+    on a PostgreSQL server of the test's own."""
+    if backend == "sqlite":
+        return [f"sqlite:///{tmp_path / f'round{i}.db'}" for i in range(rounds)]
+    server = request.getfixturevalue("postgres")
+    import psycopg
+
+    with psycopg.connect(server, autocommit=True) as connection:
+        for i in range(rounds):
+            connection.execute(f"CREATE DATABASE round{i}")
+    return [server.rsplit("/", 1)[0] + f"/round{i}" for i in range(rounds)]
+
+
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
+def test_processes_opening_a_new_study_at_once_all_open_it(tmp_path, request, backend):
     # Optuna's tables are made by whoever opens a new database first; two at once both see
     # none and one fails (sqlalchemy#4936). Four rounds of three qlearn openers and one plain
-    # Optuna one, started together on a fresh file: without the lock and the second look,
-    # most rounds lose an opener (8 of 12 with four plain openers, measured).
+    # Optuna one, started together on a new database: without the lock and the second look,
+    # most rounds lose an opener (on SQLite, 8 of 12 with four plain openers, measured).
     import multiprocessing
 
     context = multiprocessing.get_context("fork")  # optuna already imported: a fast start
-    for round_ in range(4):
-        url = f"sqlite:///{tmp_path / f'round{round_}.db'}"
+    for round_, url in enumerate(new_databases(backend, tmp_path, request, 4)):
         results, start = context.Queue(), time.time() + 0.5
         openers = [
             context.Process(target=open_at, args=(url, start, outsider, results))

@@ -203,3 +203,11 @@ def test_overestimation_in_a_linear_run_names_the_linear_learners_own_settings(t
     found = doctor.diagnose(out)[1]
     over = [f for f in found if "overestimation" in f.name]
     assert over and "--q-init" in over[0].change and "--double" not in over[0].change, found
+
+
+def test_a_run_stopped_before_its_first_episode_ended_has_no_horizon_to_judge(tmp_path):
+    # no row in returns.csv: no episode length to hold against gamma's horizon (the median
+    # of no lengths is NaN, which once read as "the last episodes last nan steps")
+    run = dqn_run(tmp_path / "cut", metrics={"env_steps": 30})
+    run_folder.write_returns_csv(run / "returns.csv", [], [])
+    assert names(run) == ["training ended before learning_starts"]

@@ -216,8 +216,8 @@ OVERESTIMATION_CHANGE = {  # the agent's own flags
 def horizon_too_short(r):
     tail = max(1, len(r.returns) // 10)
     returns, lengths = r.returns[-tail:], r.lengths[-tail:]
-    if r.config.gamma >= 1 or not np.allclose(returns, -lengths):
-        return None  # not -1 on every step
+    if r.config.gamma >= 1 or not len(returns) or not np.allclose(returns, -lengths):
+        return None  # not -1 on every step, or no episode has ended yet
     horizon, length = 1 / (1 - r.config.gamma), float(np.median(lengths))
     if length <= 3 * horizon:
         return None

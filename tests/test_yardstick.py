@@ -2,10 +2,11 @@
 thresholds and the scores measured in benchmarks/README.md."""
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 from qlearn.cli.experiment import resolve_config
-from qlearn.cli.yardstick import yardstick
+from qlearn.cli.yardstick import evaluation_line, yardstick
 from qlearn.envs.recipes import C51, DQN, HEAD_SCORES, LINEAR, QR_DQN, SCORES, TABULAR
 
 
@@ -68,3 +69,66 @@ def test_a_distributional_run_is_read_against_its_heads_recipe_or_told_there_is_
             f"no reference: no {name} has been measured (the plain DQN recipe's score is "
             "not its own)"
         )
+
+
+def metrics(mean, std, episodes, optimum=None):
+    found = {"eval_mean_return": mean, "eval_std_return": std, "eval_episodes": episodes}
+    return found if optimum is None else found | {"eval_optimal_mean_return": optimum}
+
+
+def test_the_evaluation_line_has_two_decimals_or_three_under_one_and_its_episodes():
+    assert evaluation_line(metrics(-495.316, 33.204, 10)) == (
+        "greedy evaluation over 10 episodes: -495.32 +- 33.20"
+    )
+    assert evaluation_line(metrics(-1.0, 0.5, 2)) == (  # |mean| 1: two
+        "greedy evaluation over 2 episodes: -1.00 +- 0.50"
+    )
+    assert evaluation_line(metrics(-0.0484, 0.9516, 1)) == (  # Blackjack's: three
+        "greedy evaluation over 1 episode: -0.048 +- 0.952"
+    )
+
+
+def test_the_optimum_is_beside_the_score_with_the_noise_that_makes_a_gap_chance():
+    line = "greedy evaluation over 100 episodes: 0.700 +- 0.458; optimal 0.740 "
+    frozen = metrics(0.7, 0.4583, 100, optimum=0.74)
+    assert evaluation_line(frozen) == line + "(value iteration's policy)"
+    assert evaluation_line(frozen, noise=0.1234) == (
+        line + "(value iteration's policy; gaps under 0.123, two standard errors, are chance)"
+    )
+    # noise that rounds to 0 at the line's digits is a deterministic world's: not said
+    assert evaluation_line(frozen, noise=0.0004) == line + "(value iteration's policy)"
+    assert evaluation_line(frozen, noise=0.0006).endswith(
+        "gaps under 0.001, two standard errors, are chance)"
+    )
+    cliff = metrics(-13.0, 0.0, 1, optimum=-13.0)
+    assert evaluation_line(cliff, noise=0.004) == (
+        "greedy evaluation over 1 episode: -13.00 +- 0.00; optimal -13.00 (value "
+        "iteration's policy)"
+    )
+    assert evaluation_line(cliff, noise=0.006).endswith(
+        "(value iteration's policy; gaps under 0.01, two standard errors, are chance)"
+    )
+
+
+def test_a_short_tabular_run_is_told_its_budget_in_episodes():
+    config = resolve_config("tabular", flags={"env": "CliffWalking-v1", "episodes": 10})
+    assert yardstick("tabular", config) == [
+        # gymnasium registers no reward_threshold for CliffWalking: no solved line
+        "this run trained 10 episodes; the CliffWalking-v1 recipe trains 500 and scored -13 "
+        "on every one of seeds 0-9 and of unseen seeds 100-109 (python -m qlearn train "
+        "tabular --env CliffWalking-v1)"
+    ]
+
+
+def test_an_env_gymnasium_does_not_know_has_nothing_to_be_read_against():
+    config = replace(resolve_config("dqn", flags={"env": "Acrobot-v1"}), env="Nowhere-v0")
+    assert yardstick("dqn", config) == []
+
+
+def test_a_measured_rainbow_score_would_be_quoted_with_the_rainbow_flag(monkeypatch):
+    monkeypatch.setitem(HEAD_SCORES, "rainbow", {"Acrobot-v1": "a median of -70.0"})
+    short = resolve_config("dqn", flags={"env": "Acrobot-v1", "rainbow": True, "steps": 9})
+    assert yardstick("dqn", short)[1:] == [
+        "this run trained 9 env steps; the Acrobot-v1 Rainbow recipe trains 100000 and scored "
+        "a median of -70.0 (python -m qlearn train dqn --env Acrobot-v1 --rainbow)"
+    ]

@@ -191,10 +191,12 @@ print(
 # start to rise, not always enough to reach 475.)
 #
 # These defaults reach 475 on about 9 seeds in 10. `python -m qlearn train dqn --env
-# CartPole-v1` runs CartPole's *recipe* instead: the same settings for twice the steps,
-# with the learning rate falling to a tenth, so that the last updates polish the policy
-# instead of shaking it. Its last weights reached 475 on 39 of 40 seeds it was not chosen
-# on (benchmarks/README.md, "A recipe that learns on every seed").
+# CartPole-v1` runs CartPole's *recipe* instead: the same settings for three times the
+# steps, with the learning rate falling to a tenth, so that the last updates polish the
+# policy instead of shaking it. Its best evaluation's weights (the run folder's
+# `best.npz`) reached 475 on all of 20 seeds it was not chosen on (benchmarks/README.md,
+# "150k steps: the recipe that reaches 475 on every fresh seed"). The last weights missed
+# on 5 of 140 seeds: a policy can still fall after its best, which is why it is kept.
 
 # %%
 result = train(gym.make("CartPole-v1"), recipe, seed=0)

@@ -115,9 +115,9 @@ def test_train_writes_the_run_folder_and_prints_what_it_saved(tabular_run, dqn_r
                 "solved: 475 (gymnasium's reward_threshold for CartPole-v1); the most "
                 "possible: 500",
                 "this run trained 1500 env steps; the CartPole-v1 recipe trains 150000 and "
-                "scored a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds "
-                "500-519 and 600-619 IQMs of 500.0 [499.8, 500.0] and 500.0 [498.6, 500.0] "
-                "(95% CI; 20 and 19 of 20 at 475 or more) "
+                "scored a median of 500.0 over seeds 100-119 (worst 408.5; best.npz's 496.0); "
+                "on unseen seeds 700-719 an IQM of 500.0 [500.0, 500.0] (95% CI; 20 of 20 at "
+                "475 or more, best.npz's too) "
                 "(python -m qlearn train dqn --env CartPole-v1)",
             ], out
             assert "/1500 |" in out  # progress shows the budget

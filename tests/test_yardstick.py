@@ -22,9 +22,9 @@ def test_a_short_run_is_told_the_solved_line_and_what_the_recipe_scored_at_its_b
     full = resolve_config("dqn", flags={"env": "CartPole-v1"})
     assert yardstick("dqn", full) == [
         "solved: 475 (gymnasium's reward_threshold for CartPole-v1); the most possible: 500",
-        "the CartPole-v1 recipe (150000 env steps) scored a median of 500.0 (worst 498.3) "
-        "over seeds 100-119; on unseen seeds 500-519 and 600-619 IQMs of 500.0 [499.8, 500.0] "
-        "and 500.0 [498.6, 500.0] (95% CI; 20 and 19 of 20 at 475 or more)",
+        "the CartPole-v1 recipe (150000 env steps) scored a median of 500.0 over seeds "
+        "100-119 (worst 408.5; best.npz's 496.0); on unseen seeds 700-719 an IQM of 500.0 "
+        "[500.0, 500.0] (95% CI; 20 of 20 at 475 or more, best.npz's too)",
     ]
     # an env with neither a threshold nor a recipe: nothing to say, nothing made up
     assert yardstick("dqn", resolve_config("dqn", flags={"env": "Pendulum-v1"})) == []

@@ -79,7 +79,7 @@ TABULAR = {
 # evaluations choose the best weights better, benchmarks/eval_oracle.py).
 DQN = {
     # DQNConfig's defaults (RL-Zoo's 50k steps: 54 of 60 seeds at 475), three times as long
-    # with the lr falling to a tenth (benchmarks/README.md, "A recipe that learns on every seed").
+    # with the lr falling to a tenth (benchmarks/README.md, "150k steps: the recipe ...").
     "CartPole-v1": dict(steps=150_000, eval_every=25_000, lr="linear(2.3e-3, 2.3e-4, 150000)"),
     # RL-Zoo's settings on a 128-128 network (not 256-256), one-step targets. Median
     # -78.25, worst -81.45 (RL-Zoo: -76.6); seeds 5-9: median -77.6, worst -81.2.
@@ -305,9 +305,9 @@ SCORES = {
     },
     "dqn": {
         "CartPole-v1": (
-            "a median of 500.0 (worst 498.3) over seeds 100-119; on unseen seeds 500-519 and "
-            "600-619 IQMs of 500.0 [499.8, 500.0] and 500.0 [498.6, 500.0] (95% CI; 20 and 19 "
-            "of 20 at 475 or more)"
+            "a median of 500.0 over seeds 100-119 (worst 408.5; best.npz's 496.0); on unseen "
+            "seeds 700-719 an IQM of 500.0 [500.0, 500.0] (95% CI; 20 of 20 at 475 or more, "
+            "best.npz's too)"
         ),
         "Acrobot-v1": "a median of -78.3 (worst -81.5) over seeds 0-4"
         + UNSEEN.format("-78.8 [-83.5, -76.6]"),

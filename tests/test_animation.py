@@ -52,6 +52,7 @@ def _write(monkeypatch, tmp_path, frames, qs, **kwargs):
                     ],
                     "lines": [np.array(line.get_data(), dtype=float) for line in ax_env.lines],
                     "images": [np.array(i.get_array()) for i in ax_env.images],
+                    "drawn": np.asarray(super().buffer_rgba())[..., :3].astype(int),
                 }
             )
             return super().buffer_rgba()
@@ -133,6 +134,7 @@ def test_the_numbers_stand_upright_beyond_three_actions(monkeypatch, tmp_path):
         ([-26.0, -29.0, -33.0], (-33 - 0.15 * 33 - 1e-6, 0.0)),  # and above
         ([-2.0, 3.0], (-2 - 0.75 - 1e-6, 3 + 0.75 + 1e-6)),  # both sides padded
         ([1.0, 2.0, 3.0, 4.0], (0.0, 4 + 0.35 * 4 + 1e-6)),  # upright numbers need more room
+        ([0.25, 0.5], (0.0, 0.5 + 0.15 * 0.5 + 1e-6)),  # values of a success rate, below 1
     ],
 )
 def test_the_q_axis_takes_in_zero_and_pads_the_side_the_bars_grow_to(
@@ -186,12 +188,24 @@ def test_tick_labels_longer_than_six_letters_are_tilted(monkeypatch, tmp_path, n
     ticks = fig.axes[1].get_xticklabels()
     assert [t.get_text() for t in ticks] == names
     assert [t.get_rotation() for t in ticks] == [rotation, rotation]
+    assert {t.get_rotation() for t in fig.axes[1].get_yticklabels()} == {0.0}  # values level
 
 
 def test_a_title_is_the_figures_and_none_leaves_it_out(monkeypatch, tmp_path):
     _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, 2)), title="greedy run")
     assert fig.get_suptitle() == "greedy run"
     assert fig.axes[0].get_legend() is None  # none asked for
+
+
+def test_the_env_gets_twice_the_q_charts_width_and_the_two_fill_the_figure(monkeypatch, tmp_path):
+    _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, 2)), title="t")
+    ax_env, ax_q = fig.axes
+    env_box, q_box = ax_env.get_position(original=True), ax_q.get_position(original=True)
+    assert env_box.width / q_box.width == pytest.approx(2, rel=0.05), (env_box, q_box)
+    renderer = fig.canvas.get_renderer()
+    left, right = ax_env.get_tightbbox(renderer).x0, ax_q.get_tightbbox(renderer).x1
+    width = fig.bbox.width  # a laid-out figure wastes no more than 2% a side
+    assert 0 <= left < 0.02 * width and 0.98 * width < right <= width, (left, right, width)
     _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, 2)))
     assert fig.get_suptitle() == ""
 
@@ -206,7 +220,8 @@ def test_the_legend_names_each_colour_beside_the_env_without_a_frame(monkeypatch
     assert [to_hex(p.get_facecolor()) for p in drawn.get_patches()] == ["#d73228", "#3caa4b"]
     assert not drawn.get_frame_on()
     box, axes = drawn.get_window_extent(), ax_env.get_window_extent()
-    assert box.x0 >= axes.x1 - 1 and axes.y1 - 10 < box.y1 <= axes.y1, (box, axes)  # level
+    assert axes.x1 - 1 <= box.x0 < axes.x1 + 10, (box, axes)  # just right of the env
+    assert axes.y1 - 10 < box.y1 <= axes.y1, (box, axes)  # level with its top
 
 
 def test_frame_legend_gives_the_robot_arms_colours_as_its_frames_draw_them():
@@ -311,6 +326,8 @@ def test_an_episode_records_the_state_each_step_acts_on_and_every_steps_q_values
         return len(seen) % 2
 
     frames, qs, ret = record_episode(policy, lambda obs: [obs[0], 2 * obs[1]], env, seed=5)
+    first, _ = gym.make("CartPole-v1").reset(seed=5)  # the seed starts the episode
+    assert np.allclose(frames[0], first, atol=1e-6), (frames[0], first)
     assert ret == 4.0 and len(frames) == 4 and qs.shape == (4, 2) and qs.dtype == np.float64
     for t in range(4):
         assert np.allclose(frames[t], seen[t], atol=1e-6), t  # obs is the state in float32
@@ -385,6 +402,31 @@ def test_rgb_frames_are_shown_one_after_the_other_without_ticks(monkeypatch, tmp
     assert ax_env.get_xticks().size == ax_env.get_yticks().size == 0
     centre = _pixel(fig, ax_env, 3.5, 2.5)  # pixel centres at integers
     assert _near(pixels[0][centre], BLACK) and _near(pixels[1][centre], (200, 200, 200))
+
+
+def test_every_frame_is_the_first_frames_palette_nearest_to_what_was_drawn_undithered(
+    monkeypatch, tmp_path
+):
+    qs = np.array([[4.0, 1.0], [1.0, 4.0]])
+    pixels, _, shots = _write(monkeypatch, tmp_path, STATES, qs, title="t")
+    with Image.open(tmp_path / "episode.gif") as gif:
+        palette = np.array(gif.getpalette()).reshape(-1, 3)  # the first frame's
+    for i, (image, shot) in enumerate(zip(pixels, shots, strict=True)):
+        pairs = np.unique(_code(shot["drawn"]) << 24 | _code(image))  # each (drawn, shown) once
+        drawn, got = _rgb(pairs >> 24), _rgb(pairs & 0xFFFFFF)
+        in_palette = (got[:, None, :] == palette).all(-1).any(-1)
+        assert in_palette.all(), (i, got[~in_palette][:5])  # no colour a frame of its own
+        nearest = np.sqrt(((drawn[:, None, :] - palette) ** 2).sum(-1).min(-1))  # brute force
+        off = np.sqrt(((got - drawn) ** 2).sum(-1)) - nearest
+        assert off.max() < 12, (i, off.max())  # PIL's colour cache: 4 levels a channel
+
+
+def _code(rgb):
+    return (rgb[..., 0].astype(np.int64) << 16 | rgb[..., 1] << 8 | rgb[..., 2]).ravel()
+
+
+def _rgb(code):
+    return np.stack([code >> 16, code >> 8 & 255, code & 255], axis=-1)
 
 
 # -- the file ------------------------------------------------------------------------------

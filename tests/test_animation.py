@@ -122,7 +122,7 @@ def test_each_bar_carries_its_value_in_three_digits_above_or_below_it(monkeypatc
 
 def test_the_numbers_stand_upright_beyond_three_actions(monkeypatch, tmp_path):
     for n, rotation in [(3, 0.0), (4, 90.0)]:
-        _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, n)))
+        _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.arange(n)[None] % 2)
         assert [t.get_rotation() for t in fig.axes[1].texts] == [rotation] * n, n
         assert all(t.get_ha() == "center" for t in fig.axes[1].texts)
 
@@ -191,23 +191,19 @@ def test_tick_labels_longer_than_six_letters_are_tilted(monkeypatch, tmp_path, n
     assert {t.get_rotation() for t in fig.axes[1].get_yticklabels()} == {0.0}  # values level
 
 
-def test_a_title_is_the_figures_and_none_leaves_it_out(monkeypatch, tmp_path):
+def test_a_title_is_the_figures_the_env_gets_twice_the_q_charts_width_and_they_fill_it(
+    monkeypatch, tmp_path
+):
     _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, 2)), title="greedy run")
     assert fig.get_suptitle() == "greedy run"
-    assert fig.axes[0].get_legend() is None  # none asked for
-
-
-def test_the_env_gets_twice_the_q_charts_width_and_the_two_fill_the_figure(monkeypatch, tmp_path):
-    _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, 2)), title="t")
     ax_env, ax_q = fig.axes
+    assert ax_env.get_legend() is None  # none asked for
     env_box, q_box = ax_env.get_position(original=True), ax_q.get_position(original=True)
     assert env_box.width / q_box.width == pytest.approx(2, rel=0.05), (env_box, q_box)
     renderer = fig.canvas.get_renderer()
     left, right = ax_env.get_tightbbox(renderer).x0, ax_q.get_tightbbox(renderer).x1
     width = fig.bbox.width  # a laid-out figure wastes no more than 2% a side
     assert 0 <= left < 0.02 * width and 0.98 * width < right <= width, (left, right, width)
-    _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.ones((1, 2)))
-    assert fig.get_suptitle() == ""
 
 
 def test_the_legend_names_each_colour_beside_the_env_without_a_frame(monkeypatch, tmp_path):
@@ -219,6 +215,7 @@ def test_the_legend_names_each_colour_beside_the_env_without_a_frame(monkeypatch
     assert [t.get_text() for t in drawn.get_texts()] == ["arm", "target"]
     assert [to_hex(p.get_facecolor()) for p in drawn.get_patches()] == ["#d73228", "#3caa4b"]
     assert not drawn.get_frame_on()
+    assert fig.get_suptitle() == ""  # no title given, none drawn
     box, axes = drawn.get_window_extent(), ax_env.get_window_extent()
     assert axes.x1 - 1 <= box.x0 < axes.x1 + 10, (box, axes)  # just right of the env
     assert axes.y1 - 10 < box.y1 <= axes.y1, (box, axes)  # level with its top

@@ -2,6 +2,7 @@
 as each frame is taken and from the GIF's own pixels and timings (PIL), against values worked
 by hand and the env's own state; a few frames each, never the long episode of test_play.py."""
 
+import warnings
 from types import SimpleNamespace
 
 import gymnasium as gym
@@ -153,10 +154,12 @@ def test_the_q_axis_spans_the_frames_written_not_the_steps_after_them(monkeypatc
     assert fig.axes[1].get_ylim() == pytest.approx((-1 - pad, 4 + pad), abs=1e-9)
 
 
-def test_q_values_all_zero_leave_the_zero_line_inside_the_axis(monkeypatch, tmp_path):
-    _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.zeros((1, 2)))
-    low, high = fig.axes[1].get_ylim()
-    assert low < 0 < high, (low, high)
+def test_q_values_all_zero_get_an_axis_from_zero_to_one_without_a_warning(monkeypatch, tmp_path):
+    # an untrained table: matplotlib would warn of identical limits (0, 0) and pick its own
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, fig, _ = _write(monkeypatch, tmp_path, STATES[:1], np.zeros((1, 2)))
+    assert fig.axes[1].get_ylim() == pytest.approx((0.0, 1 + 0.15 * 1 + 1e-6), abs=1e-9)
 
 
 # -- names, titles, legend -----------------------------------------------------------------

@@ -128,6 +128,7 @@ def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()
     # would look like half of 33. Nearly equal Q-values then look nearly equal, which is
     # what they are; the number on each bar tells them apart.
     lo, hi = min(0.0, float(qs[: len(frames)].min())), max(0.0, float(qs[: len(frames)].max()))
+    hi = hi if hi > lo else 1.0  # all zero (an untrained table): an axis from 0 to 1
     # Beyond 3 bars a number like 0.00072 is wider than its bar: it stands upright.
     upright = len(names) > 3
     pad = (0.35 if upright else 0.15) * (hi - lo) + 1e-6

@@ -389,7 +389,8 @@ def test_the_gif_shows_the_cart_black_and_the_pole_orange_where_the_state_puts_t
         middle = (x + 0.5 * np.sin(theta), 0.1 + 0.5 * np.cos(theta))
         assert _near(image[_pixel(fig, ax_env, x, 0.0)], BLACK), x
         assert _near(image[_pixel(fig, ax_env, *middle)], ORANGE), x
-        assert _near(image[_pixel(fig, ax_env, -x, 0.5)], WHITE), x  # nothing of the other
+        other = image[_pixel(fig, ax_env, -x, 0.5)]  # nothing of the other state's cart
+        assert not _near(other, BLACK) and not _near(other, ORANGE), (x, other)
         assert _near(image[_pixel(fig, ax_env, 2.0 * np.sign(x), 0.0)], GREY, tol=40), x  # track
 
 
@@ -450,3 +451,16 @@ def test_no_frames_is_refused_and_writes_nothing(tmp_path):
     with pytest.raises(ValueError, match="^no frames to write$"):
         write_gif(tmp_path / "x.gif", [], np.zeros((0, 2)))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_gifs_background_stays_exactly_white_beside_a_picture_of_light_greys(
+    monkeypatch, tmp_path
+):
+    # The palette's octree gives each cube of colours their mean: with many light greys in
+    # the frame, white's cube came out 252 (measured), and the whole background with it.
+    greys = np.random.default_rng(0).integers(224, 255, size=(60, 60, 1), dtype=np.uint8)
+    frame = np.repeat(greys, 3, axis=2)
+    pixels, _, shots = _write(monkeypatch, tmp_path, [frame, frame], np.ones((2, 2)))
+    for image, shot in zip(pixels, shots, strict=True):
+        assert shot["drawn"][2, 2].tolist() == list(WHITE)  # the figure's corner, as drawn
+        assert image[2, 2].tolist() == list(WHITE) and image[-2, -2].tolist() == list(WHITE)

@@ -112,6 +112,17 @@ class _Image:
         self.image.set_data(frame)
 
 
+def _white_kept(quantized):
+    """``quantized`` with the palette entry nearest white made exactly white. The octree
+    gives each cube of colours their mean, so the background's white, sharing its cube with
+    the light greys of anti-aliased edges and text, can come out a grey: the whole GIF's
+    background with it."""
+    colours = np.array(quantized.getpalette(), dtype=np.int64).reshape(-1, 3)
+    colours[int(np.abs(colours - 255).sum(axis=1).argmin())] = 255
+    quantized.putpalette(colours.astype(np.uint8).ravel().tolist())
+    return quantized
+
+
 def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()):
     """Animate ``frames`` with a bar chart of each step's Q-values beside them (the greedy
     action in green, named by ``action_names``); each frame says ``step i of T`` with ``T =
@@ -170,7 +181,7 @@ def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()
             fig.draw_artist(artist)
         image = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3])
         # One palette for every frame, from the first (which has all the colours): fast.
-        palette = palette or image.quantize(method=Image.Quantize.FASTOCTREE)
+        palette = palette or _white_kept(image.quantize(method=Image.Quantize.FASTOCTREE))
         images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
 
     def save(file):

@@ -232,33 +232,35 @@ def test_loaded_snapshots_go_on_where_they_stopped_in_the_snapshots_types():
     assert empty.q == [] and empty.visits == [] and empty.episodes == []
     empty.load_state({})  # a checkpoint from before snapshots: none, and no error
     assert empty.every == 2 and empty.q == []
+    none = snapshot_arrays()
+    none["episodes"], none["env_steps"] = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    empty.load_state(none)  # no episodes: no snapshots, whatever tables are beside them
+    assert empty.q == [] and empty.visits == [] and empty.every == 3
     every_episode = TableSnapshots(every=1)  # the smallest K is a K
     every_episode.load_state(snapshot_arrays(every=1))
     assert every_episode.episodes == [1, 2]
 
 
 @pytest.mark.parametrize(
-    "key, junk, said",
+    "junk, said",
     [
-        ("every", np.array(0, np.int64), r"every=array\(0\) must be one integer >= 1"),
-        ("every", np.array(3.0), "must be one integer"),
-        ("every", np.array([3]), "must be one integer"),
-        ("episodes", np.array([[3, 6]]), "integer lists, as long"),
-        ("episodes", np.array([3.0, 6.0]), "integer lists, as long"),
-        ("env_steps", np.array([10.0, 20.0]), "integer lists, as long"),
-        ("env_steps", np.array([10]), "integer lists, as long"),
-        ("q", np.zeros((3, 2, 3)), r"shapes \(3, 2, 3\), \(2, 2, 3\) do not fit 2"),
-        ("visits", np.zeros((2, 3, 2), np.int64), r"\(2, 2, 3\), \(2, 3, 2\) do not fit 2"),
-        ("q", np.zeros((2, 6)), "do not fit"),
+        ({"every": np.array(0, np.int64)}, r"every=array\(0\) must be one integer >= 1"),
+        ({"every": np.array(3.0)}, "must be one integer"),
+        ({"every": np.array([3])}, "must be one integer"),
+        ({"episodes": np.array([[3, 6]])}, "integer lists, as long"),
+        ({"episodes": np.array([[3], [6]])}, "integer lists, as long"),  # as long, but 2-D
+        ({"episodes": np.array([[3, 6]]), "env_steps": np.array([10])}, "as long"),
+        ({"episodes": np.array([3.0, 6.0])}, "integer lists, as long"),
+        ({"env_steps": np.array([10.0, 20.0])}, "integer lists, as long"),
+        ({"env_steps": np.array([10])}, "integer lists, as long"),
+        ({"q": np.zeros((3, 2, 3))}, r"shapes \(3, 2, 3\), \(2, 2, 3\) do not fit 2"),
+        ({"visits": np.zeros((2, 3, 2), np.int64)}, r"\(2, 2, 3\), \(2, 3, 2\) do not fit 2"),
+        ({"q": np.zeros((2, 6)), "visits": np.zeros((2, 6), np.int64)}, "do not fit"),
     ],
 )
-def test_snapshot_arrays_a_run_could_not_have_written_are_refused_saying_what(key, junk, said):
-    arrays = snapshot_arrays()
-    arrays[key] = junk
-    if key == "q" and junk.ndim == 2:
-        arrays["visits"] = np.zeros((2, 6), np.int64)
+def test_snapshot_arrays_a_run_could_not_have_written_are_refused_saying_what(junk, said):
     with pytest.raises(ValueError, match=said):
-        TableSnapshots(every=1, chosen=False).load_state(arrays)
+        TableSnapshots(every=1, chosen=False).load_state(snapshot_arrays() | junk)
 
 
 def test_a_chosen_every_must_be_the_runs_own_and_an_unchosen_one_takes_it():

@@ -17,10 +17,10 @@ def names_and_moves(grid):
 
 
 def test_robot_arm_is_drawn_y_up_from_its_target_and_start_named_by_x_and_y():
-    env = gymnasium.make("qlearn/RobotArm-v0", width=3, height=4, target=(1, 2), start=(2, 0))
+    env = gymnasium.make("qlearn/RobotArm-v0", width=3, height=4, target=(1, 2), start=(2, 1))
     grid = grid_of(env)
     assert (grid["rows"], grid["cols"], grid["coords"]) == (4, 3, "xy")
-    assert grid["kinds"] == ["...", ".G.", "...", "..S"]  # y = 3 on top, start (2, 0) below
+    assert grid["kinds"] == ["...", ".G.", "..S", "..."]  # y = 3 on top, y = 0 at the bottom
     # the state of (x, y) is x * height + y: top row y = 3, bottom row y = 0
     assert grid["layers"] == [{"name": "", "states": [3, 7, 11, 2, 6, 10, 1, 5, 9, 0, 4, 8]}]
     assert names_and_moves(grid) == [
@@ -139,12 +139,19 @@ def test_a_changing_maze_says_when_it_changes_and_is_drawn_as_before():
 
 
 def test_an_env_that_is_not_a_grid_is_refused_naming_it():
-    with pytest.raises(ValueError, match="^CartPole-v1 is not a grid world the explorer can"):
-        grid_of(gymnasium.make("CartPole-v1"))
     from gymnasium.envs.classic_control import CartPoleEnv
 
-    with pytest.raises(ValueError, match="^CartPoleEnv is not a grid world.*windy gridworld"):
-        grid_of(CartPoleEnv())
+    said = (
+        " is not a grid world the explorer can draw; it draws RobotArm, FrozenLake, "
+        "CliffWalking, Taxi and qlearn's windy gridworld and mazes"
+    )
+    for env, name in (
+        (gymnasium.make("CartPole-v1"), "CartPole-v1"),
+        (CartPoleEnv(), "CartPoleEnv"),
+    ):
+        with pytest.raises(ValueError) as refused:
+            grid_of(env)
+        assert str(refused.value) == name + said  # an env made without gymnasium: its class
 
 
 def test_each_state_is_drawn_in_its_layer_and_cell_and_others_nowhere():

@@ -232,10 +232,10 @@ def test_loaded_snapshots_go_on_where_they_stopped_in_the_snapshots_types():
     assert empty.q == [] and empty.visits == [] and empty.episodes == []
     empty.load_state({})  # a checkpoint from before snapshots: none, and no error
     assert empty.every == 2 and empty.q == []
-    none = snapshot_arrays()
+    none = snapshot_arrays(every=2)
     none["episodes"], none["env_steps"] = np.zeros(0, np.int64), np.zeros(0, np.int64)
     empty.load_state(none)  # no episodes: no snapshots, whatever tables are beside them
-    assert empty.q == [] and empty.visits == [] and empty.every == 3
+    assert empty.q == [] and empty.visits == [] and empty.every == 2
     every_episode = TableSnapshots(every=1)  # the smallest K is a K
     every_episode.load_state(snapshot_arrays(every=1))
     assert every_episode.episodes == [1, 2]

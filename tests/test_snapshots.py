@@ -130,6 +130,8 @@ def test_a_snapshot_after_every_kth_episode_holds_its_episode_steps_table_and_vi
     np.testing.assert_array_equal(state["visits"][:, 1, 2], [3, 6, 9])
     assert state["q"].dtype == np.float32 and state["visits"].dtype == np.int32
     assert state["q"].shape == state["visits"].shape == (3, 2, 3)
+    # kept in float32 and int32 meanwhile: 4 bytes a value, half of the float64 table's
+    assert [a.nbytes for a in watcher.q + watcher.visits] == [6 * 4] * 6
 
 
 def test_a_snapshot_is_a_copy_not_a_view_of_the_table_that_goes_on_learning():
@@ -241,18 +243,21 @@ def test_loaded_snapshots_go_on_where_they_stopped_in_the_snapshots_types():
     assert every_episode.episodes == [1, 2]
 
 
+LONG = "^snapshot episodes and env_steps must be integer lists, as long$"
+
+
 @pytest.mark.parametrize(
     "junk, said",
     [
         ({"every": np.array(0, np.int64)}, r"every=array\(0\) must be one integer >= 1"),
         ({"every": np.array(3.0)}, "must be one integer"),
         ({"every": np.array([3])}, "must be one integer"),
-        ({"episodes": np.array([[3, 6]])}, "integer lists, as long"),
-        ({"episodes": np.array([[3], [6]])}, "integer lists, as long"),  # as long, but 2-D
+        ({"episodes": np.array([[3, 6]])}, LONG),
+        ({"episodes": np.array([[3], [6]])}, LONG),  # as long, but 2-D
         ({"episodes": np.array([[3, 6]]), "env_steps": np.array([10])}, "as long"),
-        ({"episodes": np.array([3.0, 6.0])}, "integer lists, as long"),
-        ({"env_steps": np.array([10.0, 20.0])}, "integer lists, as long"),
-        ({"env_steps": np.array([10])}, "integer lists, as long"),
+        ({"episodes": np.array([3.0, 6.0])}, LONG),
+        ({"env_steps": np.array([10.0, 20.0])}, LONG),
+        ({"env_steps": np.array([10])}, LONG),
         ({"q": np.zeros((3, 2, 3))}, r"shapes \(3, 2, 3\), \(2, 2, 3\) do not fit 2"),
         ({"visits": np.zeros((2, 3, 2), np.int64)}, r"\(2, 2, 3\), \(2, 3, 2\) do not fit 2"),
         ({"q": np.zeros((2, 6)), "visits": np.zeros((2, 6), np.int64)}, "do not fit"),

@@ -26,6 +26,21 @@ def test_a_wide_frame_is_shrunk_to_the_width_keeping_its_aspect_and_a_narrow_one
     assert decoded(png_base64(np.zeros((2, 400, 3), np.uint8))).size == (300, 2)  # the default
 
 
+def test_a_frame_is_shrunk_by_the_bilinear_filter_worked_by_hand():
+    # 0, 255, 0, 255 to two pixels: PIL's triangle filter widened 2x weighs the input
+    # pixels at 0.5 and 1.5 from the output's centre 0.75 each and the one at 2.5 0.25:
+    # 255 * 0.75 / 1.75 = 109.3, and (255 * 0.25 + 255 * 0.75) / 1.75 = 145.7
+    frame = np.zeros((2, 4, 3), np.uint8)
+    frame[:, 1::2] = 255
+    pixels = np.asarray(decoded(png_base64(frame, width=2)).convert("RGB"))
+    assert pixels[0, :, 0].tolist() == [109, 146] and pixels.shape == (1, 2, 3)
+
+
+def test_a_frame_given_as_lists_of_ints_is_drawn_as_its_uint8_array():
+    frame = [[[255, 0, 0], [0, 0, 255]]]
+    assert decoded(png_base64(frame)).convert("RGB").getpixel((1, 0)) == (0, 0, 255)
+
+
 def test_a_frame_of_many_colours_keeps_64_and_a_flat_drawing_all_of_its_own():
     many = np.arange(10 * 10 * 3, dtype=np.uint8).reshape(10, 10, 3) * 2  # 100 colours
     assert len(decoded(png_base64(many, width=10)).convert("RGB").getcolors()) == 64

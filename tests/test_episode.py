@@ -24,6 +24,7 @@ def test_a_wide_frame_is_shrunk_to_the_width_keeping_its_aspect_and_a_narrow_one
     assert decoded(png_base64(np.zeros((7, 6, 3), np.uint8), width=4)).size == (4, 5)  # 4.67
     assert decoded(png_base64(np.zeros((10, 6, 3), np.uint8), width=6)).size == (6, 10)
     assert decoded(png_base64(np.zeros((2, 400, 3), np.uint8))).size == (300, 2)  # the default
+    assert decoded(png_base64(np.zeros((1, 4, 3), np.uint8), width=2)).size == (2, 1)  # not 0
 
 
 def test_a_frame_is_shrunk_by_the_bilinear_filter_worked_by_hand():

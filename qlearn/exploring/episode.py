@@ -32,7 +32,8 @@ def png_base64(frame, width=FRAME_WIDTH):
     """
     image = Image.fromarray(np.asarray(frame, np.uint8))
     if image.width > width:
-        image = image.resize((width, round(image.height * width / image.width)), Image.BILINEAR)
+        height = max(1, round(image.height * width / image.width))  # a strip stays a row
+        image = image.resize((width, height), Image.BILINEAR)
     buffer = io.BytesIO()
     image.quantize(64).save(buffer, format="PNG")
     return base64.b64encode(buffer.getvalue()).decode("ascii")

@@ -59,6 +59,22 @@ def test_forgetting_is_the_last_evaluation_far_below_the_best(healthy_tabular, t
     assert names(run) == []
 
 
+def test_a_fall_within_the_last_evaluations_spread_is_not_forgetting(healthy_tabular, tmp_path):
+    # CartPole's recipe, seed 0: 500 at every evaluation, then 495.1 with a std of 10.0
+    # over its 10 episodes (one episode short of 500): noise, not forgetting
+    run = copy_run(healthy_tabular, tmp_path / "dip")
+    rows = [(25_000 * i, 500.0, 0.0, 10) for i in range(1, 6)] + [(150_000, 495.1, 10.0, 10)]
+    with open(run / "evaluations.csv", "w", newline="") as f:
+        csv.writer(f).writerows([("step", "mean", "std", "episodes"), *rows])
+    assert names(run) == []
+    rows[-1] = (150_000, 495.1, 4.8, 10)  # the same fall, beyond its spread: it counts
+    with open(run / "evaluations.csv", "w", newline="") as f:
+        csv.writer(f).writerows([("step", "mean", "std", "episodes"), *rows])
+    found = the_finding(run, "catastrophic forgetting")
+    # the latest of the equal best evaluations, as best.npz keeps it
+    assert found.shows == "the best evaluation scored 500 at env step 125000; the last, 495"
+
+
 def test_q_values_far_above_the_returns_earned_are_overestimation(healthy_tabular, tmp_path):
     run = copy_run(healthy_tabular, tmp_path / "over")
     arrays, header = checkpoint.load(run / "checkpoint.npz")

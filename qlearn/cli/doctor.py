@@ -236,9 +236,9 @@ def forgetting(r):
         return None
     means = rows[:, 1]
     best, worst, last = means.max(), means.min(), means[-1]
-    if best - worst <= 0 or best - last <= FORGOT * (best - worst):
-        return None
-    at = int(rows[int(means.argmax()), 0])
+    if best - worst <= 0 or best - last <= max(FORGOT * (best - worst), rows[-1, 2]):
+        return None  # not half-way back to the worst, or within its last episodes' spread
+    at = int(rows[np.flatnonzero(means == best)[-1], 0])  # the latest of equal bests
     return Finding(
         "catastrophic forgetting",
         f"the best evaluation scored {best:.3g} at env step {at}; the last, {last:.3g}",

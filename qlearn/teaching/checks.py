@@ -180,7 +180,7 @@ def run_checks(name, file=None, say=lambda text: None):
         except AssertionError as e:
             error, message = e, str(e)
         except NotImplementedError as e:
-            error, message = e, f"{e or 'NotImplementedError'}: not written yet"
+            error, message = e, f"{str(e) or 'NotImplementedError'}: not written yet"
         except Exception as e:
             error, message = e, f"{type(e).__name__}: {e} ({_where_it_broke(e, file)})"
         outcome.failures.append((title, message, error))

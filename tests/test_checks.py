@@ -62,8 +62,8 @@ def test_a_file_missing_a_definition_is_refused_naming_what_it_needs(tmp_path):
 SINGULAR = "np.linalg.inv(np.zeros((2, 2)))"  # raises inside numpy's own Python code
 
 
-DEDENT = "textwrap.dedent(None)"  # a TypeError inside textwrap's own code (not a ValueError:
-DEDENT_SAYS = "expected string or bytes-like object, got 'NoneType'"  # those are re-raised)
+DEDENT = "textwrap.dedent(None)"  # a TypeError inside textwrap's own code
+DEDENT_SAYS = "expected string or bytes-like object, got 'NoneType'"
 
 
 def test_a_file_that_breaks_at_import_inside_the_standard_library_is_blamed_on_its_own_line(
@@ -114,3 +114,25 @@ def test_check_names_the_library_module_and_flushes_each_line_as_it_goes():
     assert lines[0] == "checking td_target from the library (qlearn.bellman)"
     assert stream.flushed[0] == lines[0] + "\n"  # the first line is out before any check runs
     assert len(stream.flushed) == 5  # the heading, three checks, the verdict
+
+
+def test_a_learners_own_value_error_at_import_is_does_not_run_not_bad_input(tmp_path, capsys):
+    # qlearn's refusals (no file, a missing name) are bad input, exit 2; an error the
+    # learner's code raises, even a ValueError like numpy's LinAlgError, is their file
+    # not running: a failed check, exit 1
+    from qlearn.cli.commands import main
+
+    answer = tmp_path / "answer.py"
+    answer.write_text(f"import numpy as np\n\n{SINGULAR}\n")
+    outcome = checks.run_checks("td_target", answer)
+    assert (outcome.total, outcome.passed) == (3, 0)
+    assert outcome.message == (
+        f"{answer} does not run: LinAlgError: Singular matrix (answer.py line 3: {SINGULAR})"
+    )
+    answer.write_text('raise ValueError("my own")\n')
+    assert main(["check", "td_target", "--file", str(answer)]) == 1
+    out = capsys.readouterr().out
+    assert f"FAIL: {answer} does not run: ValueError: my own (answer.py line 1: " in out, out
+    answer.write_text("x = 1\n")
+    with pytest.raises(checks.NotAnswered):  # still bad input: a file that defines nothing
+        checks.run_checks("td_target", answer)

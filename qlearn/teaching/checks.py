@@ -99,11 +99,16 @@ def library_answers(name):
     return {n: getattr(importlib.import_module(module), n) for n in names}
 
 
+class NotAnswered(ValueError):
+    """The learner's file is missing, or lacks a name the exercise needs: bad input (one
+    line), unlike an error their own code raises, even a ValueError (it does not run)."""
+
+
 def load_answers(name, path):
     """Import the learner's file ``path`` (not the library) and take the exercise's names."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(
+        raise NotAnswered(
             f"--file {path}: no such file (python -m qlearn check {name} --template "
             f"--file {path} writes a starter there)"
         )
@@ -117,7 +122,7 @@ def load_answers(name, path):
     names = exercise(name)[1]
     missing = [n for n in names if not hasattr(module, n)]
     if missing:
-        raise ValueError(
+        raise NotAnswered(
             f"{path} defines no {', '.join(missing)}; the {name} check needs {', '.join(names)}"
         )
     return {n: getattr(module, n) for n in names}
@@ -156,12 +161,12 @@ class Outcome:
 def run_checks(name, file=None, say=lambda text: None):
     """Run exercise ``name``'s checks on the objects in ``file`` (the learner's own file)
     or, without ``file``, on the library's code; ``say`` gets each line that :func:`check`
-    prints. A missing file or definition raises ``ValueError``."""
+    prints. A missing file or definition raises :class:`NotAnswered` (a ``ValueError``)."""
     exercise(name)
     total = len(CHECKS[name])
     try:
         answers = load_answers(name, file) if file else library_answers(name)
-    except ValueError:
+    except NotAnswered:
         raise
     except Exception as e:  # the file does not even import
         # a SyntaxError names its own file and line; a traceback's frames are importlib's
@@ -190,8 +195,10 @@ def run_checks(name, file=None, say=lambda text: None):
     return outcome
 
 
-def check(name, file=None, stream=sys.stdout):
+def check(name, file=None, stream=None):
     """Run exercise ``name``'s checks on the objects in ``file`` (the learner's own file)
-    or, without ``file``, on the library's code; print each, return 0 if all pass else 1."""
-    outcome = run_checks(name, file, lambda text: print(text, file=stream, flush=True))
+    or, without ``file``, on the library's code; print each (to ``stream``, by default the
+    ``sys.stdout`` of the moment), return 0 if all pass else 1."""
+    say = lambda text: print(text, file=stream or sys.stdout, flush=True)  # noqa: E731
+    outcome = run_checks(name, file, say)
     return 0 if outcome.passed == outcome.total else 1

@@ -93,12 +93,9 @@ class NoisyDense:
 
     def forward(self, x):
         self.x = x  # kept for dW
+        w, b = self.weights(out=self.W)  # a noisy W is written into the W kept for dx
         if self.mean_weights:
-            self.W[...], b = self.W_mu, self.b_mu
-        else:  # the weights() sum, written into the W kept for dx
-            np.multiply(self.W_sigma, self.eps_W, out=self.W)
-            self.W += self.W_mu
-            b = self.b_mu + self.b_sigma * self.eps_b
+            self.W[...] = w  # W_mu, kept for dx too
         y = x.dot(self.W)  # (B, q)
         y += b
         return y

@@ -35,6 +35,18 @@ def test_noisy_forward_is_mu_plus_sigma_times_factorised_noise_drawn_in_then_out
     np.testing.assert_array_equal(layer.predict(x), layer.forward(x))
 
 
+def test_backward_uses_its_forwards_weights_whatever_predict_does_in_between():
+    # an acting step between an update's forward and backward may draw new noise and
+    # predict: the gradient of the input must still be dy @ W.T of the forward's W
+    layer = NoisyDense(5, 3, rng=np.random.default_rng(0), dtype=np.float64)
+    x, dy = np.random.default_rng(2).normal(size=(4, 5)), np.ones((4, 3))
+    layer.forward(x)
+    w = layer.W_mu + layer.W_sigma * layer.eps_W  # by hand, at the forward's noise
+    layer.reset_noise(np.random.default_rng(7))
+    layer.predict(x)
+    np.testing.assert_allclose(layer.backward(dy), dy @ w.T, rtol=1e-12)
+
+
 def test_noisy_init_draws_mu_on_the_fan_in_and_sets_sigma_to_sigma0_over_sqrt_p():
     layer = NoisyDense(400, 300, rng=np.random.default_rng(3))
     bound = 1 / np.sqrt(400)  # p = in_features = 400, not 300

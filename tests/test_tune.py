@@ -182,7 +182,7 @@ def new_databases(backend, tmp_path, request, rounds):
 def test_processes_opening_a_new_study_at_once_all_open_it(tmp_path, request, backend):
     # Optuna's tables are made by whoever opens a new database first; two at once both see
     # none and one fails (sqlalchemy#4936). Four rounds of three qlearn openers and one plain
-    # Optuna one, started together on a new database: without the lock and the second look,
+    # Optuna one, started together on a new database: without the second look,
     # most rounds lose an opener (on SQLite, 8 of 12 with four plain openers, measured).
     import multiprocessing
 
@@ -201,6 +201,26 @@ def test_processes_opening_a_new_study_at_once_all_open_it(tmp_path, request, ba
         ours = [message for outsider, message in got if not outsider]
         assert ours == ["ok"] * 3, (round_, got)
         assert not optuna.get_all_study_summaries(url)  # opened, no study made in it
+
+
+@pytest.mark.parametrize(
+    "words, lost",
+    [  # the first lines seen when the race was lost (SQLite twice, then PostgreSQL)
+        ("(sqlite3.OperationalError) table studies already exists", True),
+        ("(sqlite3.IntegrityError) UNIQUE constraint failed: alembic_version.version_num", True),
+        (
+            "(psycopg.errors.UniqueViolation) duplicate key value violates unique constraint "
+            '"pg_type_typname_nsp_index"',
+            True,
+        ),
+        ('connection to server at "127.0.0.1", port 1 failed: Connection refused', False),
+        ("(sqlite3.OperationalError) unable to open database file", False),
+    ],
+)
+def test_only_the_race_to_make_the_tables_is_taken_for_a_lost_race(words, lost):
+    from qlearn.tuning import study as studies
+
+    assert studies.lost_the_race_to_create(RuntimeError(words)) is lost
 
 
 def test_losing_the_race_is_waited_out_a_bounded_number_of_times(monkeypatch):

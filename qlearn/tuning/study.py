@@ -36,14 +36,13 @@ def open_storage(url, attempts=5):
     A new database gets its tables from the first process to open it, and SQLAlchemy's
     ``create_all`` looks before it creates (sqlalchemy#4936): two processes opening a new
     study at once both see no table and one fails ("table studies already exists"). The
-    workers of one machine open a SQLite file in turn (an OS lock on ``FILE.lock``, as
-    :func:`take_in_turn`); anyone else (another machine, a dashboard) who loses that race
-    is simply waited out: the tables are there when we look again.
+    one who loses that race (a worker, another machine, a dashboard) is simply waited out:
+    the tables are there when it looks again.
     """
     optuna = need_optuna()
     for attempt in range(1, attempts + 1):
         try:
-            with warnings.catch_warnings(), in_turn(url):  # heartbeats are 'experimental'
+            with warnings.catch_warnings():  # heartbeats are 'experimental', and say so
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 return optuna.storages.RDBStorage(
                     url,

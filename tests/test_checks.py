@@ -48,6 +48,17 @@ def test_a_learners_file_imports_its_own_helper_and_leaves_sys_path_as_it_was(tm
     assert sys.path == before
 
 
+def test_a_helper_the_learner_edits_is_imported_afresh_by_the_next_check(tmp_path):
+    # a notebook runs check, the learner fixes their helper file, and runs check again
+    (tmp_path / "my_helper.py").write_text("def td_target(*args):\n    return 7\n")
+    answer = tmp_path / "answer.py"
+    answer.write_text("from my_helper import td_target\n")
+    assert checks.load_answers("td_target", answer)["td_target"]() == 7
+    assert "my_helper" not in sys.modules
+    (tmp_path / "my_helper.py").write_text("def td_target(*args):\n    return 80\n")
+    assert checks.load_answers("td_target", answer)["td_target"]() == 80
+
+
 def test_a_file_missing_a_definition_is_refused_naming_what_it_needs(tmp_path):
     answer = tmp_path / "empty.py"
     answer.write_text("def greedy_action(q_s, rng):\n    return 0\n")

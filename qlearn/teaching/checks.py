@@ -114,11 +114,14 @@ def load_answers(name, path):
         )
     spec = importlib.util.spec_from_file_location(f"qlearn_answer_{name}", path)
     module = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(path.resolve().parent))  # its own helper files import too
+    folder = path.resolve().parent
+    before = set(sys.modules)
+    sys.path.insert(0, str(folder))  # its own helper files import too
     try:
         spec.loader.exec_module(module)
     finally:
         sys.path.pop(0)
+        _forget_helpers(set(sys.modules) - before, folder)
     names = exercise(name)[1]
     missing = [n for n in names if not hasattr(module, n)]
     if missing:
@@ -126,6 +129,15 @@ def load_answers(name, path):
             f"{path} defines no {', '.join(missing)}; the {name} check needs {', '.join(names)}"
         )
     return {n: getattr(module, n) for n in names}
+
+
+def _forget_helpers(names, folder):
+    """Drop the learner's own helper modules from ``sys.modules``, so that the next check in
+    the same Python (a notebook) imports the file as it is now, edits and all."""
+    for n in names:
+        where = getattr(sys.modules[n], "__file__", None)
+        if where and Path(where).resolve().is_relative_to(folder):
+            del sys.modules[n]
 
 
 def _where_it_broke(error, path):

@@ -6,13 +6,16 @@ compared array by array with the same run never cut: mid-episode, after learning
 with n-step transitions pending, with and without prioritized replay, tabular and DQN.
 """
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
+import qlearn.harness.run as run_module
 from qlearn import dqn, tabular
-from qlearn.harness.run import Run, TrainingDiverged, arrays_of, load_arrays
+from qlearn.harness.run import ResumeError, Run, TrainingDiverged, arrays_of, load_arrays
 
 
 def stop_after(k):
@@ -423,3 +426,121 @@ def test_record_sums_the_episode_return_and_end_episode_resets_it():
     run.end_episode(env)
     assert run.returns == [-3.5, -4.0] and run.lengths == [2, 1] and run.env_steps == 3
     assert run.actions == [] and run.episode_return == 0.0
+
+
+# -- the hooks, one call at a time ----------------------------------------------------------
+def started(env=None, **options):
+    """A Run started on a RobotArm with a Q-table (its agent) and one more array."""
+    env = robot_arm() if env is None else env
+    run, q = Run(**options), np.zeros((5, 4, 4))
+    run.start(env, 0, rng=np.random.default_rng(0), q=q, other=np.zeros(2))
+    return run, q, env
+
+
+def test_a_watcher_sees_each_step_with_its_reward_before_the_callback_sees_the_agent():
+    events = []
+
+    class Look:
+        def after_step(self, run):
+            events.append(("step", run.env_steps, run.reward))
+
+        def after_episode(self, run):
+            events.append(("episode", run.env_steps, run.returns[-1]))
+
+    def callback(step, agent):
+        events.append(("callback", step, agent))
+
+    run, q, env = started(watchers={"look": Look(), "idle": object()}, callback=callback)
+    run.record(2, -1.5)
+    assert run.should_stop() is False
+    run.record(1, -0.5)
+    assert run.should_stop() is False
+    run.end_episode(env)
+    assert events == [
+        ("step", 1, -1.5),
+        ("callback", 1, q),
+        ("step", 2, -0.5),
+        ("callback", 2, q),
+        ("episode", 2, -2.0),
+    ]
+    assert events[1][2] is q  # the first component itself, not a copy
+
+
+def test_a_watcher_that_sets_stop_run_stops_the_run_at_the_end_of_that_step():
+    class Pruner:
+        stop_run = False
+
+    pruner = Pruner()
+    run, _, _ = started(watchers={"quiet": object(), "pruner": pruner})
+    run.record(0, -1.0)
+    assert run.should_stop() is False and run.snapshot is None
+    pruner.stop_run = True
+    run.record(3, -1.0)
+    assert run.should_stop() is True
+    arrays, meta = run.snapshot
+    assert meta["env_steps"] == 2 and arrays["episode_actions"].tolist() == [0, 3]
+
+
+class Clock:
+    """Stands in for the time module: ``monotonic()`` is whatever the test set."""
+
+    def __init__(self, now):
+        self.now = now
+
+    def monotonic(self):
+        return self.now
+
+
+def test_a_snapshot_is_saved_every_sixty_seconds_of_training_by_default(monkeypatch):
+    clock = Clock(1000.0)
+    monkeypatch.setattr(run_module, "time", clock)
+    saved = []
+    run, _, _ = started(save=saved.append)
+    for now, count in ((1059.9, 0), (1060.0, 1), (1119.9, 1), (1120.0, 2), (1121.0, 2)):
+        clock.now = now
+        run.record(1, -1.0)
+        assert run.should_stop() is False
+        assert len(saved) == count, (now, len(saved))
+    assert [meta["env_steps"] for _, meta in saved] == [2, 4]  # the step each was taken at
+    assert saved[1][0]["episode_actions"].tolist() == [1, 1, 1, 1]
+    unsaved, _, _ = started()  # no save: nothing to call however long it runs
+    clock.now = 5000.0
+    unsaved.record(1, -1.0)
+    assert unsaved.should_stop() is False
+
+
+def test_the_history_is_float64_whatever_type_the_rewards_and_losses_come_in():
+    # a float32 reward added to 0.0 stays float32 under NumPy 2, as a float32 net's loss is
+    run, _, env = started(stop=lambda: True)
+    run.record(0, np.float32(-1.25))
+    run.record_loss(np.float32(0.5))
+    run.end_episode(env)
+    run.record(1, np.float32(-1.0))
+    assert run.should_stop() is True
+    arrays, _ = run.snapshot
+    assert (arrays["returns"].dtype, arrays["losses"].dtype) == (np.float64, np.float64)
+    assert arrays["returns"].tolist() == [-1.25] and arrays["losses"].tolist() == [0.5]
+
+
+def test_the_snapshot_replays_the_first_episode_from_its_seed_and_later_ones_from_the_env_state():
+    run, _, env = started()
+    run.record(0, -1.0)
+    _, meta = run.pack()
+    assert meta["first_seed"] == 0 and meta["env_rng"] is None
+    before = copy.deepcopy(env.unwrapped.np_random.bit_generator.state)
+    run.end_episode(env)
+    _, meta = run.pack()
+    assert meta["first_seed"] is None and meta["env_rng"] == before
+
+
+def test_a_resume_state_that_does_not_fit_is_a_resume_error_naming_what():
+    run, _, _ = started(stop=lambda: True)
+    run.record(0, -1.0)
+    run.should_stop()
+    arrays, meta = run.snapshot
+    del arrays["q"]
+    with pytest.raises(ResumeError) as e:
+        started(resume=(arrays, meta))
+    assert str(e.value) == (
+        "resume state: the saved q does not fit: it has shape None, needs (5, 4, 4)"
+    )

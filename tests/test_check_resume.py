@@ -56,6 +56,10 @@ def test_a_state_run_pack_could_write_passes_up_to_every_edge():
     check(meta | {"env_steps": 7}, arrays | actions | {"next_action": np.array([-1])})
     empty = {"returns": np.array([]), "lengths": np.array([], np.int64)}
     check(meta | {"env_steps": 1}, arrays | empty | {"losses": np.array([])})
+    nothing = empty | {"losses": np.array([]), "episode_actions": np.array([], np.int64)}
+    check(meta | {"env_steps": 0}, arrays | nothing)  # no step taken yet
+    one_step = {"returns": np.array([0.0]), "lengths": np.array([1])}
+    check(meta | {"env_steps": 2}, arrays | one_step)  # an episode of a single step
 
 
 def test_the_meta_must_be_an_object_with_every_field():

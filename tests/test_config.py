@@ -6,16 +6,19 @@ user reads when a flag or a JSON file is wrong.
 """
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from qlearn.harness.config import (
+    UNBOUNDED,
     check_fields,
     check_number,
     check_positive_int,
     check_schedule,
+    check_search,
     check_seed,
     check_type,
     configure,
@@ -356,3 +359,77 @@ def test_check_schedule_refusals_name_the_field():
         "epsilon: schedule 'linear(1, 2)': linear takes 3 numbers (start, end, duration)"
     )
     assert e.value.__suppress_context__, "raised without 'from None'"
+
+
+@dataclass
+class Visits:
+    alpha: str = doc("0.5", "step size", low=0, high=1, low_open=True, schedule=parse)
+    epsilon: str = doc("0.1", "exploration", low=0, high=1, schedule=parse)
+
+    def __post_init__(self):
+        check_fields(self, horizon=10, unbounded={"alpha": "t counts visits"})
+
+
+def test_a_schedule_on_a_clock_without_end_is_probed_up_to_a_billion_and_says_so():
+    # alpha's clock has no end: its probes go up to UNBOUNDED - 1 = 999,999,999 (half of it
+    # too); epsilon keeps the run's horizon of 10, so t = 5 and 9 are its last probes
+    assert UNBOUNDED == 10**9
+    for t in (500_000_000, 999_999_999):
+        with pytest.raises(ValueError) as e:
+            Visits(alpha=Spike(at=[t]))
+        assert str(e.value) == (
+            f"alpha=spike[{t}] gives 2.0 at t={t}; it must be in (0, 1] (t counts visits, "
+            "which has no bound, so alpha must stay in range at every t)"
+        )
+    assert Visits(epsilon=Spike(at=[500_000_000, 999_999_999])).alpha == "0.5"
+    with pytest.raises(ValueError) as e:
+        Visits(epsilon=Spike(at=[9]))
+    assert str(e.value) == "epsilon=spike[9] gives 2.0 at t=9; it must be in [0, 1]"
+
+
+def test_a_schedule_that_overflows_is_refused_as_infinite_at_that_time():
+    # 1.5 ** t passes 1.8e308 (a float's largest) near t = 1751: OverflowError, read as inf
+    with pytest.raises(ValueError) as e:
+        check_schedule(
+            "lr", "exp(1.0, 0.1, 1.5)", parse, 0, math.inf, low_open=True, horizon=10**9
+        )
+    assert str(e.value) == "lr=exp(1.0, 0.1, 1.5) gives inf at t=500000000; it must be in (0, inf]"
+
+
+FORMS = (
+    "must be ('log'|'uniform'|'int', low, high), ('choice', (values...)) or "
+    "('per', other field, (fractions...))"
+)
+
+
+def test_a_search_not_of_the_five_forms_is_refused_saying_what_they_are():
+    for search in [["log", 0.1, 0.5], (), ("log", 0.1), ("choice", (0.5,), 1), ("normal", 0, 1)]:
+        with pytest.raises(ValueError) as e:
+            check_search(Demo, "gamma", search)
+        assert str(e.value) == f"gamma: search {search!r} {FORMS}", str(e.value)
+
+
+def test_a_range_search_needs_low_below_high_and_above_0_on_a_log_scale():
+    for name, search in [
+        ("gamma", ("log", 1e-3, 1)),
+        ("gamma", ("uniform", 0, 1)),  # 0 is a valid gamma: fine on a linear scale
+        ("steps", ("int", 1, 5)),
+        ("alpha", ("log", 1e-3, 1)),  # a schedule field's numbers, checked as specs
+        ("loss", ("choice", ("mse", "huber"))),
+    ]:
+        check_search(Demo, name, search)
+    for name, search in [
+        ("gamma", ("uniform", 0.5, 0.5)),
+        ("gamma", ("uniform", 0.5, 0.25)),
+        ("gamma", ("log", 0, 0.5)),
+        ("ceiling", ("log", -1, 1)),
+    ]:
+        with pytest.raises(ValueError) as e:
+            check_search(Demo, name, search)
+        assert str(e.value) == f"{name}: search {search!r} needs low < high (low > 0 for log)"
+    with pytest.raises(ValueError) as e:
+        check_search(Demo, "alpha", ("uniform", 0.5, 2))
+    assert str(e.value) == (
+        "alpha: search ('uniform', 0.5, 2) leaves the valid range: alpha=2.0 gives 2.0 at t=0; "
+        "it must be in (0, 1]"
+    )

@@ -64,6 +64,19 @@ def test_object_arrays_are_refused_at_save_time_and_nothing_is_written(tmp_path)
         assert not path.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_arrays_load_would_refuse_are_refused_at_save_time_naming_each(tmp_path):
+    # load reads booleans, integers and floats only; a complex, bytes or text array saved
+    # would be a checkpoint that no load (no resume) reads back
+    path = tmp_path / "c.npz"
+    odd = {"z": np.zeros(2, np.complex128), "s": np.array([b"ab"]), "u": np.array(["ab"])}
+    with pytest.raises(CheckpointError) as e:
+        save(path, {"q": np.zeros(2), **odd}, agent="dqn", env="e", config={})
+    assert str(e.value) == (
+        "arrays 'z' (<c16), 's' (|S2), 'u' (<U2) hold no numbers; checkpoints store numbers only"
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
 def write_raw(path, **arrays):
     np.savez(path, **arrays)
     return path

@@ -123,6 +123,11 @@ def _payload(arrays, header):
     bad = [n for n, a in payload.items() if a.dtype == object]
     if bad:
         raise CheckpointError(f"arrays {bad} hold Python objects; checkpoints store numbers only")
+    bad = [f"{n!r} ({a.dtype.str})" for n, a in payload.items() if a.dtype.kind not in "biuf"]
+    if bad:  # load reads booleans, integers and floats only: refused now, not at resume
+        raise CheckpointError(
+            f"arrays {', '.join(bad)} hold no numbers; checkpoints store numbers only"
+        )
     payload[_HEADER] = np.array(json.dumps(header))
     return payload
 

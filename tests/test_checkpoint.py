@@ -405,31 +405,26 @@ def test_a_float_array_with_nan_or_inf_is_refused_saying_why_the_run_diverged(tm
     assert load(path)[0]["n"].tolist() == [2**62]  # finite arrays load, a note or not
 
 
+def lists(k):
+    """0 inside ``k`` lists: ``lists(2) == [[0]]``."""
+    return 0 if k == 0 else [lists(k - 1)]
+
+
 def nested(depth):
     """A header ``depth`` levels deep: the object itself, then lists inside it."""
-    inner = 0
-    for _ in range(depth - 1):
-        inner = [inner]
-    return np.array(json.dumps({"format_version": FORMAT_VERSION, "deep": inner}))
+    return np.array(json.dumps({"format_version": FORMAT_VERSION, "deep": lists(depth - 1)}))
 
 
 def test_a_header_nested_past_16_levels_is_refused_and_one_of_16_loads(tmp_path):
     path = tmp_path / "c.npz"
     np.savez(path, __header__=nested(16))
-    assert load(path)[1]["deep"] == nested_value(15)
+    assert load(path)[1]["deep"] == lists(15)
     np.savez(path, __header__=nested(17))
     assert refusal(path) == (
         f"{path} has a header nested more than 16 levels deep; qlearn writes 5"
     )
     np.savez(path, __header__=np.array("[" * 100_000 + "]" * 100_000))  # json's own limit
     assert refusal(path) == f"{path} has a header nested too deeply"
-
-
-def nested_value(lists):
-    inner = 0
-    for _ in range(lists):
-        inner = [inner]
-    return inner
 
 
 def test_depth_counts_the_levels_of_lists_and_objects():

@@ -72,7 +72,8 @@ def test_arrays_load_would_refuse_are_refused_at_save_time_naming_each(tmp_path)
     with pytest.raises(CheckpointError) as e:
         save(path, {"q": np.zeros(2), **odd}, agent="dqn", env="e", config={})
     assert str(e.value) == (
-        "arrays 'z' (<c16), 's' (|S2), 'u' (<U2) hold no numbers; checkpoints store numbers only"
+        "arrays 'z' (<c16), 's' (|S2), 'u' (<U2): "
+        "a checkpoint stores booleans, integers and floats only"
     )
     assert list(tmp_path.iterdir()) == []
 

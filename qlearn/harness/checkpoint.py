@@ -126,7 +126,7 @@ def _payload(arrays, header):
     bad = [f"{n!r} ({a.dtype.str})" for n, a in payload.items() if a.dtype.kind not in "biuf"]
     if bad:  # load reads booleans, integers and floats only: refused now, not at resume
         raise CheckpointError(
-            f"arrays {', '.join(bad)} hold no numbers; checkpoints store numbers only"
+            f"arrays {', '.join(bad)}: a checkpoint stores booleans, integers and floats only"
         )
     payload[_HEADER] = np.array(json.dumps(header))
     return payload

@@ -114,6 +114,10 @@ def test_dense_inits_have_the_documented_scale():
     torch_like = Dense(400, 300, rng=rng, init="pytorch")
     assert np.abs(torch_like.W).max() <= 1 / np.sqrt(400) and np.abs(torch_like.b).max() <= 0.05
     assert torch_like.W.std() == pytest.approx(1 / np.sqrt(400) / np.sqrt(3), rel=0.02)
+    # b ~ U(-k, k) too, k = 0.05: spread over both signs, std k / sqrt(3) (300 draws)
+    b = torch_like.b
+    assert b.min() < -0.04 and b.max() > 0.04, f"b in [{b.min()}, {b.max()}], want U(-k, k)"
+    assert b.std() == pytest.approx(0.05 / np.sqrt(3), rel=0.15)
     with pytest.raises(ValueError, match="init=.xavier."):
         Dense(2, 2, rng=rng, init="xavier")
 
@@ -218,16 +222,19 @@ def test_backward_sets_rather_than_accumulates():
 
 
 @pytest.mark.parametrize(
-    "layer",
+    "make",
     [
-        Dense(3, 2, rng=np.random.default_rng(0)),
-        ReLU(),
-        DuelingHead(3, 2, rng=np.random.default_rng(0)),
-        MLP([3, 4, 2], rng=np.random.default_rng(0)),
+        lambda: Dense(3, 2, rng=np.random.default_rng(0)),
+        ReLU,
+        lambda: DuelingHead(3, 2, rng=np.random.default_rng(0)),
+        lambda: MLP([3, 4, 2], rng=np.random.default_rng(0)),
     ],
+    ids=["Dense", "ReLU", "DuelingHead", "MLP"],
 )
-def test_backward_before_forward_is_refused(layer):
-    # The message names the layer that has nothing cached (a Dense inside the others).
+def test_backward_before_forward_is_refused(make):
+    # The message names the layer that has nothing cached (a Dense inside the others). The
+    # layer is built in the test, not at collection, so its __init__ is the one under test.
+    layer = make()
     name = "ReLU" if isinstance(layer, ReLU) else "Dense"
     with pytest.raises(ValueError) as e:
         layer.backward(np.ones((2, 2), np.float32))
@@ -474,3 +481,18 @@ def test_an_array_of_the_right_size_but_the_wrong_shape_is_refused():
         with pytest.raises(ValueError, match=rf"{name} has shape \({wrong[0]}, ?"):
             load_state_dict(net, bad)
         np.testing.assert_array_equal(net.flat_params, before)
+
+
+def test_an_mlp_may_have_layers_of_one_unit():
+    # a state-value net V(s) has one output; a one-feature input is allowed too
+    net = MLP([1, 3, 1], rng=np.random.default_rng(0))
+    assert net.predict(np.ones((2, 1), np.float32)).shape == (2, 1)
+    assert [layer.W.shape for layer in net.layers[::2]] == [(1, 3), (3, 1)]
+
+
+def test_an_mlps_hidden_layers_use_the_init_it_is_given():
+    # glorot: |W| <= sqrt(6 / (in + out)) = 0.0926 for 400 -> 300; he's N(0, 2 / 400) draws
+    # would pass that bound on thousands of the 120,000 weights
+    hidden = MLP([400, 300, 2], rng=np.random.default_rng(1), init="glorot").layers[0].W
+    assert np.abs(hidden).max() <= np.sqrt(6 / 700)
+    assert hidden.std() == pytest.approx(np.sqrt(6 / 700) / np.sqrt(3), rel=0.02)

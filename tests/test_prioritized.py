@@ -251,3 +251,68 @@ def test_beta_is_keyword_only_so_a_uniform_buffers_call_cannot_set_it():
     buf.add(np.zeros(1), 0, 1.0, np.zeros(1), False)
     with pytest.raises(TypeError):
         buf.sample(1, 4)
+
+
+@pytest.mark.parametrize("value", [-1.0, np.nan, np.inf])
+def test_a_leaf_that_is_negative_nan_or_infinite_is_refused_and_zero_is_not(value):
+    tree = SumTree(4)
+    with pytest.raises(ValueError) as refused:
+        tree.set(0, value)
+    assert str(refused.value) == f"SumTree value {value!r} must be a finite number >= 0"
+    with pytest.raises(ValueError) as refused:
+        tree.update([0, 1], [1.0, value])
+    assert str(refused.value) == (
+        f"SumTree values must be finite numbers >= 0; got {np.array([1.0, value])}"
+    )
+    assert tree.total == 0.0  # nothing was written
+    tree.set(0, 0.0)
+    tree.update([1, 2], [0.0, 2.0])
+    assert tree.total == 2.0
+
+
+@pytest.mark.parametrize("u", [-0.5, 3.0, 3.5, np.nan])
+def test_a_prefix_mass_outside_zero_to_the_total_is_refused(u):
+    tree = SumTree(4)
+    tree.update([0, 1, 2], [1.0, 1.0, 1.0])  # total 3: u must be in [0, 3)
+    with pytest.raises(ValueError) as refused:
+        tree.find(np.array([1.0, u]))
+    assert str(refused.value) == (
+        f"SumTree.find: u={np.array([1.0, u])} must be in [0, total=3.0)"
+    )
+
+
+def test_non_finite_td_errors_are_refused_naming_them():
+    buf = PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0))
+    buf.add(np.zeros(1), 0, 0.0, np.zeros(1), False)
+    with pytest.raises(ValueError) as refused:
+        buf.update_priorities([0], [np.nan])
+    assert str(refused.value) == "td_errors must be finite; got [nan]"
+
+
+def test_a_prioritized_buffer_keeps_each_transitions_own_discount():
+    # n-step rows carry gamma^m (m <= n steps seen): the batch gives back each row's own
+    buf = PrioritizedReplayBuffer(4, (1,), rng=np.random.default_rng(0), store_discount=True)
+    for i, discount in enumerate([0.81, 0.9, 0.729]):
+        buf.add(np.array([float(i)]), 0, 0.0, np.zeros(1), False, discount)
+    batch = buf.sample(3)
+    want = np.array([0.81, 0.9, 0.729], np.float32)[batch.indices]
+    np.testing.assert_array_equal(batch.discount, want)
+    with pytest.raises(ValueError, match="store_discount=True"):
+        buf.add(np.zeros(1), 0, 0.0, np.zeros(1), False)  # a discount is required here
+
+
+def test_the_top_of_the_last_stratum_is_drawn_below_a_total_under_one():
+    # priorities 0.1 each: the tree's total is 0.30000000000000004 and the largest draw of
+    # the last of 2 strata, (1 + (1 - 2^-53)) * total / 2, rounds up to the total itself. It
+    # must be clamped below the total (to the last stored slot), not refused by find.
+    class LargestDraw:
+        def random(self, n):
+            return np.full(n, 1.0 - 2.0**-53)
+
+    buf = PrioritizedReplayBuffer(4, (1,), rng=LargestDraw(), alpha=1.0)
+    for i in range(3):
+        buf.add(np.array([i + 1.0]), 0, 0.0, np.zeros(1), False)
+    buf.tree.update(np.arange(3), [0.1, 0.1, 0.1])
+    total = buf.tree.total
+    assert total < 1 and (1 + (1.0 - 2.0**-53)) * (total / 2) >= total  # the case
+    assert buf.sample(2).indices.tolist() == [1, 2]

@@ -321,3 +321,17 @@ def test_betas_changed_after_construction_are_used_in_every_line():
         changed.step([g])
     np.testing.assert_array_equal(b[0], a[0])
     np.testing.assert_array_equal(changed.v, built.v)
+
+
+def test_float32_parameters_get_adams_moments_in_float32_arithmetic():
+    # After one step from m = v = 0: m = (1 - beta1) g and v = (1 - beta2) g^2, each product
+    # rounded once in float32, the parameters' own precision (a float64 constant would
+    # round differently on some of these 10,000 gradients, and cost float64 passes).
+    rng = np.random.default_rng(3)
+    w = np.zeros(10_000, np.float32)
+    g = rng.standard_normal(10_000).astype(np.float32)
+    adam = Adam([w], lr=1e-3)
+    adam.step([g])
+    np.testing.assert_array_equal(adam.m, np.float32(1 - 0.9) * g)
+    np.testing.assert_array_equal(adam.v, (g * g) * np.float32(1 - 0.999))
+    assert adam.m.dtype == adam.v.dtype == w.dtype == np.float32

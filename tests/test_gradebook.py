@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_sandbox import signals_only_to_the_tests_own_processes  # noqa: F401 (autouse)
 
 from qlearn.cli.commands import main
 from qlearn.grading import gradebook, sandbox

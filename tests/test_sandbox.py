@@ -13,6 +13,56 @@ import pytest
 from qlearn.grading import sandbox
 
 
+def _uid_and_parent(pid):
+    """``(real uid, parent pid)`` of ``pid`` from /proc, or None once it is gone (read here,
+    not with sandbox's own helpers, which mutation testing changes)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            fields = dict(line.split(":", 1) for line in f if ":" in line)
+    except OSError:
+        return None
+    return int(fields["Uid"].split()[0]), int(fields["PPid"])
+
+
+def _ours(pid):
+    """True if a test may signal ``pid``: gone, a descendant of this process, or running as
+    one of the children's own uids (FIRST_UID and the 64 after it)."""
+    if pid <= 0:
+        return False  # a process group or every process: never
+    status = _uid_and_parent(pid)
+    if status is None:
+        return True  # nothing to hit (ProcessLookupError)
+    if sandbox.FIRST_UID <= status[0] < sandbox.FIRST_UID + 64:
+        return True
+    while status is not None and pid > 1:
+        if pid == os.getpid():
+            return True
+        pid = status[1]
+        status = _uid_and_parent(pid)
+    return False
+
+
+@pytest.fixture(autouse=True)
+def signals_only_to_the_tests_own_processes(monkeypatch):
+    """Every signal a grading test sends goes to a process of its own or of a child's uid,
+    or the test fails before it is sent. The grader runs as root, where one wrong pid list
+    (mutation testing plants ``!=`` for ``==`` in kill_uid) SIGKILLs every process of the
+    machine; this is where such a bug fails instead."""
+    kill, killpg = os.kill, os.killpg
+
+    def checked(send):
+        def guarded(pid, number):
+            if not _ours(pid):
+                status = _uid_and_parent(pid)
+                raise AssertionError(f"signal {number} to pid {pid} {status}: not this test's")
+            return send(pid, number)
+
+        return guarded
+
+    monkeypatch.setattr(os, "kill", checked(kill))
+    monkeypatch.setattr(os, "killpg", checked(killpg))
+
+
 @pytest.mark.parametrize(
     "field, value, flag",
     [

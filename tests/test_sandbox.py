@@ -391,3 +391,55 @@ def test_a_child_with_a_uid_of_its_own_writes_its_copy_and_nothing_of_the_grader
     assert out.startswith(b"64006\n") and out.endswith(b"done\n"), out
     assert b"Permission denied" in out
     assert teacher.read_text() == "grades\n" and (copy / "own.txt").read_text() == "mine\n"
+
+
+def test_kill_uid_signals_every_process_of_the_uid_and_none_other_until_none_is_left(
+    monkeypatch,
+):
+    # a made-up machine: pid -> real uid; a pid killed is gone at the next look, and pid 5
+    # forks pid 6 as it dies
+    world = {1: 0, 2: 64000, 3: 1000, 4: 64000, 5: 64000, 7: 64001}
+    sent = []
+
+    def kill(pid, number):
+        sent.append((pid, number))
+        if world.pop(pid, None) is None:
+            raise ProcessLookupError(pid)
+        if pid == 5:
+            world[6] = 64000
+
+    monkeypatch.setattr(sandbox, "_pids", lambda: sorted(world))
+    monkeypatch.setattr(sandbox, "_real_uid", world.get)
+    monkeypatch.setattr(sandbox.os, "kill", kill)
+    sandbox.kill_uid(64000)
+    assert sent == [(2, 9), (4, 9), (5, 9), (6, 9)] and world == {1: 0, 3: 1000, 7: 64001}
+    # a uid whose processes fork as fast as they die: twenty rounds, then it gives up
+    sent.clear()
+    monkeypatch.setattr(sandbox, "_pids", lambda: [8])
+    monkeypatch.setattr(sandbox, "_real_uid", lambda pid: 64002)
+    monkeypatch.setattr(sandbox.os, "kill", lambda pid, number: sent.append(pid))
+    sandbox.kill_uid(64002)
+    assert sent == [8] * 20
+    monkeypatch.setattr(sandbox, "_real_uid", lambda pid: None)  # a pid that is gone
+    sandbox.kill_uid(64002)
+    assert sent == [8] * 20
+
+
+@root_only
+def test_kill_uid_finds_a_setuid_program_by_its_real_uid(tmp_path):
+    # a student's process may run a setuid program (without bwrap): its effective uid is
+    # the program owner's, its real uid still the student's
+    uid = sandbox.FIRST_UID + 8
+    setuid = subprocess.Popen(
+        ["sleep", "60"], preexec_fn=lambda: os.setresuid(uid, 0, 0), start_new_session=True
+    )
+    time.sleep(0.05)
+    assert sandbox._real_uid(setuid.pid) == uid
+    sandbox.kill_uid(uid)
+    assert setuid.wait(5) == -signal.SIGKILL
+
+
+def test_the_real_uid_is_read_from_the_processes_status():
+    assert sandbox._real_uid(os.getpid()) == os.getuid()
+    assert sandbox._real_uid(2**22 + 1) is None  # above Linux's highest pid: no such process
+    assert os.getpid() in sandbox._pids() and all(pid > 0 for pid in sandbox._pids())

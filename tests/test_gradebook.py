@@ -472,3 +472,107 @@ def test_one_job_is_the_default_and_a_gradebook_is_never_replaced_by_default(tmp
     assert sorted(graded) == ["Xena", "ann"]
     with pytest.raises(ValueError, match="already exists"):
         gradebook.grade_class(roster, out, FAST, protections=Fake({}), say=str)
+
+
+class Watched(Fake):
+    """A Fake under 'bubblewrap' with uids of its own from 64000: each child's uid, scratch
+    copy and hidden folders are recorded, and no process is started as another uid (the
+    fake child runs as the grader; Child leaves the uid to bwrap's setpriv)."""
+
+    def __init__(self, plan, events):
+        super().__init__(plan)
+        self.bwrap, self.uid, self.events = "/fake/bwrap", 64000, events
+
+    def command(self, args, scratch, hidden=(), uid=None):
+        self.events.append(("start", Path(scratch).name, uid, list(hidden), Path(scratch)))
+        return super().command(args, scratch, hidden, uid)
+
+
+@pytest.fixture
+def watched(monkeypatch):
+    """The events of a grade run under :class:`Watched`: each child started, each folder
+    given to a uid, each uid's processes killed (none for real: other graders' children
+    may run as these uids on a shared machine)."""
+    events = []
+    monkeypatch.setattr(sandbox, "uid_taken", lambda uid: None)
+    monkeypatch.setattr(sandbox, "own_folder", lambda f, uid: events.append(("own", f.name, uid)))
+    monkeypatch.setattr(sandbox, "kill_uid", lambda uid: events.append(("end", uid)))
+    return events
+
+
+def roster_of(tmp_path, students, exercise="adam"):
+    roster = tmp_path / "roster"
+    for student in students:
+        (roster / student).mkdir(parents=True)
+        (roster / student / f"my_{exercise}.py").write_text("")
+    return roster
+
+
+def test_each_job_slot_runs_its_children_as_a_uid_of_its_own_never_two_at_once(tmp_path, watched):
+    students = ["ann", "ben", "cid", "dee", "eve"]
+    out = tmp_path / "out" / "g.csv"
+    out.parent.mkdir()
+    gradebook.grade_class(
+        roster_of(tmp_path, students), out, FAST, jobs=2, protections=Watched({}, watched)
+    )
+    starts = [e for e in watched if e[0] == "start"]
+    assert sorted(e[1] for e in starts) == students  # one child each: adam passes
+    busy, owner = set(), {}
+    for event in watched:
+        if event[0] == "own":  # the copy goes to the uid its child will run as
+            student, uid = event[1:]
+            assert uid in (64000, 64001) and uid not in busy, watched
+            busy.add(uid)
+            owner[student] = uid
+        elif event[0] == "start":
+            assert event[2] == owner[event[1]], watched
+        else:
+            busy.remove(event[1])
+    assert not busy and set(owner.values()) <= {64000, 64001}
+    scratch_root = starts[0][4].parent
+    hidden = [tmp_path / "roster", scratch_root, tmp_path / "out" / "g-feedback"]
+    assert all(e[3] == [p.resolve() for p in hidden] for e in starts), starts
+    assert scratch_root.name.startswith("qlearn-grade-") and not scratch_root.exists()
+    assert scratch_root.parent == Path(tempfile.gettempdir())
+    assert "ann,1/2,1/2," in out.read_text()
+
+
+def test_a_scratch_copy_that_cannot_be_removed_still_gets_the_class_its_gradebook(
+    tmp_path, monkeypatch, watched
+):
+    # what a student's child may leave: a folder its grader cannot remove (root's cannot
+    # be made here, so rmtree fails the way it then would)
+    removed = []
+    rmtree = shutil.rmtree
+
+    def locked(path, ignore_errors=False, onerror=None, **kwargs):
+        removed.append(Path(path))
+        if not ignore_errors and onerror is None:
+            raise PermissionError(13, "Permission denied", str(path))
+        if onerror is not None:
+            onerror(shutil.rmtree, str(path), (OSError, OSError(16, "busy"), None))
+
+    monkeypatch.setattr(shutil, "rmtree", locked)
+    out = tmp_path / "g.csv"
+    protections = Watched({}, watched)
+    try:
+        gradebook.grade_class(roster_of(tmp_path, ["ann"]), out, FAST, protections=protections)
+    finally:
+        monkeypatch.undo()
+        rmtree(watched[1][4].parent)
+    assert out.read_text().splitlines()[1] == "ann,1/2,1/2,"
+    assert removed[:2] == [watched[1][4], watched[1][4].parent]  # the copy, then the root
+
+
+def test_ctrl_c_lets_the_students_being_graded_finish_and_starts_no_other(tmp_path, watched):
+    def interrupted(line):
+        if " checks (" in line:  # the first student is done
+            raise KeyboardInterrupt
+
+    out = tmp_path / "g.csv"
+    roster = roster_of(tmp_path, ["ann", "ben", "cid", "dee"])
+    with pytest.raises(KeyboardInterrupt):
+        gradebook.grade_class(roster, out, FAST, protections=Watched({}, watched), say=interrupted)
+    started = [e[1] for e in watched if e[0] == "start"]
+    assert started[0] == "ann" and len(started) <= 2, started  # ben may have begun
+    assert not out.exists()  # a gradebook is written whole or not at all

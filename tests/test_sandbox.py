@@ -443,3 +443,55 @@ def test_the_real_uid_is_read_from_the_processes_status():
     assert sandbox._real_uid(os.getpid()) == os.getuid()
     assert sandbox._real_uid(2**22 + 1) is None  # above Linux's highest pid: no such process
     assert os.getpid() in sandbox._pids() and all(pid > 0 for pid in sandbox._pids())
+
+
+def found_with(monkeypatch, root, bwrap, fails, taken=None, **use):
+    """What find_protections chooses (uncached) on a made-up machine: ``root`` or not,
+    ``bwrap``'s path or None, ``fails`` {(bwrap, uid): why a child does not start so},
+    ``taken`` the account that has FIRST_UID; and the trials, in the order made."""
+    trials = []
+
+    def trial(protections):
+        trials.append((protections.bwrap, protections.uid))
+        return fails.get(trials[-1])
+
+    monkeypatch.setattr(sandbox.os, "geteuid", lambda: 0 if root else 1000)
+    monkeypatch.setattr(sandbox.shutil, "which", lambda name: bwrap)
+    monkeypatch.setattr(sandbox, "uid_taken", lambda uid: taken if uid == 64000 else None)
+    monkeypatch.setattr(sandbox, "_try", trial)
+    found = sandbox.find_protections.__wrapped__(**use)
+    return (found.bwrap, found.uid, found.notes), trials
+
+
+def test_the_strongest_protection_that_starts_is_chosen_and_each_one_passed_over_says_why(
+    monkeypatch,
+):
+    b, u = "/usr/bin/bwrap", 64000
+    assert found_with(monkeypatch, True, b, {}) == ((b, u, []), [(b, u)])
+    setpriv = "a uid of its own under bubblewrap (through setpriv): no setpriv"
+    got = found_with(monkeypatch, True, b, {(b, u): "no setpriv"})
+    assert got == ((b, None, [setpriv]), [(b, u), (b, None)])
+    got = found_with(monkeypatch, True, b, {(b, u): "no setpriv", (b, None): "no userns"})
+    assert got == ((None, u, [setpriv, "bubblewrap: no userns"]), [(b, u), (b, None), (None, u)])
+    missing = "bubblewrap: no bwrap on PATH (Debian: apt-get install bubblewrap)"
+    assert found_with(monkeypatch, True, None, {}) == ((None, u, [missing]), [(None, u)])
+    taken = "a uid of its own: uid 64000 is alice's"
+    got = found_with(monkeypatch, True, b, {}, taken="alice")
+    assert got == ((b, None, [taken]), [(b, None)])
+    not_root = "a uid of its own: the grader is not root, so children run as its user"
+    assert found_with(monkeypatch, False, b, {}) == ((b, None, [not_root]), [(b, None)])
+    got = found_with(monkeypatch, False, None, {}, use_bwrap=False)
+    assert got == ((None, None, [not_root]), [(None, None)])
+    # nothing starts: every reason in one line
+    fails = {(b, u): "e1", (b, None): "e2", (None, u): "e3", (None, None): "e4"}
+    with pytest.raises(OSError) as e:
+        found_with(monkeypatch, True, b, fails)
+    assert str(e.value) == (
+        "no child could start here: a uid of its own under bubblewrap (through setpriv): e1; "
+        "bubblewrap: e2; uid 64000: e3; without a sandbox: e4"
+    )
+    # asked for neither: the bare child, no notes, neither looked for
+    got = found_with(monkeypatch, True, b, {}, use_bwrap=False, use_uid=False)
+    assert got == ((None, None, []), [(None, None)])
+    got = found_with(monkeypatch, True, b, {}, use_uid=False)
+    assert got == ((b, None, []), [(b, None)])

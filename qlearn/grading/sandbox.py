@@ -204,7 +204,8 @@ def find_protections(use_bwrap=True, use_uid=True):
         if box and uid is not None:
             notes.append(f"a uid of its own under bubblewrap (through setpriv): {failure}")
         else:
-            notes.append(f"{'bubblewrap' if box else f'uid {uid}'}: {failure}")
+            what = "bubblewrap" if box else "without a sandbox" if uid is None else f"uid {uid}"
+            notes.append(f"{what}: {failure}")
     raise OSError(f"no child could start here: {'; '.join(notes)}")
 
 

@@ -576,3 +576,45 @@ def test_ctrl_c_lets_the_students_being_graded_finish_and_starts_no_other(tmp_pa
     started = [e[1] for e in watched if e[0] == "start"]
     assert started[0] == "ann" and len(started) <= 2, started  # ben may have begun
     assert not out.exists()  # a gradebook is written whole or not at all
+
+
+def test_a_student_folder_without_exercise_files_is_refused_saying_what_to_do(tmp_path):
+    (tmp_path / "roster" / "carl").mkdir(parents=True)
+    with pytest.raises(ValueError) as e:
+        gradebook.read_roster(tmp_path / "roster")
+    assert str(e.value) == (
+        f"{tmp_path / 'roster' / 'carl'}: no exercise files (my_NAME.py, as python -m qlearn "
+        "check NAME --template names them); add them, or move the folder out of the roster"
+    )
+
+
+def test_grading_again_with_overwrite_replaces_the_gradebook_and_the_feedback_folder(tmp_path):
+    roster, out = roster_of(tmp_path, ["ann"]), tmp_path / "g.csv"
+    gradebook.grade_class(roster, out, FAST, protections=Fake({}), say=str)
+    (tmp_path / "g-feedback" / "ann.txt").write_text("last year's\n")
+    out.write_text("last year's\n")
+    gradebook.grade_class(roster, out, FAST, overwrite=True, protections=Fake({}), say=str)
+    assert out.read_text().splitlines()[1] == "ann,1/2,1/2,"
+    assert (tmp_path / "g-feedback" / "ann.txt").read_text().startswith("ann: what the checks")
+
+
+def test_one_job_by_default_is_one_uid_and_each_student_is_said_with_the_seconds_it_took(
+    tmp_path, watched, monkeypatch
+):
+    taken = {64001: "alice"}  # only the uid of a second job is someone's
+    monkeypatch.setattr(sandbox, "uid_taken", taken.get)
+    said, out = [], tmp_path / "g.csv"
+    start = time.monotonic()
+    gradebook.grade_class(
+        roster_of(tmp_path, ["ann", "ben"]),
+        out,
+        FAST,
+        protections=Watched({}, watched),
+        say=said.append,
+    )
+    elapsed = time.monotonic() - start
+    assert {e[2] for e in watched if e[0] == "start"} == {64000}
+    for line in said[-3:-1]:
+        seconds = float(line.rsplit("(", 1)[1].removesuffix(" s)"))
+        assert line.split(":")[1] == " 1/2 checks (" + f"{seconds:.1f} s)"
+        assert 0 <= seconds <= elapsed + 0.05, (line, elapsed)

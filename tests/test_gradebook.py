@@ -618,3 +618,44 @@ def test_one_job_by_default_is_one_uid_and_each_student_is_said_with_the_seconds
         seconds = float(line.rsplit("(", 1)[1].removesuffix(" s)"))
         assert line.split(":")[1] == " 1/2 checks (" + f"{seconds:.1f} s)"
         assert 0 <= seconds <= elapsed + 0.05, (line, elapsed)
+
+
+def test_a_link_in_a_students_folder_is_copied_as_a_link_never_as_what_it_points_at(tmp_path):
+    # the grader may be root: a link followed would put any file (another student's
+    # answers, the teacher's notes) in the copy the student's code reads
+    secret, other = tmp_path / "teacher_notes.txt", tmp_path / "bob"
+    secret.write_text("grades\n")
+    other.mkdir()
+    (other / "my_adam.py").write_text("bob's answer\n")
+    (tmp_path / "ann").mkdir()
+    (tmp_path / "ann" / "notes").symlink_to(secret)
+    (tmp_path / "ann" / "bob").symlink_to(other)
+    _, scratch = graded({}, ["adam"], tmp_path)
+    assert (scratch / "notes").readlink() == secret
+    assert (scratch / "bob").readlink() == other
+    assert sorted(p.name for p in scratch.iterdir()) == ["args.txt", "bob", "notes"]
+
+
+class Scripted:
+    """A child that says ``lines`` (no process), recording the cap it is read with and
+    its output count at each read."""
+
+    def __init__(self, lines):
+        self.lines, self.printed, self.reads = list(lines), 7, []
+
+    def read_line(self, deadline, max_bytes):
+        self.reads.append((max_bytes, self.printed))
+        return self.lines.pop(0) if self.lines else b""
+
+
+def test_the_output_cap_is_the_limits_megabytes_in_bytes_counted_from_each_exercises_start():
+    mark = sandbox.MARK
+    result = json.dumps({"exercise": "adam", "passed": 2, "total": 2, "hints": [], "reason": ""})
+    child = Scripted(
+        [mark + b"ready\n", mark + b'start "adam"\n', mark + b"result " + result.encode()]
+    )
+    results = {}
+    limits = sandbox.Limits(output_mb=1.5)
+    assert gradebook.follow(child, limits, results) == (None, "")
+    assert results == {"adam": json.loads(result)}
+    assert child.reads == [(1_500_000, 7), (1_500_000, 7), (1_500_000, 0), (1_500_000, 0)]

@@ -659,3 +659,16 @@ def test_the_output_cap_is_the_limits_megabytes_in_bytes_counted_from_each_exerc
     assert gradebook.follow(child, limits, results) == (None, "")
     assert results == {"adam": json.loads(result)}
     assert child.reads == [(1_500_000, 7), (1_500_000, 7), (1_500_000, 0), (1_500_000, 0)]
+
+
+def test_an_exercise_charged_to_a_limit_has_a_result_like_a_checked_one(tmp_path):
+    (tmp_path / "ann").mkdir()
+    plan, exercises = {"q_update": "exit"}, ["td_target", "q_update"]
+    results = gradebook.grade_student(
+        tmp_path / "ann", exercises, tmp_path / "s", Fake(plan), FAST, [], None
+    )
+    why = "ended the process (exit code 3)"
+    assert results["q_update"] == {
+        "exercise": "q_update", "passed": 0, "total": 1, "hints": [why], "reason": why
+    }  # fmt: skip
+    assert list(results["td_target"]) == list(results["q_update"])  # the child's own keys

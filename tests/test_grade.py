@@ -61,3 +61,13 @@ def test_the_flags_reach_the_grader_and_jobs_default_to_the_cores(handed, monkey
     monkeypatch.setattr(os, "cpu_count", lambda: 7)
     assert commands.main(["grade", "r", "--out", "g.csv", "--jobs", "2"]) == 0
     assert handed.pop()[3] == 2  # --jobs wins over the cores
+
+
+def test_a_flag_grade_does_not_know_is_named_with_the_one_it_has(handed, capsys):
+    with pytest.raises(SystemExit) as exit:
+        commands.main(["grade", "r", "--out", "g.csv", "--job", "2"])
+    assert exit.value.code == 2 and not handed
+    assert capsys.readouterr().err == (
+        "qlearn: error: unrecognized arguments: --job 2; did you mean --jobs? "
+        "(see: python -m qlearn grade --help)\n"
+    )

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_sandbox import signals_only_to_the_tests_own_processes  # noqa: F401 (autouse)
 
 from qlearn.cli.commands import main
 from qlearn.grading import gradebook, sandbox
@@ -471,3 +472,203 @@ def test_one_job_is_the_default_and_a_gradebook_is_never_replaced_by_default(tmp
     assert sorted(graded) == ["Xena", "ann"]
     with pytest.raises(ValueError, match="already exists"):
         gradebook.grade_class(roster, out, FAST, protections=Fake({}), say=str)
+
+
+class Watched(Fake):
+    """A Fake under 'bubblewrap' with uids of its own from 64000: each child's uid, scratch
+    copy and hidden folders are recorded, and no process is started as another uid (the
+    fake child runs as the grader; Child leaves the uid to bwrap's setpriv)."""
+
+    def __init__(self, plan, events):
+        super().__init__(plan)
+        self.bwrap, self.uid, self.events = "/fake/bwrap", 64000, events
+
+    def command(self, args, scratch, hidden=(), uid=None):
+        self.events.append(("start", Path(scratch).name, uid, list(hidden), Path(scratch)))
+        return super().command(args, scratch, hidden, uid)
+
+
+@pytest.fixture
+def watched(monkeypatch):
+    """The events of a grade run under :class:`Watched`: each child started, each folder
+    given to a uid, each uid's processes killed (none for real: other graders' children
+    may run as these uids on a shared machine)."""
+    events = []
+    monkeypatch.setattr(sandbox, "uid_taken", lambda uid: None)
+    monkeypatch.setattr(sandbox, "own_folder", lambda f, uid: events.append(("own", f.name, uid)))
+    monkeypatch.setattr(sandbox, "kill_uid", lambda uid: events.append(("end", uid)))
+    return events
+
+
+def roster_of(tmp_path, students, exercise="adam"):
+    roster = tmp_path / "roster"
+    for student in students:
+        (roster / student).mkdir(parents=True)
+        (roster / student / f"my_{exercise}.py").write_text("")
+    return roster
+
+
+def test_each_job_slot_runs_its_children_as_a_uid_of_its_own_never_two_at_once(tmp_path, watched):
+    students = ["ann", "ben", "cid", "dee", "eve"]
+    out = tmp_path / "out" / "g.csv"
+    out.parent.mkdir()
+    gradebook.grade_class(
+        roster_of(tmp_path, students), out, FAST, jobs=2, protections=Watched({}, watched)
+    )
+    starts = [e for e in watched if e[0] == "start"]
+    assert sorted(e[1] for e in starts) == students  # one child each: adam passes
+    busy, owner = set(), {}
+    for event in watched:
+        if event[0] == "own":  # the copy goes to the uid its child will run as
+            student, uid = event[1:]
+            assert uid in (64000, 64001) and uid not in busy, watched
+            busy.add(uid)
+            owner[student] = uid
+        elif event[0] == "start":
+            assert event[2] == owner[event[1]], watched
+        else:
+            busy.remove(event[1])
+    assert not busy and set(owner.values()) <= {64000, 64001}
+    scratch_root = starts[0][4].parent
+    hidden = [tmp_path / "roster", scratch_root, tmp_path / "out" / "g-feedback"]
+    assert all(e[3] == [p.resolve() for p in hidden] for e in starts), starts
+    assert scratch_root.name.startswith("qlearn-grade-") and not scratch_root.exists()
+    assert scratch_root.parent == Path(tempfile.gettempdir())
+    assert "ann,1/2,1/2," in out.read_text()
+
+
+def test_a_scratch_copy_that_cannot_be_removed_still_gets_the_class_its_gradebook(
+    tmp_path, monkeypatch, watched
+):
+    # what a student's child may leave: a folder its grader cannot remove (root's cannot
+    # be made here, so rmtree fails the way it then would)
+    removed = []
+    rmtree = shutil.rmtree
+
+    def locked(path, ignore_errors=False, onerror=None, **kwargs):
+        removed.append(Path(path))
+        if not ignore_errors and onerror is None:
+            raise PermissionError(13, "Permission denied", str(path))
+        if onerror is not None:
+            onerror(shutil.rmtree, str(path), (OSError, OSError(16, "busy"), None))
+
+    monkeypatch.setattr(shutil, "rmtree", locked)
+    out = tmp_path / "g.csv"
+    protections = Watched({}, watched)
+    try:
+        gradebook.grade_class(roster_of(tmp_path, ["ann"]), out, FAST, protections=protections)
+    finally:
+        monkeypatch.undo()
+        rmtree(watched[1][4].parent)
+    assert out.read_text().splitlines()[1] == "ann,1/2,1/2,"
+    assert removed[:2] == [watched[1][4], watched[1][4].parent]  # the copy, then the root
+
+
+def test_ctrl_c_lets_the_students_being_graded_finish_and_starts_no_other(tmp_path, watched):
+    def interrupted(line):
+        if " checks (" in line:  # the first student is done
+            raise KeyboardInterrupt
+
+    out = tmp_path / "g.csv"
+    roster = roster_of(tmp_path, ["ann", "ben", "cid", "dee"])
+    with pytest.raises(KeyboardInterrupt):
+        gradebook.grade_class(roster, out, FAST, protections=Watched({}, watched), say=interrupted)
+    started = [e[1] for e in watched if e[0] == "start"]
+    assert started[0] == "ann" and len(started) <= 2, started  # ben may have begun
+    assert not out.exists()  # a gradebook is written whole or not at all
+
+
+def test_a_student_folder_without_exercise_files_is_refused_saying_what_to_do(tmp_path):
+    (tmp_path / "roster" / "carl").mkdir(parents=True)
+    with pytest.raises(ValueError) as e:
+        gradebook.read_roster(tmp_path / "roster")
+    assert str(e.value) == (
+        f"{tmp_path / 'roster' / 'carl'}: no exercise files (my_NAME.py, as python -m qlearn "
+        "check NAME --template names them); add them, or move the folder out of the roster"
+    )
+
+
+def test_grading_again_with_overwrite_replaces_the_gradebook_and_the_feedback_folder(tmp_path):
+    roster, out = roster_of(tmp_path, ["ann"]), tmp_path / "g.csv"
+    gradebook.grade_class(roster, out, FAST, protections=Fake({}), say=str)
+    (tmp_path / "g-feedback" / "ann.txt").write_text("last year's\n")
+    out.write_text("last year's\n")
+    gradebook.grade_class(roster, out, FAST, overwrite=True, protections=Fake({}), say=str)
+    assert out.read_text().splitlines()[1] == "ann,1/2,1/2,"
+    assert (tmp_path / "g-feedback" / "ann.txt").read_text().startswith("ann: what the checks")
+
+
+def test_one_job_by_default_is_one_uid_and_each_student_is_said_with_the_seconds_it_took(
+    tmp_path, watched, monkeypatch
+):
+    taken = {64001: "alice"}  # only the uid of a second job is someone's
+    monkeypatch.setattr(sandbox, "uid_taken", taken.get)
+    said, out = [], tmp_path / "g.csv"
+    start = time.monotonic()
+    gradebook.grade_class(
+        roster_of(tmp_path, ["ann", "ben"]),
+        out,
+        FAST,
+        protections=Watched({}, watched),
+        say=said.append,
+    )
+    elapsed = time.monotonic() - start
+    assert {e[2] for e in watched if e[0] == "start"} == {64000}
+    for line in said[-3:-1]:
+        seconds = float(line.rsplit("(", 1)[1].removesuffix(" s)"))
+        assert line.split(":")[1] == " 1/2 checks (" + f"{seconds:.1f} s)"
+        assert 0 <= seconds <= elapsed + 0.05, (line, elapsed)
+
+
+def test_a_link_in_a_students_folder_is_copied_as_a_link_never_as_what_it_points_at(tmp_path):
+    # the grader may be root: a link followed would put any file (another student's
+    # answers, the teacher's notes) in the copy the student's code reads
+    secret, other = tmp_path / "teacher_notes.txt", tmp_path / "bob"
+    secret.write_text("grades\n")
+    other.mkdir()
+    (other / "my_adam.py").write_text("bob's answer\n")
+    (tmp_path / "ann").mkdir()
+    (tmp_path / "ann" / "notes").symlink_to(secret)
+    (tmp_path / "ann" / "bob").symlink_to(other)
+    _, scratch = graded({}, ["adam"], tmp_path)
+    assert (scratch / "notes").readlink() == secret
+    assert (scratch / "bob").readlink() == other
+    assert sorted(p.name for p in scratch.iterdir()) == ["args.txt", "bob", "notes"]
+
+
+class Scripted:
+    """A child that says ``lines`` (no process), recording the cap it is read with and
+    its output count at each read."""
+
+    def __init__(self, lines):
+        self.lines, self.printed, self.reads = list(lines), 7, []
+
+    def read_line(self, deadline, max_bytes):
+        self.reads.append((max_bytes, self.printed))
+        return self.lines.pop(0) if self.lines else b""
+
+
+def test_the_output_cap_is_the_limits_megabytes_in_bytes_counted_from_each_exercises_start():
+    mark = sandbox.MARK
+    result = json.dumps({"exercise": "adam", "passed": 2, "total": 2, "hints": [], "reason": ""})
+    child = Scripted(
+        [mark + b"ready\n", mark + b'start "adam"\n', mark + b"result " + result.encode()]
+    )
+    results = {}
+    limits = sandbox.Limits(output_mb=1.5)
+    assert gradebook.follow(child, limits, results) == (None, "")
+    assert results == {"adam": json.loads(result)}
+    assert child.reads == [(1_500_000, 7), (1_500_000, 7), (1_500_000, 0), (1_500_000, 0)]
+
+
+def test_an_exercise_charged_to_a_limit_has_a_result_like_a_checked_one(tmp_path):
+    (tmp_path / "ann").mkdir()
+    plan, exercises = {"q_update": "exit"}, ["td_target", "q_update"]
+    results = gradebook.grade_student(
+        tmp_path / "ann", exercises, tmp_path / "s", Fake(plan), FAST, [], None
+    )
+    why = "ended the process (exit code 3)"
+    assert results["q_update"] == {
+        "exercise": "q_update", "passed": 0, "total": 1, "hints": [why], "reason": why
+    }  # fmt: skip
+    assert list(results["td_target"]) == list(results["q_update"])  # the child's own keys

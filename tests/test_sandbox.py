@@ -13,6 +13,56 @@ import pytest
 from qlearn.grading import sandbox
 
 
+def _uid_and_parent(pid):
+    """``(real uid, parent pid)`` of ``pid`` from /proc, or None once it is gone (read here,
+    not with sandbox's own helpers, which mutation testing changes)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            fields = dict(line.split(":", 1) for line in f if ":" in line)
+    except OSError:
+        return None
+    return int(fields["Uid"].split()[0]), int(fields["PPid"])
+
+
+def _ours(pid):
+    """True if a test may signal ``pid``: gone, a descendant of this process, or running as
+    one of the children's own uids (FIRST_UID and the 64 after it)."""
+    if pid <= 0:
+        return False  # a process group or every process: never
+    status = _uid_and_parent(pid)
+    if status is None:
+        return True  # nothing to hit (ProcessLookupError)
+    if sandbox.FIRST_UID <= status[0] < sandbox.FIRST_UID + 64:
+        return True
+    while status is not None and pid > 1:
+        if pid == os.getpid():
+            return True
+        pid = status[1]
+        status = _uid_and_parent(pid)
+    return False
+
+
+@pytest.fixture(autouse=True)
+def signals_only_to_the_tests_own_processes(monkeypatch):
+    """Every signal a grading test sends goes to a process of its own or of a child's uid,
+    or the test fails before it is sent. The grader runs as root, where one wrong pid list
+    (mutation testing plants ``!=`` for ``==`` in kill_uid) SIGKILLs every process of the
+    machine; this is where such a bug fails instead."""
+    kill, killpg = os.kill, os.killpg
+
+    def checked(send):
+        def guarded(pid, number):
+            if not _ours(pid):
+                status = _uid_and_parent(pid)
+                raise AssertionError(f"signal {number} to pid {pid} {status}: not this test's")
+            return send(pid, number)
+
+        return guarded
+
+    monkeypatch.setattr(os, "kill", checked(kill))
+    monkeypatch.setattr(os, "killpg", checked(killpg))
+
+
 @pytest.mark.parametrize(
     "field, value, flag",
     [
@@ -341,3 +391,107 @@ def test_a_child_with_a_uid_of_its_own_writes_its_copy_and_nothing_of_the_grader
     assert out.startswith(b"64006\n") and out.endswith(b"done\n"), out
     assert b"Permission denied" in out
     assert teacher.read_text() == "grades\n" and (copy / "own.txt").read_text() == "mine\n"
+
+
+def test_kill_uid_signals_every_process_of_the_uid_and_none_other_until_none_is_left(
+    monkeypatch,
+):
+    # a made-up machine: pid -> real uid; a pid killed is gone at the next look, and pid 5
+    # forks pid 6 as it dies
+    world = {1: 0, 2: 64000, 3: 1000, 4: 64000, 5: 64000, 7: 64001}
+    sent = []
+
+    def kill(pid, number):
+        sent.append((pid, number))
+        if world.pop(pid, None) is None:
+            raise ProcessLookupError(pid)
+        if pid == 5:
+            world[6] = 64000
+
+    monkeypatch.setattr(sandbox, "_pids", lambda: sorted(world))
+    monkeypatch.setattr(sandbox, "_real_uid", world.get)
+    monkeypatch.setattr(sandbox.os, "kill", kill)
+    sandbox.kill_uid(64000)
+    assert sent == [(2, 9), (4, 9), (5, 9), (6, 9)] and world == {1: 0, 3: 1000, 7: 64001}
+    # a uid whose processes fork as fast as they die: twenty rounds, then it gives up
+    sent.clear()
+    monkeypatch.setattr(sandbox, "_pids", lambda: [8])
+    monkeypatch.setattr(sandbox, "_real_uid", lambda pid: 64002)
+    monkeypatch.setattr(sandbox.os, "kill", lambda pid, number: sent.append(pid))
+    sandbox.kill_uid(64002)
+    assert sent == [8] * 20
+    monkeypatch.setattr(sandbox, "_real_uid", lambda pid: None)  # a pid that is gone
+    sandbox.kill_uid(64002)
+    assert sent == [8] * 20
+
+
+@root_only
+def test_kill_uid_finds_a_setuid_program_by_its_real_uid(tmp_path):
+    # a student's process may run a setuid program (without bwrap): its effective uid is
+    # the program owner's, its real uid still the student's
+    uid = sandbox.FIRST_UID + 8
+    setuid = subprocess.Popen(
+        ["sleep", "60"], preexec_fn=lambda: os.setresuid(uid, 0, 0), start_new_session=True
+    )
+    time.sleep(0.05)
+    assert sandbox._real_uid(setuid.pid) == uid
+    sandbox.kill_uid(uid)
+    assert setuid.wait(5) == -signal.SIGKILL
+
+
+def test_the_real_uid_is_read_from_the_processes_status():
+    assert sandbox._real_uid(os.getpid()) == os.getuid()
+    assert sandbox._real_uid(2**22 + 1) is None  # above Linux's highest pid: no such process
+    assert os.getpid() in sandbox._pids() and all(pid > 0 for pid in sandbox._pids())
+
+
+def found_with(monkeypatch, root, bwrap, fails, taken=None, **use):
+    """What find_protections chooses (uncached) on a made-up machine: ``root`` or not,
+    ``bwrap``'s path or None, ``fails`` {(bwrap, uid): why a child does not start so},
+    ``taken`` the account that has FIRST_UID; and the trials, in the order made."""
+    trials = []
+
+    def trial(protections):
+        trials.append((protections.bwrap, protections.uid))
+        return fails.get(trials[-1])
+
+    monkeypatch.setattr(sandbox.os, "geteuid", lambda: 0 if root else 1000)
+    monkeypatch.setattr(sandbox.shutil, "which", lambda name: bwrap)
+    monkeypatch.setattr(sandbox, "uid_taken", lambda uid: taken if uid == 64000 else None)
+    monkeypatch.setattr(sandbox, "_try", trial)
+    found = sandbox.find_protections.__wrapped__(**use)
+    return (found.bwrap, found.uid, found.notes), trials
+
+
+def test_the_strongest_protection_that_starts_is_chosen_and_each_one_passed_over_says_why(
+    monkeypatch,
+):
+    b, u = "/usr/bin/bwrap", 64000
+    assert found_with(monkeypatch, True, b, {}) == ((b, u, []), [(b, u)])
+    setpriv = "a uid of its own under bubblewrap (through setpriv): no setpriv"
+    got = found_with(monkeypatch, True, b, {(b, u): "no setpriv"})
+    assert got == ((b, None, [setpriv]), [(b, u), (b, None)])
+    got = found_with(monkeypatch, True, b, {(b, u): "no setpriv", (b, None): "no userns"})
+    assert got == ((None, u, [setpriv, "bubblewrap: no userns"]), [(b, u), (b, None), (None, u)])
+    missing = "bubblewrap: no bwrap on PATH (Debian: apt-get install bubblewrap)"
+    assert found_with(monkeypatch, True, None, {}) == ((None, u, [missing]), [(None, u)])
+    taken = "a uid of its own: uid 64000 is alice's"
+    got = found_with(monkeypatch, True, b, {}, taken="alice")
+    assert got == ((b, None, [taken]), [(b, None)])
+    not_root = "a uid of its own: the grader is not root, so children run as its user"
+    assert found_with(monkeypatch, False, b, {}) == ((b, None, [not_root]), [(b, None)])
+    got = found_with(monkeypatch, False, None, {}, use_bwrap=False)
+    assert got == ((None, None, [not_root]), [(None, None)])
+    # nothing starts: every reason in one line
+    fails = {(b, u): "e1", (b, None): "e2", (None, u): "e3", (None, None): "e4"}
+    with pytest.raises(OSError) as e:
+        found_with(monkeypatch, True, b, fails)
+    assert str(e.value) == (
+        "no child could start here: a uid of its own under bubblewrap (through setpriv): e1; "
+        "bubblewrap: e2; uid 64000: e3; without a sandbox: e4"
+    )
+    # asked for neither: the bare child, no notes, neither looked for
+    got = found_with(monkeypatch, True, b, {}, use_bwrap=False, use_uid=False)
+    assert got == ((None, None, []), [(None, None)])
+    got = found_with(monkeypatch, True, b, {}, use_uid=False)
+    assert got == ((b, None, []), [(b, None)])

@@ -32,6 +32,8 @@ import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+from qlearn.grading import uids
+
 HOMES = [home for home in ("/home", "/root") if os.path.isdir(home)]  # hidden under bwrap
 FIRST_UID = 64000  # children run as FIRST_UID + their job slot (unassigned on Debian)
 QLEARN_ROOT = Path(__file__).resolve().parents[2]  # the folder the child imports qlearn from
@@ -73,8 +75,7 @@ FLAGS = {
 
 
 def child_env():
-    """All the child's environment: nothing of the grader's (no HOME, no tokens, no
-    PYTHON* variables), one BLAS thread, no display."""
+    """The child's whole environment: none of the grader's (HOME, tokens, PYTHON*)."""
     return {
         "PATH": "/usr/local/bin:/usr/bin:/bin",
         "LANG": "C.UTF-8",
@@ -95,8 +96,7 @@ def child_command(args):
 
 
 def python_folders():
-    """The folders the child's Python and qlearn live in, which bwrap keeps in view even
-    under a hidden folder (a venv under /home, Python under /root)."""
+    """Where the child's Python and qlearn live, kept in view under bwrap's hidden folders."""
     folders = {os.path.realpath(p) for p in (sys.prefix, sys.base_prefix, QLEARN_ROOT)}
     return sorted(folders)
 
@@ -261,22 +261,26 @@ class Child:
         self.under_bwrap = protections.bwrap is not None
         drop = {"user": uid, "group": uid, "extra_groups": []}  # bwrap: setpriv does it
         drop = {} if uid is None or self.under_bwrap else drop
-        self.proc = subprocess.Popen(
-            protections.command(args, scratch, hidden, uid),
-            cwd=scratch,
-            env=child_env(),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,  # its own process group, killed whole
-            **drop,
-        )
+        self.held = None if uid is None else uids.hold(uid)  # until kill(): ours alone
+        try:
+            self.proc = subprocess.Popen(
+                protections.command(args, scratch, hidden, uid),
+                cwd=scratch,
+                env=child_env(),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # its own process group, killed whole
+                **drop,
+            )
+        except BaseException:  # a child that never started holds no uid
+            self._let_go()
+            raise
 
     def read_line(self, deadline, max_bytes):
-        """The next line (with its newline; what is left at the end without one; b"" at
-        the end). Raises TimeoutError at ``deadline`` (a :func:`time.monotonic` time), and
-        OverflowError once more than ``max_bytes`` came since :attr:`printed` was reset
-        (and the lines that came with them are read)."""
+        """The next line (with its newline; at the end, what is left, then b""). Raises
+        TimeoutError at ``deadline`` (a :func:`time.monotonic` time), OverflowError once over
+        ``max_bytes`` came since :attr:`printed` was reset (their lines read first)."""
         fd = self.proc.stdout.fileno()
         while b"\n" not in self.buffer:
             if self.printed > max_bytes:
@@ -296,8 +300,7 @@ class Child:
         return line + b"\n"
 
     def kill(self):
-        """End the child, its process group and (with a uid of its own) every process of
-        its uid; wait for it."""
+        """End the child, its group and (with a uid of its own) its uid's processes; wait."""
         try:
             os.killpg(self.proc.pid, signal.SIGKILL)
         except ProcessLookupError:
@@ -306,6 +309,10 @@ class Child:
             kill_uid(self.uid)
         self.proc.wait()
         self.proc.stdout.close()
+        self._let_go()  # every process of its uid has ended: another grader may take it
+
+    def _let_go(self):
+        self.held = None if self.held is None else uids.release(self.held)
 
     def exit_signal(self):
         """The signal that ended the child, or None (bwrap reports one as 128 + its number)."""

@@ -308,3 +308,423 @@ def test_the_huber_check_asks_three_deltas_and_weights_then_float32():
     ]
     assert calls[0][3] is None and calls[1][3] is None and calls[3][3] is None
     assert calls[2][3].tolist() == [1.0, 0.5, 2.0, 0.0, 1.0]
+
+
+def test_the_dqn_targets_check_gives_four_float32_rows_seeded_at_0_row_1_terminated():
+    from qlearn.dqn_agent import DQNAgent
+
+    seen = []
+
+    class Recording(DQNAgent):
+        def targets(self, batch):
+            seen.append((self.config.double, batch))
+            return super().targets(batch)
+
+    memory.dqn_targets_from_the_target_network(Recording)
+    rng = np.random.default_rng(0)
+    obs, next_obs = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    m_steps = np.float32([0.729, 0.729, 0.9, 0.81]).tolist()  # gamma^m, m = 3, 3, 1, 2
+    assert [(d, None if b.discount is None else b.discount.tolist()) for d, b in seen] == [
+        (False, None),
+        (False, m_steps),
+        (True, None),
+        (True, m_steps),
+    ]
+    for _, batch in seen:
+        assert batch.obs.dtype == batch.next_obs.dtype == np.float32
+        assert batch.reward.dtype == batch.terminated.dtype == np.float32
+        assert np.array_equal(batch.obs, obs.astype(np.float32))
+        assert np.array_equal(batch.next_obs, next_obs.astype(np.float32))
+        assert batch.reward.tolist() == [1.0, -1.0, 0.5, 2.0]
+        assert batch.terminated.tolist() == [0.0, 1.0, 0.0, 0.0]
+
+
+# --- tables.py: value iteration, policy evaluation, epsilon-greedy, bins, Dyna-Q ------------
+
+G = 0.9
+CORRIDOR_Q = [[0.729, 0.81], [0.729, 0.9], [0.81, 1.0], [0.9, 1.0]]  # g^3 g^2, g^3 g, g^2 1, g 1
+BOOTSTRAP = "a terminated s' has no future: multiply the bootstrap by (1 - terminated)"
+
+
+def learners_value_iteration(corridor=None, gamble=None, arm=None):
+    """The library's value iteration, with what it returns on the corridor, the coin flip
+    or RobotArm replaced by ``corridor(q)``, ``gamble(q)``, ``arm(q)``."""
+    from qlearn import value_iteration
+    from qlearn.teaching.exercises import tables
+
+    def answer(env, gamma):
+        q = np.asarray(value_iteration(env, gamma=gamma))
+        if isinstance(env, tables.Corridor):
+            return corridor(q) if corridor else q
+        if isinstance(env, tables.Gamble):
+            return gamble(q) if gamble else q
+        return arm(q) if arm else q
+
+    return answer
+
+
+def test_value_iteration_stopped_after_one_sweep_is_told_so_against_the_corridors_q():
+    from qlearn.teaching.exercises import tables
+
+    one_sweep = learners_value_iteration(
+        corridor=lambda q: np.array([[0, 0], [0, 0], [0, 1], [0, 1.0]])
+    )
+    assert told(tables.value_iteration_hand_worked, one_sweep) == (
+        "Q* of the corridor (rows: states 0-3, columns: left, right): mine [[0.0, 0.0], "
+        "[0.0, 0.0], [0.0, 1.0], [0.0, 1.0]] vs reference [[0.729, 0.81], [0.729, 0.9], "
+        "[0.81, 1.0], [0.9, 1.0]]; sweep again and again, until the largest change in Q is "
+        "below tol: yours stopped after one"
+    )
+
+
+@pytest.mark.parametrize(
+    "where, wrong, ending",
+    [
+        ("corridor", lambda q: 10 * q, f"; {BOOTSTRAP} (state 3's row grew to 1 / (1 - gamma))"),
+        (
+            "corridor",
+            lambda q: q + [[1, 1], [0, 0], [0, 0], [0, 0]],
+            "; state 0 differs; state 1, state 2, state 3 agree: sweep again and again, until "
+            "the largest change in Q is below tol",
+        ),
+        (
+            "gamble",
+            lambda q: np.array([[0.5 + G / (1 - G), 1 / (1 - G)]]),
+            "; weight each outcome k by its probability: sum_k prob[s, a, k] * target_k "
+            "(yours sums them unweighted)",
+        ),
+        ("gamble", lambda q: np.array([[5.0, 5.0]]), f"; {BOOTSTRAP} (heads ends the game)"),
+        (
+            "gamble",
+            lambda q: np.array([[0.5, 0.9]]),
+            "; weight each outcome k by its probability: sum_k prob[s, a, k] * target_k",
+        ),
+        (
+            "arm",
+            lambda q: 0.99 * q,
+            "; iterate until the largest change is tiny",
+        ),
+    ],
+)
+def test_each_wrong_value_iteration_is_told_its_hint(where, wrong, ending):
+    from qlearn.teaching.exercises import tables
+
+    message = told(tables.value_iteration_hand_worked, learners_value_iteration(**{where: wrong}))
+    start = {
+        "corridor": "Q* of the corridor (rows: states 0-3, columns: left, right): mine ",
+        "gamble": "Q* of the coin flip (cash in 0.5, or flip: heads 1 and end, tails play on): "
+        "mine ",
+        "arm": "RobotArm 4x3: Q vs r + gamma (1 - terminated) max Q(next), row ",
+    }[where]
+    assert message.startswith(start) and message.endswith(ending), message
+
+
+def test_value_iteration_returning_v_or_a_flat_table_is_told_the_shape_of_q():
+    from qlearn.teaching.exercises import tables
+
+    v = learners_value_iteration(corridor=lambda q: q.max(1))
+    assert told(tables.value_iteration_hand_worked, v) == (
+        "Q* of the corridor (rows: states 0-3, columns: left, right): mine has shape (4,), the "
+        "reference (4, 2); return Q (states, actions), not V = max_a Q"
+    )
+    flat = learners_value_iteration(arm=lambda q: q.reshape(12, 4))
+    assert told(tables.value_iteration_hand_worked, flat) == (
+        "value_iteration on RobotArm 4x3: mine has shape (12, 4), the reference (4, 3, 4): "
+        "return Q shaped like the Q-table (tabular_model's first value)"
+    )
+
+
+def test_greedy_action_that_takes_the_first_of_tied_maxima_is_told_the_counts_by_hand():
+    from qlearn.teaching.exercises import tables
+
+    first = told(tables.greedy_action_breaks_ties_at_random, lambda q_s, rng: int(np.argmax(q_s)))
+    assert first == (
+        "greedy_action([0, 5, 5, 1]) 2000 times chose actions 0-3 [0, 2000, 0, 0] times; "
+        "reference: only actions 1 and 2, about 1000 each (break ties with rng.choice, "
+        "np.argmax always takes the first)"
+    )
+    assert told(tables.greedy_action_breaks_ties_at_random, lambda q_s, rng: 0) == (
+        "greedy_action([1, 3, 2]): mine 0 vs reference 1"
+    )
+
+
+@pytest.mark.parametrize(
+    "choose, hint",
+    [
+        (  # a tie breaks over every action
+            lambda q_s, rng: (
+                int(np.argmax(q_s))
+                if (q_s == q_s.max()).sum() == 1
+                else int(rng.integers(len(q_s)))
+            ),
+            "choose only among the tied maxima: rng.choice(np.flatnonzero(q_s == q_s.max()))",
+        ),
+        (  # action 1 three times in four: 1500 against 500
+            lambda q_s, rng: (
+                int(np.argmax(q_s))
+                if (q_s == q_s.max()).sum() == 1
+                else int(rng.choice([1, 1, 1, 2]))
+            ),
+            "break ties with rng.choice, np.argmax always takes the first",
+        ),
+    ],
+)
+def test_greedy_action_with_uneven_ties_is_refused_with_its_hint(choose, hint):
+    from qlearn.teaching.exercises import tables
+
+    message = told(tables.greedy_action_breaks_ties_at_random, choose)
+    assert message.startswith("greedy_action([0, 5, 5, 1]) 2000 times chose actions 0-3 [")
+    assert message.endswith(f"; reference: only actions 1 and 2, about 1000 each ({hint})")
+
+
+def learners_epsilon_greedy(explore=lambda rng, eps: rng.random() < eps, among=None):
+    """epsilon-greedy with ``explore(rng, epsilon)`` deciding and ``among(q_s)`` the actions
+    explored (default: all)."""
+
+    def epsilon_greedy(q_s, epsilon, rng):
+        if explore(rng, epsilon):
+            actions = np.arange(len(q_s)) if among is None else among(q_s)
+            return int(rng.choice(actions))
+        best = np.flatnonzero(q_s == q_s.max())
+        return int(rng.choice(best))
+
+    return epsilon_greedy
+
+
+def test_epsilon_greedy_that_draws_from_np_random_is_told_to_use_rng():
+    from qlearn.teaching.exercises import tables
+
+    wild = learners_epsilon_greedy(explore=lambda rng, eps: np.random.random() < eps)
+    assert told(tables.epsilon_greedy_explores_at_rate_epsilon, wild) == (
+        "two runs from np.random.default_rng(7) chose different actions: draw every random "
+        "choice (explore or not, which action, ties) from rng, never from np.random"
+    )
+
+
+def test_epsilon_greedy_that_explores_at_epsilon_0_is_told_its_comparison_is_turned():
+    from qlearn.teaching.exercises import tables
+
+    turned = learners_epsilon_greedy(explore=lambda rng, eps: rng.random() > eps)
+    assert told(tables.epsilon_greedy_explores_at_rate_epsilon, turned) == (
+        "epsilon=0 chose [0, 1, 2, 3]; reference: always 1 (explore when rng.random() < "
+        "epsilon: yours explores with probability 1 - epsilon)"
+    )
+    greedy_on_0 = learners_epsilon_greedy(among=lambda q_s: [0])
+
+    def zero_first(q_s, epsilon, rng):
+        return 0 if epsilon == 0 else greedy_on_0(q_s, epsilon, rng)
+
+    assert told(tables.epsilon_greedy_explores_at_rate_epsilon, zero_first) == (
+        "epsilon=0 chose [0]; reference: always 1"
+    )
+
+
+@pytest.mark.parametrize(
+    "answer, hint",
+    [
+        (
+            learners_epsilon_greedy(among=lambda q_s: np.flatnonzero(q_s < q_s.max())),
+            "explore uniformly over ALL actions, the greedy one included",
+        ),
+        (
+            learners_epsilon_greedy(among=lambda q_s: np.arange(len(q_s) - 1)),
+            "rng.integers(n) draws 0 to n - 1: yours never explores the last action",
+        ),
+        (
+            learners_epsilon_greedy(explore=lambda rng, eps: rng.random() < eps / 2),
+            "explore with probability epsilon, uniformly over all actions; else act greedily",
+        ),
+    ],
+)
+def test_epsilon_greedy_at_the_wrong_rates_is_told_its_frequencies_and_hint(answer, hint):
+    from qlearn.teaching.exercises import tables
+
+    message = told(tables.epsilon_greedy_explores_at_rate_epsilon, answer)
+    assert message.startswith("epsilon=0.3: action frequencies mine [")
+    assert message.endswith(f"] vs reference [0.075, 0.7749999999999999, 0.075, 0.075] ({hint})")
+
+
+def learners_bins(index):
+    """The library's wrapper with its observation's index replaced by ``index(scaled, bins)``,
+    ``scaled = (obs - low) / (high - low) * bins`` on the bounds it keeps."""
+    from qlearn.envs.wrappers import DiscretizeObservation
+
+    class Wrong(DiscretizeObservation):
+        def observation(self, obs):
+            return index((obs - self.low) / (self.high - self.low) * self.bins, self.bins)
+
+    return Wrong
+
+
+def test_the_bins_check_tells_whose_edge_and_whose_rounding_is_wrong():
+    from qlearn.teaching.exercises import tables
+
+    def check(index):
+        return told(tables.discretize_matches_floor_and_clip, learners_bins(index))
+
+    start = "bins [3, 1, 6, 4] of obs "
+    cases = [
+        (lambda x, n: np.floor(x).astype(int), "np.clip(index, 0, bins - 1): values outside "
+         "[low, high] go into the edge bins (clip)"),
+        (lambda x, n: np.clip(np.floor(x), 0, n).astype(int), "clip into [0, bins - 1]: bins "
+         "itself is one past the last bin"),
+        (lambda x, n: np.clip(np.round(x), 0, n - 1).astype(int), "floor, not round"),
+        (lambda x, n: np.round(x).astype(int), "floor, not round (and clip into [0, bins - 1])"),
+        (lambda x, n: np.clip(np.floor(x / n * (n - 1)), 0, n - 1).astype(int), "scale by bins, "
+         "not bins - 1: each bin is (high - low) / bins wide"),
+    ]  # fmt: skip
+    for index, hint in cases:
+        message = check(index)
+        assert message.startswith(start) and message.endswith(f"; {hint}"), message
+    other = check(lambda x, n: np.clip(np.floor(x) + 1, 0, n - 1).astype(int))
+    assert other.startswith(start) and "differ" in other, other
+    assert other.endswith(
+        ": index = floor((obs - low) / (high - low) * bins), clipped into [0, bins - 1]"
+    )
+    floats = check(lambda x, n: np.clip(np.floor(x), 0, n - 1))
+    assert floats == "the bins are float64, not integers"
+
+
+def test_policy_evaluation_is_asked_always_right_on_the_corridor_with_gamma_09():
+    from qlearn.dynamic_programming import policy_evaluation
+    from qlearn.teaching.exercises import tables
+
+    calls = []
+
+    def recording(env, policy, gamma):
+        calls.append((type(env), np.asarray(policy).tolist(), gamma))
+        return policy_evaluation(env, policy, gamma)
+
+    tables.policy_evaluation_hand_worked(recording)
+    assert calls == [(tables.Corridor, [1, 1, 1, 1], 0.9)]
+
+
+V_RIGHT = [0.81, 0.9, 1.0, 1.0]
+SOLVE = "V(s) = r + gamma V(next) under the policy: solve (I - gamma P_pi) V = r_pi"
+Q_HINT = "Q(s, a) = r(s, a) + gamma V(next(s, a)): a first, then the policy"
+
+
+@pytest.mark.parametrize(
+    "v, q, told_",
+    [
+        (
+            [1.0, 1.0, 1.0, 1.0],
+            CORRIDOR_Q,
+            "V of 'always right' (gamma 0.9): mine [1.0, 1.0, 1.0, 1.0] vs reference "
+            f"[0.81, 0.9, 1.0, 1.0]; {SOLVE}: yours leaves gamma out",
+        ),
+        (
+            [8.1, 9.0, 10.0, 10.0],
+            CORRIDOR_Q,
+            "V of 'always right' (gamma 0.9): mine [8.1, 9.0, 10.0, 10.0] vs reference "
+            f"[0.81, 0.9, 1.0, 1.0]; {BOOTSTRAP} (in P_pi)",
+        ),
+        (
+            [0.0, 0.0, 1.0, 1.0],
+            CORRIDOR_Q,
+            "V of 'always right' (gamma 0.9): mine [0.0, 0.0, 1.0, 1.0] vs reference "
+            "[0.81, 0.9, 1.0, 1.0]; P_pi[s, s'] is the probability of s -> s' (rows: from): "
+            "yours is transposed",
+        ),
+        (
+            [0.81, 0.9, 1.0, 2.0],
+            CORRIDOR_Q,
+            "V of 'always right' (gamma 0.9): mine [0.81, 0.9, 1.0, 2.0] vs reference "
+            f"[0.81, 0.9, 1.0, 1.0]; state 3 differs; state 0, state 1, state 2 agree: {SOLVE}",
+        ),
+        (
+            V_RIGHT,
+            [[0.729, 0.729], [0.81, 0.81], [0.9, 1.0], [0.9, 1.0]],
+            "Q of 'always right' (rows: states 0-3; columns: left, right): mine [[0.729, 0.729], "
+            "[0.81, 0.81], [0.9, 1.0], [0.9, 1.0]] vs reference [[0.729, 0.81], [0.729, 0.9], "
+            f"[0.81, 1.0], [0.9, 1.0]]; {Q_HINT}: yours bootstraps from V(s), the state a "
+            "starts from",
+        ),
+        (
+            V_RIGHT,
+            [[0.81, 0.81], [0.9, 0.9], [1.0, 1.0], [1.0, 1.0]],
+            "Q of 'always right' (rows: states 0-3; columns: left, right): mine [[0.81, 0.81], "
+            "[0.9, 0.9], [1.0, 1.0], [1.0, 1.0]] vs reference [[0.729, 0.81], [0.729, 0.9], "
+            f"[0.81, 1.0], [0.9, 1.0]]; {Q_HINT}: yours gives every action V(s)",
+        ),
+        (
+            V_RIGHT,
+            [[0.729, 0.81], [0.729, 0.9], [0.81, 1.9], [0.9, 1.9]],
+            "Q of 'always right' (rows: states 0-3; columns: left, right): mine [[0.729, 0.81], "
+            "[0.729, 0.9], [0.81, 1.9], [0.9, 1.9]] vs reference [[0.729, 0.81], [0.729, 0.9], "
+            f"[0.81, 1.0], [0.9, 1.0]]; {BOOTSTRAP} (in Q)",
+        ),
+        (
+            V_RIGHT,
+            [[0.729, 0.81], [0.729, 0.9], [0.81, 1.0], [0.9, 0.0]],
+            "Q of 'always right' (rows: states 0-3; columns: left, right): mine [[0.729, 0.81], "
+            "[0.729, 0.9], [0.81, 1.0], [0.9, 0.0]] vs reference [[0.729, 0.81], [0.729, 0.9], "
+            f"[0.81, 1.0], [0.9, 1.0]]; state 3 differs; state 0, state 1, state 2 agree: {Q_HINT}",
+        ),
+    ],
+)
+def test_each_wrong_policy_evaluation_is_told_its_hint_word_for_word(v, q, told_):
+    from qlearn.teaching.exercises import tables
+
+    answer = lambda env, policy, gamma: (np.array(v), np.array(q))  # noqa: E731
+    assert told(tables.policy_evaluation_hand_worked, answer) == told_
+
+
+def learners_dyna(mistake=None):
+    """The library's DynaQ with its own plan for a model of one pair, (0, 0), and one
+    ``mistake``: every target from the Q it started from, a bootstrap past a terminal,
+    tau for sqrt(tau), or 0 updates reported."""
+    from qlearn.planning import DynaQ
+
+    class Dyna(DynaQ):
+        def plan(self, q, alpha, gamma, rng):
+            m, first = self.model, None
+            for _ in range(self.planning_steps):
+                r = m.reward[0, 0]
+                if self.kappa is not None:
+                    tau = self.t - m.last_tried[0, 0]
+                    r += self.kappa * (tau if mistake == "tau" else np.sqrt(tau))
+                done = m.terminated[0, 0] and mistake != "bootstrap"
+                y = r + (0.0 if done else gamma * q[m.next_state[0, 0]].max())
+                first = y if first is None or mistake != "from the start" else first
+                q[0, 0] += alpha * (first - q[0, 0])
+            return 0 if mistake == "count" else self.planning_steps
+
+    return Dyna
+
+
+@pytest.mark.parametrize(
+    "check, mistake, told_",
+    [
+        (
+            "dyna_planning_updates_in_turn",
+            "from the start",
+            # y = 1 each time: Q = 0.5, 0.75, 0.875
+            "Q(0, 0) after 3 planned updates of a self-loop: mine 0.875 vs reference 1.15625; "
+            "one update after another, each target from the Q the previous one left",
+        ),
+        (
+            "dyna_planning_updates_in_turn",
+            "count",
+            "plan's return value: mine 0.0 vs reference 3.0; the number of updates made: "
+            "planning_steps",
+        ),
+        (
+            "dyna_planning_does_not_bootstrap_terminal",
+            "bootstrap",
+            # y = 1 + 0.9 * 5 = 5.5: Q = 2.75, then 4.125
+            f"Q(0, 0) after 2 planned terminal updates: mine 4.125 vs reference 0.75; {BOOTSTRAP}",
+        ),
+        (
+            "dyna_q_plus_plans_with_the_bonus",
+            "tau",
+            "Q(0, 0) after one Dyna-Q+ update, kappa 0.1, tau 9: mine 0.9 vs reference 0.3; "
+            "the bonus is kappa * sqrt(tau), tau = self.t - the step (s, a) was last tried",
+        ),
+    ],
+)
+def test_each_dyna_planning_mistake_is_told_its_hand_worked_numbers(check, mistake, told_):
+    from qlearn.teaching.exercises import tables
+
+    getattr(tables, check)(learners_dyna())  # the same plan without the mistake passes
+    assert told(getattr(tables, check), learners_dyna(mistake)) == told_

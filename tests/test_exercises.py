@@ -313,9 +313,17 @@ def test_the_huber_check_asks_three_deltas_and_weights_then_float32():
 def test_the_dqn_targets_check_gives_four_float32_rows_seeded_at_0_row_1_terminated():
     from qlearn.dqn_agent import DQNAgent
 
-    seen = []
+    seen, built = [], []
 
     class Recording(DQNAgent):
+        def __init__(self, n_obs, n_actions, config, rng):
+            built.append((n_obs, n_actions, config.gamma, config.hidden, config.double))
+            super().__init__(n_obs, n_actions, config, rng)
+            seed_1 = DQNAgent(n_obs, n_actions, config, np.random.default_rng(1))
+            assert all(
+                np.array_equal(p, q) for p, q in zip(self.online.params, seed_1.online.params)
+            )
+
         def targets(self, batch):
             seen.append((self.config.double, batch))
             return super().targets(batch)
@@ -337,6 +345,9 @@ def test_the_dqn_targets_check_gives_four_float32_rows_seeded_at_0_row_1_termina
         assert np.array_equal(batch.next_obs, next_obs.astype(np.float32))
         assert batch.reward.tolist() == [1.0, -1.0, 0.5, 2.0]
         assert batch.terminated.tolist() == [0.0, 1.0, 0.0, 0.0]
+        assert batch.action.tolist() == [0, 0, 0, 0] and batch.indices.tolist() == [0, 1, 2, 3]
+    # a net of 3 inputs, 8 hidden units and 2 actions, from seed 1, four times
+    assert built == [(3, 2, 0.9, [8], False)] * 2 + [(3, 2, 0.9, [8], True)] * 2
 
 
 # --- tables.py: value iteration, policy evaluation, epsilon-greedy, bins, Dyna-Q ------------
@@ -728,3 +739,140 @@ def test_each_dyna_planning_mistake_is_told_its_hand_worked_numbers(check, mista
 
     getattr(tables, check)(learners_dyna())  # the same plan without the mistake passes
     assert told(getattr(tables, check), learners_dyna(mistake)) == told_
+
+
+def learners_dqn_agent(mistake):
+    """The library's DQNAgent whose targets make one ``mistake``."""
+    from qlearn.dqn_agent import DQNAgent
+
+    class Agent(DQNAgent):
+        def targets(self, batch):
+            gamma = 0.9 if batch.discount is None or mistake == "gamma" else batch.discount
+            gamma = (
+                0.9 * gamma if mistake == "times gamma" and batch.discount is not None else gamma
+            )
+            nets = {"online values": (self.online, self.online)}
+            chooser, valuer = nets.get(
+                mistake, (self.online if self.config.double else self.target, self.target)
+            )
+            if mistake == "target picks" or (mistake == "online picks" and not self.config.double):
+                chooser = self.target if mistake == "target picks" else self.online
+            a = chooser.predict(batch.next_obs).argmax(1)
+            value = valuer.predict(batch.next_obs)[np.arange(len(a)), a]
+            mask = 1.0 if mistake == "no mask" else 1 - batch.terminated
+            return (
+                batch.reward
+                + gamma * mask * value
+                + (batch.terminated if mistake == "row 1" else 0)
+            )
+
+    return Agent
+
+
+DQN_HINT = (
+    "value s' with the target network (its max; Double DQN: at the online argmax), no "
+    "bootstrap where terminated, and batch.discount = gamma^m in place of gamma when it is given"
+)
+
+
+@pytest.mark.parametrize(
+    "mistake, start, hint",
+    [
+        (
+            "target picks",
+            "targets (double=True, discount=None): mine [",
+            "Double DQN: the online net (self.online) picks a', the target net values it: yours "
+            "lets the target net pick",
+        ),
+        (
+            "online picks",
+            "targets (double=False, discount=None): mine [",
+            "without config.double, take the target net's max: yours picks a' with the online net",
+        ),
+        (
+            "online values",
+            "targets (double=False, discount=None): mine [",
+            "value s' with the target network (self.target), not the online one",
+        ),
+        ("no mask", "targets (double=False, discount=None): mine [", BOOTSTRAP),
+        (
+            "gamma",
+            "targets (double=False, discount=[",
+            "batch.discount = gamma^m replaces gamma when it is given (not None)",
+        ),
+        (
+            "times gamma",
+            "targets (double=False, discount=[",
+            "batch.discount already is gamma^m: use it in place of gamma, not times gamma",
+        ),
+        (
+            "row 1",
+            "targets (double=False, discount=None): mine [",
+            f"row 1 (terminated) differs; row 0, row 2, row 3 agree: {DQN_HINT}",
+        ),
+    ],
+)
+def test_each_wrong_dqn_target_is_told_its_hint(mistake, start, hint):
+    message = told(memory.dqn_targets_from_the_target_network, learners_dqn_agent(mistake))
+    assert message.startswith(start) and message.endswith(f"; {hint}"), message
+
+
+def learners_huber(mistake=None):
+    """A textbook Huber loss with one of the module's ``mistake``s (or none)."""
+
+    def huber_loss(pred, target, delta=1.0, weights=None):
+        d = pred - target
+        w = np.ones(len(d)) if weights is None or mistake == "unweighted" else weights
+        small = np.abs(d) <= delta if mistake != "swapped" else np.abs(d) > delta
+        per = np.where(small, 0.5 * d * d, delta * (np.abs(d) - delta / 2))
+        slope = np.clip(d, -delta, delta)
+        if mistake == "swapped":
+            slope = np.where(np.abs(d) > delta, d, delta * np.sign(d))
+        per = {"squared": 0.5 * d * d, "absolute": np.abs(d)}.get(mistake, per)
+        slope = d if mistake == "unclipped" else slope
+        n = 1 if mistake == "sum" else d.size
+        loss, grad = float(np.sum(w * per) / n), w * slope / n
+        grad = -grad if mistake == "sign" else grad
+        loss += 1.0 if mistake == "loss + 1" else 0.0
+        grad = grad + (mistake == "grad + 1")
+        return loss, grad.astype(np.float64 if mistake == "float64" else pred.dtype)
+
+    return huber_loss
+
+
+CASE = "pred [0.5, -3.0, 1.0, 2.5, -0.2], target 0, delta 1.0, weights None"
+
+
+@pytest.mark.parametrize(
+    "mistake, start",
+    [
+        ("swapped", f"loss of {CASE}: mine "),
+        ("squared", f"loss of {CASE}: mine "),
+        ("absolute", f"loss of {CASE}: mine "),
+        ("sum", f"loss of {CASE}: mine "),
+        ("unclipped", f"dpred of {CASE}: mine "),
+        ("sign", f"dpred of {CASE}: mine "),
+        ("unweighted", "loss of pred [0.5, -3.0, 1.0, 2.5, -0.2], target 0, delta 1.0, weights "),
+    ],
+)
+def test_each_huber_mistake_is_told_the_modules_hint_for_it(mistake, start):
+    message = told(memory.huber_loss_matches_its_formula, learners_huber(mistake))
+    assert message.startswith(start), message
+    assert message.endswith(f"; {memory.HUBER_MISTAKES[mistake]}"), message
+
+
+def test_a_huber_loss_off_some_other_way_is_told_the_formula_and_its_elements():
+    memory.huber_loss_matches_its_formula(learners_huber())
+    loss = told(memory.huber_loss_matches_its_formula, learners_huber("loss + 1"))
+    # 0.125 + 2.5 + 0.5 + 2.0 + 0.02 = 5.145, over 5
+    assert loss == f"loss of {CASE}: mine 2.029 vs reference 1.029; mean of w_i l_i"
+    grad = told(memory.huber_loss_matches_its_formula, learners_huber("grad + 1"))
+    assert grad == (
+        f"dpred of {CASE}: mine [1.1, 0.8, 1.2, 1.2, 0.96] vs reference [0.1, -0.2, 0.2, 0.2, "
+        "-0.04]; element 0 (d = 0.5), element 1 (d = -3.0), element 2 (d = 1.0), element 3 "
+        "(d = 2.5), element 4 (d = -0.2) differ: w_i clip(d_i, -delta, delta) / N"
+    )
+    assert told(memory.huber_loss_matches_its_formula, learners_huber("float64")) == (
+        "dpred of a float32 pred is float64; reference float32: keep pred's dtype, or every "
+        "layer's backward computes in float64"
+    )

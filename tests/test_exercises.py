@@ -670,7 +670,8 @@ Q_HINT = "Q(s, a) = r(s, a) + gamma V(next(s, a)): a first, then the policy"
             [[0.729, 0.81], [0.729, 0.9], [0.81, 1.0], [0.9, 0.0]],
             "Q of 'always right' (rows: states 0-3; columns: left, right): mine [[0.729, 0.81], "
             "[0.729, 0.9], [0.81, 1.0], [0.9, 0.0]] vs reference [[0.729, 0.81], [0.729, 0.9], "
-            f"[0.81, 1.0], [0.9, 1.0]]; state 3 differs; state 0, state 1, state 2 agree: {Q_HINT}",
+            "[0.81, 1.0], [0.9, 1.0]]; state 3 differs; state 0, state 1, state 2 agree: "
+            + Q_HINT,
         ),
     ],
 )

@@ -877,3 +877,36 @@ def test_a_huber_loss_off_some_other_way_is_told_the_formula_and_its_elements():
         "dpred of a float32 pred is float64; reference float32: keep pred's dtype, or every "
         "layer's backward computes in float64"
     )
+
+
+def test_the_sampling_check_fills_six_of_eight_slots_and_draws_300_batches_at_beta_04():
+    from qlearn.prioritized import PrioritizedReplayBuffer
+
+    calls = []
+
+    class Recording(PrioritizedReplayBuffer):
+        def __init__(self, capacity, obs_shape, *, rng, alpha=None, eps=None):
+            calls.append(("new", capacity, obs_shape, alpha, eps, rng.random()))
+            super().__init__(
+                capacity, obs_shape, rng=np.random.default_rng(0), alpha=alpha, eps=eps
+            )
+
+        def add(self, *transition):
+            calls.append(("add", *transition))
+            return super().add(*transition)
+
+        def update_priorities(self, idx, td_errors):
+            calls.append(("priorities", np.asarray(idx).tolist(), np.asarray(td_errors).tolist()))
+            return super().update_priorities(idx, td_errors)
+
+        def sample(self, batch_size, *, beta):
+            calls.append(("sample", batch_size, beta))
+            return super().sample(batch_size, beta=beta)
+
+    memory.sampling_matches_priorities_and_weights_match_formula(Recording)
+    seed_0 = np.random.default_rng(0).random()
+    assert calls[:7] == [("new", 8, (1,), 0.6, 1e-6, seed_0)] + [
+        ("add", [i], 0, 0.0, [i + 1], False) for i in range(6)
+    ]
+    assert calls[7] == ("priorities", [0, 1, 2, 3, 4, 5], [0.1, 0.5, 1.0, 2.0, 0.2, 3.0])
+    assert calls[8:] == [("sample", 32, 0.4)] * 300

@@ -910,3 +910,256 @@ def test_the_sampling_check_fills_six_of_eight_slots_and_draws_300_batches_at_be
     ]
     assert calls[7] == ("priorities", [0, 1, 2, 3, 4, 5], [0.1, 0.5, 1.0, 2.0, 0.2, 3.0])
     assert calls[8:] == [("sample", 32, 0.4)] * 300
+
+
+# --- networks.py: Dense, ReLU, the dueling head, Adam ----------------------------------------
+
+GRAD = "dL/d{} from backward vs centred finite differences of L = sum(forward(x) * dy)"
+
+
+def learners_dense(backward):
+    """The library's Dense with ``backward(layer, dy)`` in place of its own."""
+    from qlearn.nn import Dense
+
+    class Wrong(Dense):
+        def backward(self, dy):
+            return backward(self, dy)
+
+    return Wrong
+
+
+def right_dense_backward(layer, dy):
+    layer.dW[...] = layer.x.T @ dy
+    layer.db[...] = dy.sum(0)
+    return dy @ layer.W.T
+
+
+def test_a_textbook_dense_backward_passes_and_each_mistake_is_told_its_hint():
+    from qlearn.teaching.exercises import networks
+
+    def check(backward):
+        return told(networks.dense_backward_matches_finite_differences, learners_dense(backward))
+
+    networks.dense_backward_matches_finite_differences(learners_dense(right_dense_backward))
+
+    def divided(layer, dy):
+        dx = right_dense_backward(layer, dy)
+        layer.dW /= len(dy)
+        return dx
+
+    def mean_b(layer, dy):
+        dx = right_dense_backward(layer, dy)
+        layer.db[...] = dy.mean(0)
+        return dx
+
+    def doubled(layer, dy):
+        dx = right_dense_backward(layer, dy)
+        layer.dW *= 2
+        return dx
+
+    for wrong, name, hint in [
+        (divided, "W", "dW sums over the batch: do not divide by B"),
+        (mean_b, "b", "db sums dy over the batch (sum, not mean)"),
+        (doubled, "W", GRAD.format("W")),
+    ]:
+        message = check(wrong)
+        assert message.startswith(f"grads for {name}: mine [") and message.endswith(f"; {hint}")
+    passed_dy = check(lambda layer, dy: (right_dense_backward(layer, dy), dy)[1])
+    assert passed_dy == (
+        "dx: mine has shape (5, 2), the reference (5, 3); dx flows back through W: dy @ W.T, "
+        "not dy itself"
+    )
+    assert check(lambda layer, dy: dy @ layer.W.T) == (
+        "grads[0] (W) is unchanged by backward: backward must set dW too"
+    )
+
+    def rebinds(layer, dy):
+        layer.dW = layer.x.T @ dy
+        layer.db[...] = dy.sum(0)
+        return dy @ layer.W.T
+
+    assert check(rebinds) == (
+        "grads[0] (W) did not change in backward: write into the existing array "
+        "(self.dW[...] = ... or out=), since optimizers hold the list made at construction; "
+        "a new array is never seen"
+    )
+
+    def adds(layer, dy):
+        layer.dW += layer.x.T @ dy
+        layer.db[...] = dy.sum(0)
+        return dy @ layer.W.T
+
+    message = check(adds)
+    assert message.startswith("grads for W after a second backward(dy): mine [[")
+    assert message.endswith("; backward sets the gradients, it must not add to them (=, not +=)")
+
+
+RELU_X = [[-2.0, -0.5, 0.5, 3.0], [1.0, -1.0, 2.0, -3.0]]
+RELU_DY = [[1.0, -2.0, 3.0, -4.0], [-5.0, 6.0, 7.0, 8.0]]
+
+
+@pytest.mark.parametrize(
+    "backward, hint",
+    [
+        (
+            lambda y, dy: dy * (dy > 0),
+            "mask by where the input was positive (self.y > 0), not by the sign of dy",
+        ),
+        (lambda y, dy: dy, "no gradient flows where x <= 0: dx = dy * (x > 0)"),
+        (lambda y, dy: dy * (y <= 0), "the mask is where x > 0; yours passes dy where x <= 0"),
+        (
+            lambda y, dy: (y > 0) * 1.0,
+            "multiply dy by the mask (y > 0): yours returns the mask alone",
+        ),
+        (lambda y, dy: dy * y, "the slope is 1 where x > 0: multiply dy by (y > 0), not by y"),
+        (
+            lambda y, dy: np.maximum(dy, 0) * (y > 0),
+            "the mask needs the input's sign (self.y > 0), not dy's values",
+        ),
+        (
+            lambda y, dy: dy * (y > 0) + [[0, 0, 0, 0], [1, 0, 0, 0]],
+            "row 1 differs; row 0 agrees: dx = dy where the input was positive, 0 elsewhere",
+        ),
+    ],
+)
+def test_each_wrong_relu_backward_is_told_its_hint(backward, hint):
+    from qlearn.nn import ReLU
+    from qlearn.teaching.exercises import networks
+
+    class Wrong(ReLU):
+        def backward(self, dy):
+            return backward(self.y, dy)
+
+    message = told(networks.relu_backward_masks_negative_inputs, Wrong)
+    assert message.startswith(f"dx for x = {RELU_X}, dy = {RELU_DY}: mine [[")
+    assert message.endswith(f"; {hint}")
+
+
+def test_a_relu_whose_forward_is_wrong_is_told_max_x_0():
+    from qlearn.nn import ReLU
+    from qlearn.teaching.exercises import networks
+
+    class Abs(ReLU):
+        def forward(self, x):
+            self.y = np.abs(x)
+            return self.y
+
+    assert told(networks.relu_backward_masks_negative_inputs, Abs) == (
+        "forward: mine [[2.0, 0.5, 0.5, 3.0], [1.0, 1.0, 2.0, 3.0]] vs reference "
+        "[[0.0, 0.0, 0.5, 3.0], [1.0, 0.0, 2.0, 0.0]]; max(x, 0)"
+    )
+
+
+def learners_dueling(forward=None, dv=None, da=None, dh=None):
+    """The library's DuelingHead with its forward's Q, or backward's dV, dA or dh, replaced
+    by ``forward(v, a)``, ``dv(dq)``, ``da(dq)``, ``dh(from_v, from_a)``."""
+    from qlearn.nn import DuelingHead
+
+    class Wrong(DuelingHead):
+        def forward(self, h):
+            q = super().forward(h)
+            return forward(self.v, self.a) if forward else q
+
+        def backward(self, dq):
+            mean_free = dq - dq.mean(1, keepdims=True)
+            from_v = self.value.backward(dv(dq) if dv else dq.sum(1, keepdims=True))
+            from_a = self.advantage.backward(da(dq) if da else mean_free)
+            return dh(from_v, from_a) if dh else from_v + from_a
+
+    return Wrong
+
+
+PER_STATE = "Q(s, a) = V(s) + A(s, a) - mean over actions (axis 1, keepdims) of A(s, .)"
+SUM_V = "V(s) feeds every action's Q(s, .), so dV sums dq over actions (axis 1, keepdims)"
+MEAN_A = (
+    "every A(s, a') enters each Q(s, a) through the mean: dA = dq minus dq's mean over "
+    "actions (axis 1, keepdims)"
+)
+BOTH = "dh = the value stream's backward(dV) + the advantage stream's backward(dA)"
+
+
+@pytest.mark.parametrize(
+    "forward, hint",
+    [
+        (lambda v, a: v + a - a.mean(), f"{PER_STATE}: yours takes the mean over the whole batch"),
+        (lambda v, a: v + a - a.mean(0), f"{PER_STATE}: yours takes it over the batch (axis 0)"),
+        (lambda v, a: v + a, "subtract the mean over actions of A(s, .): yours is V + A"),
+        (
+            lambda v, a: v + a - a.max(1, keepdims=True),
+            "subtract the mean over actions of A (Wang et al. eq. 9), not the max",
+        ),
+        (
+            lambda v, a: a - a.mean(1, keepdims=True),
+            "Q adds the value stream V(s): yours is A - mean A",
+        ),
+        (lambda v, a: 2 * v + a - a.mean(1, keepdims=True), PER_STATE),
+    ],
+)
+def test_each_wrong_dueling_forward_is_told_its_hint(forward, hint):
+    from qlearn.teaching.exercises import networks
+
+    message = told(networks.dueling_head_mean_over_actions_per_state, learners_dueling(forward))
+    assert message.startswith("Q of a batch of 5, row ") and message.endswith(f"; {hint}")
+
+
+def test_a_dueling_q_that_depends_on_its_batch_is_told_so_on_one_state():
+    from qlearn.teaching.exercises import networks
+
+    def forward(v, a):  # right on the batch of 5, not on a batch of one
+        return v + a - a.mean(1, keepdims=True) + (len(v) == 1)
+
+    message = told(networks.dueling_head_mean_over_actions_per_state, learners_dueling(forward))
+    assert message.startswith("Q of state 0 alone: mine [[")
+    assert message.endswith("; a state's Q must not depend on the rest of its batch")
+
+
+@pytest.mark.parametrize(
+    "wrong, start, hint",
+    [
+        ({"dv": lambda dq: dq.mean(1, keepdims=True)}, "dV", f"{SUM_V}: yours is the mean"),
+        ({"dv": lambda dq: dq.sum(0, keepdims=True)}, "dV", f"{SUM_V}: yours sums over the batch"),
+        ({"dv": lambda dq: 2 * dq.sum(1, keepdims=True)}, "dV", SUM_V),
+        ({"da": lambda dq: dq}, "dA", f"{MEAN_A}: yours passes dq itself"),
+        (
+            {"da": lambda dq: dq - dq.mean(0)},
+            "dA",
+            f"{MEAN_A}: yours takes the mean over the batch",
+        ),
+        (
+            {"da": lambda dq: dq - dq.mean()},
+            "dA",
+            f"{MEAN_A}: yours subtracts the mean of the whole batch",
+        ),
+        (
+            {"da": lambda dq: dq * (1 - 1 / 3)},
+            "dA",
+            f"{MEAN_A}: yours scales dq by (1 - 1/n_actions)",
+        ),
+        ({"da": lambda dq: 2 * (dq - dq.mean(1, keepdims=True))}, "dA", MEAN_A),
+        ({"dh": lambda v, a: a}, "dx", f"{BOTH}: yours keeps only the advantage stream's"),
+        ({"dh": lambda v, a: v}, "dx", f"{BOTH}: yours keeps only the value stream's"),
+    ],
+)
+def test_each_wrong_dueling_backward_is_told_which_stream_and_its_hint(wrong, start, hint):
+    from qlearn.teaching.exercises import networks
+
+    message = told(networks.dueling_head_backward_per_stream, learners_dueling(**wrong))
+    stream = {
+        "dV": "dV, what backward passed to self.value.backward (the value stream): mine ",
+        "dA": "dA, what backward passed to self.advantage.backward (the advantage stream), row "
+        "0 of 5: mine ",
+        "dx": "dx, row ",
+    }[start]
+    assert message.startswith(stream) and message.endswith(f"; {hint}"), message
+
+
+def test_a_dueling_dv_of_the_wrong_shape_is_named_before_dense_breaks_on_it():
+    from qlearn.teaching.exercises import networks
+
+    message = told(
+        networks.dueling_head_backward_per_stream, learners_dueling(dv=lambda dq: dq.sum(1))
+    )
+    assert message == (
+        "dV, what backward passed to self.value.backward (the value stream): mine has shape "
+        f"(5,), the reference (5, 1); {SUM_V}: yours keeps no axis (B,) where (B, 1) is needed"
+    )

@@ -1163,3 +1163,93 @@ def test_a_dueling_dv_of_the_wrong_shape_is_named_before_dense_breaks_on_it():
         "dV, what backward passed to self.value.backward (the value stream): mine has shape "
         f"(5,), the reference (5, 1); {SUM_V}: yours keeps no axis (B,) where (B, 1) is needed"
     )
+
+
+def test_the_adam_reference_and_each_of_its_mistakes_worked_by_hand():
+    from qlearn.teaching.exercises import networks
+
+    # one parameter 1.0, gradients 2 then 1, lr 0.1, beta1 = beta2 = 0.5, eps 1:
+    # step 1: m = 1, v = 2, m_hat = 2, v_hat = 4, p = 1 - 0.1 * 2 / (2 + 1)
+    # step 2: m = 1, v = 1.5, m_hat = 4/3, v_hat = 2, p -= 0.1 * (4/3) / (sqrt 2 + 1)
+    p1 = 1 - 0.2 / 3
+    worked = {
+        None: [p1, p1 - 0.4 / 3 / (np.sqrt(2) + 1)],
+        "v_of_g": [1 - 0.2 / (np.sqrt(2) + 1), None],  # v = 1, v_hat = 2
+        "t_stuck": [p1, p1 - 0.2 / (np.sqrt(3) + 1)],  # m_hat = 2, v_hat = 3 at t = 1
+        "no_bias": [1 - 0.1 / (np.sqrt(2) + 1), None],  # m = 1, v = 2 unscaled
+        "m_reset": [p1, p1 - 0.1 * (0.5 / 0.75) / (np.sqrt(2) + 1)],  # m = 0.5 at step 2
+        "eps_inside": [1 - 0.2 / np.sqrt(5), None],  # sqrt(4 + 1)
+    }
+    assert set(worked) - {None} | {"t_from_0"} == set(networks.ADAM_MISTAKES)
+    for mistake, steps in worked.items():
+        trace = networks.reference_adam(
+            [np.array([1.0])], [[2.0], [1.0]], 0.1, 0.5, 0.5, 1.0, mistake
+        )
+        for mine, ref in zip(trace, steps):
+            assert ref is None or mine[0][0] == pytest.approx(ref), mistake
+    # t from 0 divides by 1 - beta^0 = 0 at the first step
+    trace = networks.reference_adam([np.array([1.0])], [[2.0]], 0.1, 0.5, 0.5, 1.0, "t_from_0")
+    assert not np.isfinite(trace[0][0][0])
+
+
+def learners_adam(mistake=None):
+    """A textbook Adam, one m and v per array, updating the caller's arrays in place, with
+    one of the module's ``mistake``s, or ``"copies"`` (updates copies), ``"lr twice"`` or
+    ``"lr twice from step 2"``."""
+
+    class Adam:
+        def __init__(self, params, lr=0.001, beta1=0.9, beta2=0.999, eps=1e-8):
+            self.params, self.lr, self.b1, self.b2, self.eps = params, lr, beta1, beta2, eps
+            self.m, self.v, self.t = [0 * p for p in params], [0 * p for p in params], 0
+            if mistake == "copies":
+                self.params = [p.copy() for p in params]
+
+        def step(self, grads):
+            self.t = 1 if mistake == "t_stuck" else self.t + 1
+            t = self.t - (mistake == "t_from_0")
+            for p, g, m, v in zip(self.params, grads, self.m, self.v):
+                m *= 0 if mistake == "m_reset" else self.b1
+                m += (1 - self.b1) * g
+                v *= self.b2
+                v += (1 - self.b2) * (g if mistake == "v_of_g" else g * g)
+                m_hat, v_hat = m / (1 - self.b1**t), v / (1 - self.b2**t)
+                if mistake == "no_bias":
+                    m_hat, v_hat = m, v
+                later = mistake == "lr twice from step 2" and self.t >= 2
+                lr, eps = self.lr * (2 if mistake == "lr twice" or later else 1), self.eps
+                root = np.sqrt(v_hat + eps) if mistake == "eps_inside" else np.sqrt(v_hat) + eps
+                p -= lr * m_hat / root
+
+    return Adam
+
+
+def test_a_textbook_adam_passes_and_each_mistake_is_told_its_hint():
+    from qlearn.teaching.exercises import networks
+
+    networks.adam_matches_algorithm_1(learners_adam())
+    for mistake, hint in networks.ADAM_MISTAKES.items():
+        if mistake == "eps_inside":
+            continue
+        message = told(networks.adam_matches_algorithm_1, learners_adam(mistake))
+        assert message.startswith("params[0] after step "), mistake
+        assert "(lr 0.01, beta1 0.8, beta2 0.95): mine [[" in message
+        assert message.endswith(f"; {hint}"), message
+    assert told(networks.adam_matches_algorithm_1, learners_adam("copies")) == (
+        "params[0] did not change after step(): update the caller's arrays in place (p -= ...), "
+        "the network holds them"
+    )
+    # eps 1e-6 under the root moves no step of the five; gradients of 1e-9 with eps 1e-8
+    # step lr / 11 each (sqrt(v_hat) = 1e-9), under the root 1e-4 times less: -0.0 rounded
+    assert told(networks.adam_matches_algorithm_1, learners_adam("eps_inside")) == (
+        "params after one step of gradients 1e-9 (eps 1e-8): mine [-0.0, -0.0, -0.0] vs "
+        "reference [-0.000909, -0.000909, -0.000909]; eps is added to the root, not under "
+        "it: lr m_hat / (sqrt(v_hat) + eps)"
+    )
+    twice = told(networks.adam_matches_algorithm_1, learners_adam("lr twice"))
+    assert twice.startswith("params[0] after step 1 (lr 0.01, beta1 0.8, beta2 0.95): mine")
+    assert twice.endswith(
+        "; step 1 differs: compare each line of Algorithm 1 (m, v, m_hat, v_hat, the update)"
+    )
+    later = told(networks.adam_matches_algorithm_1, learners_adam("lr twice from step 2"))
+    assert later.startswith("params[0] after step 2 (lr 0.01, beta1 0.8, beta2 0.95): mine")
+    assert later.endswith("; steps 1-1 agreed: compare what changes from step to step (t, m, v)")

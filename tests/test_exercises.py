@@ -1253,3 +1253,189 @@ def test_a_textbook_adam_passes_and_each_mistake_is_told_its_hint():
     later = told(networks.adam_matches_algorithm_1, learners_adam("lr twice from step 2"))
     assert later.startswith("params[0] after step 2 (lr 0.01, beta1 0.8, beta2 0.95): mine")
     assert later.endswith("; steps 1-1 agreed: compare what changes from step to step (t, m, v)")
+
+
+# --- rainbow.py: C51's projection, QR-DQN's loss, the noisy layer's backward -----------------
+
+
+def first_failure(checks, answer):
+    """The message of the first of ``checks`` that ``answer`` fails."""
+    for check in checks:
+        try:
+            check(answer)
+        except AssertionError as failed:
+            return str(failed)
+    raise AssertionError(f"{answer} passed every check")
+
+
+def learners_projection(mistake=None):
+    """C51's projection written with arrays, with one of PROJECTION_MISTAKES (or none) or
+    ``"row 0"``, which adds 0.1 to row 0's first atom."""
+
+    def categorical_projection(reward, next_probs, terminated, gamma, support):
+        n_rows, n_atoms = next_probs.shape
+        v_min, v_max = support[0], support[-1]
+        g = np.ones(n_rows) if mistake == "no_gamma" else np.broadcast_to(gamma, (n_rows,))
+        alive = np.ones(n_rows) if mistake == "bootstraps" else 1 - np.asarray(terminated, float)
+        tz = reward[:, None] + (g * alive)[:, None] * support[None, :]
+        kept = (tz >= v_min) & (tz <= v_max) if mistake == "dropped" else np.ones(tz.shape, bool)
+        spacing = 1.0 if mistake == "no_dz" else (v_max - v_min) / (n_atoms - 1)
+        b = (np.clip(tz, v_min, v_max) - v_min) / spacing
+        low = np.floor(b).astype(int)
+        up = np.ceil(b).astype(int) if mistake == "ceil" else low + 1
+        to_low, to_up = (b - low, up - b) if mistake == "swapped" else (up - b, b - low)
+        m = np.zeros((n_rows, n_atoms))
+        for i in range(n_rows):
+            p = next_probs[i] * kept[i]
+            np.add.at(m[i], low[i], p * to_low[i])
+            np.add.at(m[i], np.minimum(up[i], n_atoms - 1), p * to_up[i])
+        m[0, 0] += 0.1 if mistake == "row 0" else 0.0
+        return m
+
+    return categorical_projection
+
+
+def test_each_projection_mistake_is_told_its_hint_by_the_first_check_it_fails():
+    from qlearn.teaching.exercises import rainbow
+
+    checks = rainbow.CHECKS["categorical_projection"]
+    for check in checks:
+        check(learners_projection())
+    starts = (
+        "the target probabilities m (4 rows, support -1..1), row ",
+        "m for atoms that land on support points, row ",
+        "m for rewards beyond the support [-1, 1], row ",
+    )
+    for mistake, hint in rainbow.PROJECTION_MISTAKES.items():
+        message = first_failure(checks, learners_projection(mistake))
+        assert message.startswith(starts) and message.endswith(f"; {hint}"), (mistake, message)
+    assert first_failure(checks, learners_projection("row 0")).endswith(
+        "]; row 0 (r 0.07, terminated False) differs; row 1 (r -0.21, terminated False), "
+        "row 2 (r 0.13, terminated False), row 3 (r 0.3, terminated True) agree: compare "
+        "your loop of Algorithm 1 row by row"
+    )
+
+
+def learners_quantile_loss(mistake=None):
+    """QR-DQN's loss (eq. 9-10) with arrays, with one of QUANTILE_MISTAKES (or none), or
+    ``"loss + 1"``, ``"dpred + 1"``."""
+
+    def quantile_huber_loss(pred, target, kappa=1.0, weights=None):
+        n_rows, n = pred.shape
+        i = np.arange(n)
+        tau = (i / n if mistake == "i_over_n" else (2 * i + 1) / (2 * n))[None, :, None]
+        u = target[:, None, :] - pred[:, :, None]  # (B, N, M)
+        below = u < 0
+        weight = np.abs(tau - (~below if mistake == "swapped" else below))
+        k = 0.0 if mistake == "no_kappa" else np.inf if mistake == "no_clip" else kappa
+        with np.errstate(invalid="ignore"):
+            huber = np.where(np.abs(u) <= k, 0.5 * u * u, k * (np.abs(u) - k / 2))
+        huber, slope = (np.abs(u), np.sign(u)) if k == 0 else (huber, np.clip(u, -k, k))
+        w = np.ones(n_rows) if weights is None or mistake == "no_weights" else weights
+        w = w[:, None, None]
+        scale = 1 / n_rows / (1 if mistake == "sum_j" else u.shape[2])
+        scale /= n if mistake == "mean_i" else 1
+        loss = float((w * weight * huber).sum() * scale) + (mistake == "loss + 1")
+        dpred = -(w * weight * slope).sum(2) * scale * (-1 if mistake == "sign" else 1)
+        return loss, dpred + (mistake == "dpred + 1")
+
+    return quantile_huber_loss
+
+
+def test_each_quantile_loss_mistake_is_told_its_hint_by_the_first_check_it_fails():
+    from qlearn.teaching.exercises import rainbow
+
+    checks = rainbow.CHECKS["quantile_huber_loss"]
+    for check in checks:
+        check(learners_quantile_loss())
+    for mistake, hint in rainbow.QUANTILE_MISTAKES.items():
+        message = first_failure(checks, learners_quantile_loss(mistake))
+        assert message.startswith(("loss of 3 samples, N = 4, M = 5, kappa ", "dpred of 3 ")), (
+            mistake,
+            message,
+        )
+        assert message.endswith(f"; {hint}"), (mistake, message)
+    loss = first_failure(checks, learners_quantile_loss("loss + 1"))
+    assert loss.startswith("loss of 3 samples, N = 4, M = 5, kappa 1.0: mine ")
+    assert loss.endswith("; (1/B) sum_b w_b sum_i (1/M) sum_j rho_i(u_bij)")
+    dpred = first_failure(checks, learners_quantile_loss("dpred + 1"))
+    assert dpred.startswith("dpred of 3 samples, N = 4, M = 5, kappa 1.0, row 0 of 3: mine [")
+    assert dpred.endswith("; differentiate the loss line by line in theta_bi")
+    weighted = first_failure(checks[1:], learners_quantile_loss("no_weights"))
+    assert weighted.startswith(
+        "loss of 3 samples, N = 4, M = 5, kappa 2.0, weights [1.0, 0.25, 2.0]: mine "
+    )
+
+
+def learners_noisy(mistake):
+    """The library's NoisyDense whose backward then makes one ``mistake``."""
+    from qlearn.noisy import NoisyDense
+
+    class Wrong(NoisyDense):
+        def backward(self, dy):
+            dx = super().backward(dy)
+            dw, db = self.x.T @ dy, dy.sum(0)
+            noisy_w = self.W_mu + self.W_sigma * self.eps_W
+            if mistake == "W_mu / B":
+                self.dW_mu /= len(dy)
+            fixes = {
+                "no eps_W": ("dW_sigma", dw),
+                "W_sigma": ("dW_sigma", dw * self.W_sigma),
+                "noisy W": ("dW_sigma", dw * noisy_w),
+                "no eps_b": ("db_sigma", db),
+                "b_sigma": ("db_sigma", db * self.b_sigma),
+            }
+            if mistake in fixes:
+                name, value = fixes[mistake]
+                getattr(self, name)[...] = value
+            if mistake == "sigma anyway":
+                self.dW_sigma[...], self.db_sigma[...] = dw * self.eps_W, db * self.eps_b
+            return {
+                "dx by W_mu": dy @ self.W_mu.T,
+                "dx by W_sigma": dy @ self.W_sigma.T,
+                "dx by noisy W": dy @ noisy_w.T,
+            }.get(mistake, dx)
+
+    return Wrong
+
+
+EPS_W = "W = W_mu + W_sigma * eps_W, so dL/dW_sigma = dW * eps_W"
+EPS_B = "b = b_mu + b_sigma * eps_b, so dL/db_sigma = db * eps_b"
+MODE = "in mean-weights mode the forward used W_mu and b_mu alone: sigma gets no gradient"
+
+
+@pytest.mark.parametrize(
+    "mistake, name, hint",
+    [
+        ("W_mu / B", "W_mu", "dW_mu = x.T @ dy sums over the batch: do not divide by B"),
+        ("no eps_W", "W_sigma", f"{EPS_W}: yours leaves out the noise eps_W"),
+        ("W_sigma", "W_sigma", f"{EPS_W}: yours multiplies by W_sigma, not by the noise"),
+        ("noisy W", "W_sigma", f"{EPS_W}: yours multiplies by the noisy W"),
+        ("no eps_b", "b_sigma", f"{EPS_B}: yours leaves out the noise eps_b"),
+        ("b_sigma", "b_sigma", f"{EPS_B}: yours multiplies by b_sigma, not by the noise"),
+        ("dx by W_mu", "x", "dx = dy @ W.T with the noisy W the forward pass used, not W_mu"),
+        ("dx by W_sigma", "x", "dx flows back through W: dy @ W.T, not dy @ W_sigma.T"),
+    ],
+)
+def test_each_noisy_backward_mistake_is_told_its_hint(mistake, name, hint):
+    from qlearn.teaching.exercises import rainbow
+
+    message = told(rainbow.noisy_backward_matches_finite_differences, learners_noisy(mistake))
+    start = {
+        "x": "dx, row ",
+        "W_mu": "grads for W_mu: mine [[",
+        "W_sigma": "grads for W_sigma: mine [[",
+    }
+    start = start.get(name, f"grads for {name}: mine [")
+    assert message.startswith(start) and message.endswith(f"; {hint}"), message
+
+
+def test_a_noisy_backward_that_ignores_mean_weights_is_told_sigma_took_no_part():
+    from qlearn.teaching.exercises import rainbow
+
+    check = rainbow.noisy_backward_in_mean_weights_mode
+    check(learners_noisy(None))
+    message = told(check, learners_noisy("sigma anyway"))
+    assert message.startswith("grads for W_sigma: mine [[") and message.endswith(f"; {MODE}")
+    message = told(check, learners_noisy("dx by noisy W"))
+    assert message.startswith("dx, row ") and message.endswith(f"; {MODE}, and dx = dy @ W_mu.T")

@@ -1439,3 +1439,115 @@ def test_a_noisy_backward_that_ignores_mean_weights_is_told_sigma_took_no_part()
     assert message.startswith("grads for W_sigma: mine [[") and message.endswith(f"; {MODE}")
     message = told(check, learners_noisy("dx by noisy W"))
     assert message.startswith("dx, row ") and message.endswith(f"; {MODE}, and dx = dy @ W_mu.T")
+
+
+# --- targets.py: the Bellman targets and the tabular step ----------------------------------
+
+MASK = "a terminated step still earns its reward: (1 - terminated) masks only the bootstrap"
+ARGMAX = "np.argmax gives the best action's index; the target needs its value: max over actions"
+MEAN = "that is the mean over actions (Expected SARSA with epsilon 1); take the max"
+
+
+def learners_td_target(mistake=None):
+    def td_target(reward, next_q, terminated, gamma):
+        next_q, alive = np.asarray(next_q), 1 - np.asarray(terminated, float)
+        value = {
+            "argmax": lambda: next_q.argmax(-1),
+            "mean": lambda: next_q.mean(-1),
+            "max of all": lambda: next_q.max(),
+            "max of axis 0": lambda: next_q.max(0),
+        }.get(mistake, lambda: next_q.max(-1))()
+        if mistake == "no mask":
+            return reward + gamma * value
+        if mistake == "mask all":
+            return alive * (reward + gamma * value)
+        if mistake == "no gamma":
+            return reward + alive * value
+        return reward + gamma * alive * value + (mistake == "plus one")
+
+    return td_target
+
+
+@pytest.mark.parametrize(
+    "mistake, told_",
+    [
+        ("argmax", f"td_target(-1, [1, 3, 2], False, 0.9): mine -0.1 vs reference 1.7; {ARGMAX}"),
+        ("mean", f"td_target(-1, [1, 3, 2], False, 0.9): mine 0.8 vs reference 1.7; {MEAN}"),
+        (
+            "no gamma",
+            "td_target(-1, [1, 3, 2], False, 0.9): mine 2.0 vs reference 1.7; multiply the "
+            "bootstrap by gamma",
+        ),
+        (
+            "plus one",
+            "td_target(-1, [1, 3, 2], False, 0.9): mine 2.7 vs reference 1.7; -1 + 0.9 * max(1, "
+            "3, 2)",
+        ),
+        (
+            "no mask",
+            "td_target(3, [1e6, 2e6], terminated=True, 0.99): mine 1980003.0 vs reference 3.0; "
+            f"{BOOTSTRAP}",
+        ),
+        (
+            "mask all",
+            f"td_target(3, [1e6, 2e6], terminated=True, 0.99): mine 0.0 vs reference 3.0; {MASK}",
+        ),
+        (
+            "max of all",
+            "a batch of two transitions: mine [3.0, 2.0] vs reference [1.75, 2.0]; one target per "
+            "row: max over the last axis (axis=-1)",
+        ),
+        (
+            "max of axis 0",
+            "a batch of two transitions: mine [3.0, 0.75] vs reference [1.75, 2.0]; one target "
+            "per row: max over the last axis (axis=-1)",
+        ),
+    ],
+)
+def test_each_wrong_td_target_is_told_its_hand_worked_numbers(mistake, told_):
+    from qlearn.teaching.exercises import targets
+
+    assert first_failure(targets.CHECKS["td_target"], learners_td_target(mistake)) == told_
+
+
+def test_a_td_target_wrong_only_on_a_terminated_row_or_a_time_limit_is_told_the_row():
+    from qlearn.teaching.exercises import targets
+
+    def on_row_1(reward, next_q, terminated, gamma):
+        y = learners_td_target()(reward, next_q, terminated, gamma)
+        return y + np.asarray(terminated, float) * (np.ndim(reward) > 0)
+
+    assert told(targets.td_target_does_not_bootstrap_terminal, on_row_1) == (
+        "a batch whose second row is terminated: mine [11.0, -1.0] vs reference [11.0, -2.0]; "
+        "row 1 (terminated) differs; row 0 (not terminated) agrees: row 0: 1 + 0.5 * 20; row "
+        "1: just r"
+    )
+
+    def at_a_time_limit(reward, next_q, terminated, gamma):
+        y = learners_td_target()(reward, next_q, terminated, gamma)
+        return y + (np.ndim(reward) == 0 and next_q[0] == 2.0)
+
+    assert told(targets.td_target_truncated_bootstraps, at_a_time_limit) == (
+        "td_target(1, [2, 5], terminated=False, 0.9): mine 6.5 vs reference 5.5; 1 + 0.9 * 5"
+    )
+
+
+def test_the_truncated_check_tells_each_target_mistake_its_hint():
+    from qlearn.teaching.exercises import targets
+
+    start = "td_target(1, [2, 5], terminated=False, 0.9): mine "
+    for mistake, hint in [
+        ("argmax", ARGMAX),
+        ("mean", MEAN),
+        ("no gamma", "multiply the bootstrap by gamma"),
+    ]:
+        message = told(targets.td_target_truncated_bootstraps, learners_td_target(mistake))
+        assert message.startswith(start) and message.endswith(f"; {hint}")
+    terminal = "a batch whose second row is terminated: mine "
+    for mistake, hint in [
+        ("argmax", ARGMAX),
+        ("mean", MEAN),
+        ("no gamma", "multiply the bootstrap by gamma"),
+    ]:
+        message = told(targets.td_target_does_not_bootstrap_terminal, learners_td_target(mistake))
+        assert message.startswith(terminal) and message.endswith(f"; {hint}"), message

@@ -1551,3 +1551,88 @@ def test_the_truncated_check_tells_each_target_mistake_its_hint():
     ]:
         message = told(targets.td_target_does_not_bootstrap_terminal, learners_td_target(mistake))
         assert message.startswith(terminal) and message.endswith(f"; {hint}"), message
+
+
+def learners_buffer(counts=None, weights=None, slot=None):
+    """The library's prioritized buffer drawing, over its 300 batches of 32, each slot
+    ``counts[i]`` times (in order), or its own draws; its weights (N P(i))^-beta / max,
+    or ``weights(w)`` of the undivided w; ``slot``: one slot drawn in place of the first."""
+    from qlearn.prioritized import PrioritizedReplayBuffer
+
+    class Buffer(PrioritizedReplayBuffer):
+        drawn = []
+
+        def sample(self, batch_size, *, beta):
+            idx = np.asarray(super().sample(batch_size, beta=beta).indices)
+            if counts is not None:
+                schedule = np.repeat(np.arange(6), counts)
+                k = len(self.drawn)
+                idx = schedule[k * batch_size : (k + 1) * batch_size]
+            if slot is not None:
+                idx = np.concatenate([[slot], idx[1:]])
+            self.drawn.append(idx)
+            w = (self.size * self.tree.values(np.minimum(idx, 5)) / self.tree.total) ** -beta
+            w = w / w.max() if weights is None else weights(w)
+            return self._batch(idx, w.astype(np.float32))
+
+    return Buffer
+
+
+FORMULA = "w_i = (N P(i))^(-beta), divided by the largest w in the batch"
+P_OF_I = "[0.044, 0.115, 0.174, 0.264, 0.066, 0.337]"  # (|delta| + eps)^0.6, normalised
+
+
+def test_a_sampler_4_standard_errors_off_on_one_slot_passes():
+    # 9600 draws: P(i) 9600 = 420.1, 1103.3, 1672.3, 2534.7, 636.7, 3232.9, and 4 standard
+    # errors of the last slot's frequency, 4 sqrt(P (1 - P) / 9600), are 185.2 draws (+ 9.6
+    # for the 1e-3): 190 more draws of it pass
+    within = [420, 1103, 1577, 2440, 637, 3423]
+    memory.sampling_matches_priorities_and_weights_match_formula(learners_buffer(within))
+
+
+def test_a_sampler_205_draws_off_on_one_slot_or_uniform_is_told_its_frequencies():
+    beyond = [420, 1103, 1570, 2432, 637, 3438]  # slot 5: 205 draws over, 4 sigma is 195
+    message = told(
+        memory.sampling_matches_priorities_and_weights_match_formula, learners_buffer(beyond)
+    )
+    assert message == (
+        "sampling frequencies mine [0.044, 0.115, 0.164, 0.253, 0.066, 0.358] vs reference P(i) "
+        f"{P_OF_I}"
+    )
+    uniform = told(
+        memory.sampling_matches_priorities_and_weights_match_formula, learners_buffer([1600] * 6)
+    )
+    assert uniform == (
+        "sampling frequencies mine [0.167, 0.167, 0.167, 0.167, 0.167, 0.167] vs reference "
+        f"P(i) {P_OF_I} (yours draw uniformly: find each stratified prefix mass u in self.tree)"
+    )
+
+
+def test_a_sampler_that_draws_an_empty_slot_is_told_which():
+    message = told(
+        memory.sampling_matches_priorities_and_weights_match_formula, learners_buffer(slot=6)
+    )
+    assert message == "sampled slot 6; only 0-5 are filled"
+
+
+@pytest.mark.parametrize(
+    "weights, hint",
+    [
+        (lambda w: w, f"{FORMULA}: yours are not divided by it"),
+        (lambda w: w / w.sum(), f"{FORMULA}: yours divide by the sum"),
+        (lambda w: w / w.mean(), f"{FORMULA}: yours divide by the mean"),
+        (lambda w: w / w.min(), f"{FORMULA}: yours divide by the smallest"),
+        (lambda w: w**-1 / (w**-1).max(), f"{FORMULA}: yours have +beta"),
+        (
+            lambda w: w ** (1 / 0.4) / (w ** (1 / 0.4)).max(),
+            f"{FORMULA}: yours have no exponent beta",
+        ),
+        (lambda w: 0.5 * w / w.max(), FORMULA),
+    ],
+)
+def test_each_wrong_importance_weight_is_told_its_hint_and_the_slots_drawn(weights, hint):
+    answer = learners_buffer(weights=weights)
+    message = told(memory.sampling_matches_priorities_and_weights_match_formula, answer)
+    first = answer.drawn[0][:6].tolist()
+    assert message.startswith(f"weights of a batch drawing slots {first}..., entries ")
+    assert message.endswith(f"; {hint}")

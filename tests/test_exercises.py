@@ -196,7 +196,8 @@ def learners_nstep(mistake=None, calls=None):
                 discount = {"gamma^n": g**self.n, "gamma^(m-1)": g ** (m - 1)}.get(mistake, g**m)
                 first, action_0, _, first_next = self.pending.pop(0)
                 last = first_next if mistake == "next of the first step" else next_obs
-                out.append((first, action_0, ret, last, terminated, discount))
+                ended = terminated and mistake != "never terminated"
+                out.append((first, action_0, ret, last, ended, discount))
             return out
 
     return NStep
@@ -231,6 +232,8 @@ N_STEP_TOLD = {
     "mine 4.707 vs reference 5.23; the first reward is not discounted: gamma^k from k = 0",
     "plus one": "the transition from s0 (episode terminated after s3): its return: mine 6.23 "
     "vs reference 5.23; sum_{k<m} gamma^k r_{t+k}",
+    "never terminated": "the transition from s1 (episode terminated after s3): terminated "
+    "mine False vs True",
     "gamma^n": "the transition from s2 (episode terminated after s3): its discount: mine "
     "0.729 vs reference 0.81; gamma^m with m the steps it really spans (fewer than n at the "
     "end): yours is gamma^n",
@@ -346,6 +349,7 @@ def test_the_dqn_targets_check_gives_four_float32_rows_seeded_at_0_row_1_termina
         assert batch.reward.tolist() == [1.0, -1.0, 0.5, 2.0]
         assert batch.terminated.tolist() == [0.0, 1.0, 0.0, 0.0]
         assert batch.action.tolist() == [0, 0, 0, 0] and batch.indices.tolist() == [0, 1, 2, 3]
+        assert batch.action.dtype == np.int64
     # a net of 3 inputs, 8 hidden units and 2 actions, from seed 1, four times
     assert built == [(3, 2, 0.9, [8], False)] * 2 + [(3, 2, 0.9, [8], True)] * 2
 

@@ -1640,3 +1640,117 @@ def test_each_wrong_importance_weight_is_told_its_hint_and_the_slots_drawn(weigh
     first = answer.drawn[0][:6].tolist()
     assert message.startswith(f"weights of a batch drawing slots {first}..., entries ")
     assert message.endswith(f"; {hint}")
+
+
+@pytest.mark.parametrize(
+    "answer, told_",
+    [
+        (
+            lambda r, online, target, done, g: r + g * (1 - np.asarray(done)) * target.max(-1),
+            "double_td_target on two rows: mine [4.5, 5.0] vs reference [2.5, 0.0]; a' = argmax "
+            "of next_q_online: yours lets next_q_target choose (its max, plain DQN's target)",
+        ),
+        (
+            lambda r, online, target, done, g: r + g * (1 - np.asarray(done)) * online.max(-1),
+            "double_td_target on two rows: mine [1.5, 1.5] vs reference [2.5, 0.0]; the online "
+            "net chose a' and also valued it: value a' with next_q_target[a']",
+        ),
+        (
+            lambda r, online, target, done, g: (
+                r
+                + g
+                * np.take_along_axis(
+                    np.atleast_2d(online), np.atleast_2d(target).argmax(-1)[:, None], -1
+                ).reshape(np.shape(r))
+            ),
+            "double_td_target on two rows: mine [1.0, 1.0] vs reference [2.5, 0.0]; the roles are "
+            "swapped: next_q_online chooses (argmax), next_q_target values",
+        ),
+        (
+            lambda r, online, target, done, g: r + g * online.argmax(-1),
+            "double_td_target on two rows: mine [1.0, 1.5] vs reference [2.5, 0.0]; np.argmax "
+            "gives the best action's index; it needs its value: max over actions",
+        ),
+        (
+            lambda r, online, target, done, g: r + g * target.min(-1),
+            "double_td_target on two rows: mine [2.5, 0.0] vs reference [2.5, 0.0]",
+        ),
+    ],
+)
+def test_each_wrong_double_target_is_told_its_hand_worked_numbers(answer, told_):
+    from qlearn.bellman import double_td_target
+    from qlearn.teaching.exercises import targets
+
+    targets.double_td_target_online_chooses_target_values(double_td_target)
+    if told_.endswith("[2.5, 0.0]"):  # right on the batch (min = the online's pick here)
+        message = told(targets.double_td_target_online_chooses_target_values, answer)
+        assert message == (
+            "a terminated transition: mine 3.5 vs reference 2.0; a terminated s' has no future: "
+            "multiply the bootstrap by (1 - terminated)"
+        )
+        return
+    assert told(targets.double_td_target_online_chooses_target_values, answer) == told_
+
+
+def test_a_q_update_is_told_what_it_returned_and_which_row_it_moved():
+    from qlearn.bellman import q_update
+    from qlearn.teaching.exercises import targets
+
+    def returning(value):
+        def answer(q, s, a, **step):
+            td_error = q_update(q, s, a, **step)
+            return value(td_error, q[s + (a,)] if isinstance(s, tuple) else q[s, a])
+
+        return answer
+
+    start = "the returned TD error: mine "
+    for value, hint in [
+        (
+            lambda d, q: d + 0.25 * d - 0.25 * d - 0.65,
+            "return y - Q(s, a) measured before the update, not after",
+        ),
+        (lambda d, q: 0.25 * d, "return the TD error y - Q(s, a), not alpha times it"),
+        (lambda d, q: d + 2.0, "return the TD error y - Q(s, a), not the target y"),
+        (lambda d, q: q, "return the TD error y - Q(s, a), not the new Q(s, a)"),
+        (lambda d, q: d + 1.0, "y - Q(s, a) = 1 + 0.9 * 4 - 2, measured before the update"),
+    ]:
+        message = told(targets.q_update_hand_worked, returning(value))
+        assert message.startswith(start) and message.endswith(f"; {hint}"), message
+
+    def to_y(q, s, a, reward, next_state, terminated, alpha, gamma):
+        y = reward + gamma * (not terminated) * q[next_state].max()
+        d = y - q[s][a]
+        q[s][a] = y
+        return d
+
+    assert told(targets.q_update_hand_worked, to_y) == (
+        "the table after the update: mine [[0.0, 4.6], [4.0, 2.0], [0.0, 0.0]] vs reference "
+        "[[0.0, 2.65], [4.0, 2.0], [0.0, 0.0]]; move Q(s, a) by alpha * (y - Q(s, a)), not "
+        "all the way to y"
+    )
+
+    def untouched(q, s, a, **step):
+        return q_update(q.copy(), s, a, **step)
+
+    assert told(targets.q_update_hand_worked, untouched) == (
+        "the table after the update: mine [[0.0, 2.0], [4.0, 2.0], [0.0, 0.0]] vs reference "
+        "[[0.0, 2.65], [4.0, 2.0], [0.0, 0.0]]; q did not change: update the table in place "
+        "(q[s + (a,)] += ...)"
+    )
+
+    def grid_bootstraps(q, s, a, reward, next_state, terminated, alpha, gamma):
+        return q_update(
+            q,
+            s,
+            a,
+            reward=reward,
+            next_state=next_state,
+            terminated=False,
+            alpha=alpha,
+            gamma=gamma,
+        )
+
+    assert told(targets.q_update_hand_worked, grid_bootstraps) == (
+        "Q((0, 1), .) after a terminated step on a grid: mine [2.2, 0.0] vs reference [-0.5, "
+        f"0.0]; {BOOTSTRAP}"
+    )

@@ -1754,3 +1754,98 @@ def test_a_q_update_is_told_what_it_returned_and_which_row_it_moved():
         "Q((0, 1), .) after a terminated step on a grid: mine [2.2, 0.0] vs reference [-0.5, "
         f"0.0]; {BOOTSTRAP}"
     )
+
+
+def test_each_wrong_sarsa_target_is_told_its_hand_worked_numbers():
+    from qlearn.teaching.exercises import targets
+
+    taken = "SARSA values the action actually taken next, Q(s', a'), not "
+    start = "sarsa_target(-1, [-5, -2, -2, -9], next_action=3, False, 1): mine "
+    for value, hint in [
+        (lambda q, a: q.max(-1), taken + "the max (that is Q-learning)"),
+        (lambda q, a: q.mean(-1), taken + "the mean over actions"),
+        (lambda q, a: a, taken + "next_action itself: index next_q with it"),
+        (lambda q, a: q.min(-1) + 1, "-1 + Q(s', 3) = -1 - 9"),
+    ]:
+
+        def answer(reward, next_q, next_action, terminated, gamma, value=value):
+            return reward + gamma * (1 - np.asarray(terminated, float)) * value(
+                next_q, next_action
+            )
+
+        message = told(targets.sarsa_target_hand_worked, answer)
+        assert message.startswith(start) and message.endswith(f"; {hint}"), message
+
+    def taken_value(next_q, next_action):
+        return np.take_along_axis(np.atleast_2d(next_q), np.atleast_2d(next_action).T, -1)[:, 0]
+
+    def unmasked(reward, next_q, next_action, terminated, gamma):
+        return reward + gamma * taken_value(next_q, next_action).reshape(np.shape(reward))
+
+    assert told(targets.sarsa_target_hand_worked, unmasked) == (
+        f"the same, terminated: mine -10.0 vs reference -1.0; {BOOTSTRAP}"
+    )
+
+
+def test_each_wrong_expected_sarsa_is_told_its_hand_worked_numbers():
+    from qlearn.bellman import epsilon_greedy_probs, expected_sarsa_target
+    from qlearn.teaching.exercises import targets
+
+    def probs(wrong):
+        return lambda q, epsilon: np.asarray(wrong, float)
+
+    start = "epsilon_greedy_probs([-5, -2, -2, -9], 0.1): mine "
+    for wrong, hint in [
+        (
+            [0.025, 0.925, 0.925, 0.025],
+            "1 - epsilon goes once, split evenly between the tied maxima (yours gives it to each)",
+        ),
+        (
+            [0.025, 0.925, 0.025, 0.025],
+            "the tied maxima share 1 - epsilon evenly (yours gives it to the first)",
+        ),
+        (
+            [0.05, 0.45, 0.45, 0.05],
+            "epsilon / n_actions goes to every action, the greedy ones included",
+        ),
+        (
+            [0.0, 0.5, 0.5, 0.0],
+            "0.1 / 4 to every action, and 1 - 0.1 split evenly between the two tied maxima",
+        ),
+    ]:
+        message = told(
+            targets.expected_sarsa_target_hand_worked, expected_sarsa_target, probs(wrong)
+        )
+        assert message.startswith(start) and message.endswith(f"; {hint}"), message
+    pi_hint = "the expectation of Q(s', .) under the epsilon-greedy pi"
+    start = "expected_sarsa_target(-1, [-5, -2, -2, -9], False, 1, epsilon=0.1): mine "
+    for value, hint in [
+        (lambda q: q.max(), f"{pi_hint}: yours is the max (pi greedy, epsilon 0)"),
+        (lambda q: q.mean(), f"{pi_hint}: yours is the mean (pi uniform, epsilon 1)"),
+        (lambda q: q.sum(), f"{pi_hint}: weight each Q(s', a) by pi(a | s')"),
+        (
+            lambda q: np.dot([0.025, 0.925, 0.925, 0.025], q),
+            f"{pi_hint}: the tied maxima share 1 - epsilon (yours gives it to each)",
+        ),
+        (lambda q: q.min(), pi_hint),
+    ]:
+
+        def answer(reward, next_q, terminated, gamma, epsilon, value=value):
+            return reward + gamma * (1 - float(terminated)) * value(np.asarray(next_q))
+
+        message = told(targets.expected_sarsa_target_hand_worked, answer, epsilon_greedy_probs)
+        assert message.startswith(start) and message.endswith(f"; {hint}"), message
+
+    def unmasked(reward, next_q, terminated, gamma, epsilon):
+        return expected_sarsa_target(reward, next_q, False, gamma, epsilon)
+
+    assert told(targets.expected_sarsa_target_hand_worked, unmasked, epsilon_greedy_probs) == (
+        f"the same, terminated: mine -3.25 vs reference -1.0; {BOOTSTRAP}"
+    )
+
+    def masks_all(reward, next_q, terminated, gamma, epsilon):
+        return (1 - terminated) * expected_sarsa_target(reward, next_q, terminated, gamma, epsilon)
+
+    assert told(targets.expected_sarsa_target_hand_worked, masks_all, epsilon_greedy_probs) == (
+        f"the same, terminated: mine -0.0 vs reference -1.0; {MASK}"
+    )

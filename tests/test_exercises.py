@@ -1849,3 +1849,233 @@ def test_each_wrong_expected_sarsa_is_told_its_hand_worked_numbers():
     assert told(targets.expected_sarsa_target_hand_worked, masks_all, epsilon_greedy_probs) == (
         f"the same, terminated: mine -0.0 vs reference -1.0; {MASK}"
     )
+
+
+# --- features.py and traces.py: one hint per number ------------------------------------------
+
+
+def but(right, when, wrong):
+    """``right``'s answer, but ``wrong(answer, *args)`` where ``when(*args)``."""
+
+    def answer(*args, **kwargs):
+        out = right(*args, **kwargs)
+        return wrong(out, *args) if when(*args) else out
+
+    return answer
+
+
+def test_each_tile_cells_check_tells_its_point_and_hint():
+    from qlearn.teaching.exercises import features
+    from qlearn.tiles import tile_cells
+
+    def at(point):
+        return lambda obs, *rest: np.allclose(obs, point)
+
+    zero = but(tile_cells, at([0.3, 0.6]), lambda out, *a: 0 * out)
+    assert told(features.tile_cells_hand_worked, zero) == (
+        "tile_cells((0.3, 0.6)) on [0, 1] x [0, 2], 2 x 2 tiles, 4 tilings: mine [[0.0, 0.0], "
+        "[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]] vs reference [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], "
+        "[1.0, 0.0]]; tiling t is shifted by (t * (2i + 1) mod n) / n of a tile in dimension i, "
+        "so tilings 1 and 3 differ: (1, 3) and (3, 1) quarter tiles"
+    )
+    zero = but(tile_cells, at([0.5, 1.0]), lambda out, *a: 0 * out)
+    assert told(features.tile_cells_edges_floor, zero) == (
+        "tile_cells((0.5, 1.0)), on tiling 0's edge: mine [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], "
+        "[0.0, 0.0]] vs reference [[1.0, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]; floor, not "
+        "round: fine (4, 4), (4 + offset) // 4 = 1 in every tiling"
+    )
+    ones = but(tile_cells, at([0.49, 0.99]), lambda out, *a: 0 * out + 1)
+    assert told(features.tile_cells_edges_floor, ones) == (
+        "tile_cells((0.49, 0.99)), just below it: mine [[1.0, 1.0], [1.0, 1.0], [1.0, 1.0], "
+        "[1.0, 1.0]] vs reference [[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]; floor, not "
+        "round: fine (3.92, 3.96) -> (3, 3)"
+    )
+    zero = but(tile_cells, at([-5.0, 7.0]), lambda out, *a: 0 * out)
+    assert told(features.tile_cells_clip_outside, zero) == (
+        "tile_cells((-5, 7)), outside the box: mine [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], "
+        "[0.0, 0.0]] vs reference [[0.0, 2.0], [0.0, 2.0], [0.0, 2.0], [0.0, 2.0]]; clip obs "
+        "into [low, high] first: (-5, 7) is coded as (0, 2)"
+    )
+
+
+def test_each_semi_gradient_and_tdc_number_is_told_its_hint():
+    from qlearn.linear import semi_gradient_update
+    from qlearn.off_policy import tdc_step
+    from qlearn.teaching.exercises import features
+
+    always = lambda *args, **kwargs: True  # noqa: E731
+    plus_one = but(semi_gradient_update, always, lambda out, *a: out + 1)
+    assert told(features.semi_gradient_update_hand_worked, plus_one) == (
+        "the returned TD error: mine -23.0 vs reference -24.0; y - q(s, a), before the update"
+    )
+
+    def moved(out, w, *rest):
+        w[0, 0] += 1
+        return out
+
+    assert told(
+        features.semi_gradient_update_hand_worked, but(semi_gradient_update, always, moved)
+    ) == (
+        "w after the update, row 0 of 2: mine [1.0, 1.0, 2.0, 3.0, 4.0, 5.0] vs reference [0.0, "
+        "1.0, 2.0, 3.0, 4.0, 5.0]; only action 1's active weights move, each by alpha * delta "
+        "(x is 1 there)"
+    )
+
+    def fancy(w, active, action, y, alpha):  # w[a, active] += adds once per distinct index
+        td_error = y - w[action, active].sum()
+        w[action, active] += alpha * td_error
+        return td_error
+
+    features.semi_gradient_update_hand_worked(fancy)
+    assert told(features.semi_gradient_update_repeated_index, fancy) == (
+        "w after an update with active = [3, 3]: mine [[0.0, 0.0, 0.0, 0.25]] vs reference "
+        "[[0.0, 0.0, 0.0, 0.5]]; w[a, active] += ... adds once per distinct index; np.add.at "
+        "adds once per entry"
+    )
+    assert told(features.tdc_step_hand_worked, but(tdc_step, always, lambda out, *a: out + 1)) == (
+        "the returned delta: mine 2.0 vs reference 1.0; r + gamma w . x' - w . x"
+    )
+
+    def nudge(name):
+        def wrong(out, w, u, *rest):
+            {"w": w, "u": u}[name][1] += 1
+            return out
+
+        return but(tdc_step, always, wrong)
+
+    assert told(features.tdc_step_hand_worked, nudge("w")) == (
+        "w after one TDC step: mine [1.2, 2.95] vs reference [1.2, 1.95]; the correction is - "
+        "gamma * x(s') * (x(s) . u), with u before its update"
+    )
+    assert told(features.tdc_step_hand_worked, nudge("u")) == (
+        "u after one TDC step: mine [1.0, 1.0] vs reference [1.0, 0.0]; u += beta * rho * "
+        "(delta - x . u) * x: rho weights both updates"
+    )
+
+
+TRACES_BOOTSTRAP = "a terminated S_{t+m} has no future: multiply the bootstrap by (1 - terminated)"
+
+
+def test_each_n_step_return_number_is_told_its_hint():
+    from qlearn.returns import n_step_return
+    from qlearn.teaching.exercises import traces
+
+    plus_one = but(n_step_return, lambda rewards, *a: len(rewards) == 3, lambda out, *a: out + 1)
+    assert told(traces.n_step_return_hand_worked, plus_one) == (
+        "n_step_return([1, -2, 3], bootstrap=10, terminated=False, gamma=0.9): mine 9.92 vs "
+        "reference 8.92; the first reward is not discounted (gamma^0), the bootstrap gets "
+        "gamma^m, m = 3"
+    )
+
+    def never_terminated(rewards, bootstrap, terminated, gamma):
+        return n_step_return(rewards, bootstrap, False, gamma)
+
+    assert told(traces.n_step_return_at_episode_ends, never_terminated) == (
+        "two rewards, then a terminal state: mine 809999.2 vs reference -0.8; " + TRACES_BOOTSTRAP
+    )
+
+    def gamma_cubed(rewards, bootstrap, terminated, gamma):
+        ret = sum(gamma**k * r for k, r in enumerate(rewards))
+        return ret + (not terminated) * gamma ** max(len(rewards), 3) * bootstrap
+
+    traces.n_step_return_hand_worked(gamma_cubed)
+    assert told(traces.n_step_return_at_episode_ends, gamma_cubed) == (
+        "two rewards, then a time limit (terminated=False): mine 2.845 vs reference 3.25; "
+        "gamma^m with m the number of rewards given (2 here), not n"
+    )
+
+
+def test_each_backward_step_number_is_told_its_hint():
+    from qlearn.teaching.exercises import traces
+    from qlearn.traces import backward_step
+
+    def nudge(name, when=lambda *a: True):
+        def answer(q, z, index, td_error, alpha, decay, trace):
+            backward_step(q, z, index, td_error, alpha, decay, trace)
+            if when(trace, td_error):
+                {"q": q, "z": z}[name][0] += 1
+
+        return answer
+
+    assert told(traces.backward_step_hand_worked, nudge("q")) == (
+        "Q after td_error = 2, alpha = 0.1, z = [0.5, 0 -> 1, 0.25]: mine [1.1, 0.2, 0.05] vs "
+        "reference [0.1, 0.2, 0.05]; update Q with the marked trace, then decay: Q += alpha * "
+        "td_error * z, z *= decay"
+    )
+    assert told(traces.backward_step_hand_worked, nudge("z")) == (
+        "z after the step: mine [1.45, 0.9, 0.225] vs reference [0.45, 0.9, 0.225]; z *= decay "
+        "(gamma * lam) after Q"
+    )
+    for trace, mine, value in (
+        ("accumulating", 2.5, 1.5),
+        ("replacing", 2.0, 1.0),
+        ("dutch", 2.375, 1.375),
+    ):
+        wrong = nudge("z", lambda t, d, trace=trace: t == trace and d == 0.0)
+        assert told(traces.backward_step_hand_worked, wrong) == (
+            f"a {trace} trace of 0.5 on a revisit: mine {mine} vs reference {value}; "
+            "accumulating: z += 1; replacing: z = 1; dutch: z = (1 - alpha) z + 1"
+        )
+
+
+def test_each_sarsa_lambda_number_is_told_its_hint():
+    from qlearn.teaching.exercises import traces
+    from qlearn.traces import sarsa_lambda_update
+
+    def wrong(at, change):
+        """The library's update, with ``change(q, z, td_error)`` after call number ``at``."""
+        calls = []
+
+        def answer(q, z, *step):
+            td_error = sarsa_lambda_update(q, z, *step)
+            calls.append(1)
+            return change(q, z, td_error) if len(calls) == at else td_error
+
+        return answer
+
+    def bump(name):
+        def change(q, z, td_error):
+            {"q": q, "z": z}[name][0, 0] += 1
+            return td_error
+
+        return change
+
+    cases = [
+        (
+            1,
+            bump("z"),
+            "z after the first step: mine [1.5, 0.0, 0.0] vs reference [0.5, 0.0, 0.0]; z *= "
+            "gamma * lam",
+        ),
+        (
+            2,
+            lambda q, z, d: d + 1,
+            f"the second TD error: mine 2.0 vs reference 1.0; {TRACES_BOOTSTRAP}",
+        ),
+        (
+            2,
+            bump("q"),
+            "Q after the episode: mine [1.25, 0.5, 0.0] vs reference [0.25, 0.5, 0.0]; every "
+            "entry moves by alpha * td_error * z: state 0 by 0.5 * 1 * 0.5",
+        ),
+        (
+            2,
+            bump("z"),
+            "z after a terminated step: mine [[1.0], [0.0], [0.0]] vs reference [[0.0], [0.0], "
+            "[0.0]]; clear the traces (z = 0)",
+        ),
+        (
+            3,
+            lambda q, z, d: d + 1,
+            "TD error with a' = 1: mine 2.0 vs reference 1.0; SARSA bootstraps from Q(S', A') "
+            "of the next action taken",
+        ),
+        (
+            4,
+            bump("z"),
+            "z after a truncated step: mine [[1.0, 0.0], [0.0, 0.0]] vs reference [[0.0, 0.0], "
+            "[0.0, 0.0]]; clear the traces (z = 0)",
+        ),
+    ]
+    for at, change, told_ in cases:
+        assert told(traces.sarsa_lambda_update_hand_worked, wrong(at, change)) == told_

@@ -9,10 +9,10 @@ import pytest
 from qlearn.teaching.exercises import memory
 
 
-def told(check, *answers):
-    """The AssertionError's message ``check(*answers)`` raises."""
+def told(check, *answers, **options):
+    """The AssertionError's message ``check(*answers, **options)`` raises."""
     with pytest.raises(AssertionError) as failed:
-        check(*answers)
+        check(*answers, **options)
     return str(failed.value)
 
 
@@ -2079,3 +2079,126 @@ def test_each_sarsa_lambda_number_is_told_its_hint():
     ]
     for at, change, told_ in cases:
         assert told(traces.sarsa_lambda_update_hand_worked, wrong(at, change)) == told_
+
+
+# --- __init__.py: expect_close's message, which_mistake, where_it_differs -------------------
+
+
+def test_expect_close_passes_within_its_tolerances_and_not_beyond():
+    from qlearn.teaching.exercises import expect_close
+
+    expect_close(1.0 + 1e-7, 1.0, "x")  # rtol 1e-6
+    expect_close(1e-10, 0.0, "x")  # atol 1e-9
+    expect_close([np.nan, 1.0], [np.nan, 1.0], "x")  # NaN equals NaN
+    for mine in (1.0 + 1e-5, 2e-9):
+        with pytest.raises(AssertionError):
+            expect_close(mine, 1.0 if mine > 1 else 0.0, "x")
+    expect_close(1.05, 1.0, "x", rtol=0.1)
+    expect_close(0.05, 0.0, "x", atol=0.1)
+    with pytest.raises(AssertionError):  # [1, 1] is not [1], whatever broadcasting says
+        expect_close([1.0, 1.0], [1.0], "x")
+
+
+def test_expect_close_says_mine_vs_reference_then_the_named_mistake_or_the_hint():
+    from qlearn.teaching.exercises import expect_close
+
+    def message(*args, **kwargs):
+        return told(expect_close, *args, **kwargs)
+
+    assert message([1, 2], [1, 3], "v") == "v: mine [1.0, 2.0] vs reference [1.0, 3.0]"
+    assert message([1, 2], [1, 3], "v", "h") == "v: mine [1.0, 2.0] vs reference [1.0, 3.0]; h"
+    assert message(0.1234567, 0.0, "s") == "s: mine 0.123457 vs reference 0.0"
+    named = [("not this", [9, 9]), ("this one", [1, 2 + 1e-8]), ("nor this", [1, 2])]
+    assert message([1, 2], [1, 3], "v", "h", mistakes=named) == (
+        "v: mine [1.0, 2.0] vs reference [1.0, 3.0]; this one"
+    )
+    close = [("within the tolerances given", [1.0, 2.05])]
+    assert message([1, 2], [1, 3], "v", "h", rtol=0.1, mistakes=close) == (
+        "v: mine [1.0, 2.0] vs reference [1.0, 3.0]; within the tolerances given"
+    )
+    assert message([1, 2], [1, 3], "v", "h", atol=1e-12, rtol=1e-12, mistakes=close) == (
+        "v: mine [1.0, 2.0] vs reference [1.0, 3.0]; h"
+    )
+
+
+def test_a_shape_mismatch_is_told_both_shapes_and_a_named_mistake():
+    from qlearn.teaching.exercises import expect_close
+
+    assert told(expect_close, [1, 2], [1, 2, 3], "v", "h") == (
+        "v: mine has shape (2,), the reference (3,)"
+    )
+    assert told(expect_close, [1, 2], [1, 2, 3], "v", "h", mistakes=[("a max", [1, 2])]) == (
+        "v: mine has shape (2,), the reference (3,); a max"
+    )
+
+
+def test_rows_say_which_differ_and_which_agree_before_the_hint():
+    from qlearn.teaching.exercises import expect_close
+
+    rows = ["a", "b", "c"]
+    assert told(expect_close, [1, 2, 3], [1, 0, 3], "v", "h", rows=rows) == (
+        "v: mine [1.0, 2.0, 3.0] vs reference [1.0, 0.0, 3.0]; b differs; a, c agree: h"
+    )
+    assert told(expect_close, [1, 2, 3], [0, 0, 3], "v", rows=rows) == (
+        "v: mine [1.0, 2.0, 3.0] vs reference [0.0, 0.0, 3.0]; a, b differ; c agrees"
+    )
+    assert told(expect_close, [1, 2, 3], [0, 0, 0], "v", "h", rows=rows) == (
+        "v: mine [1.0, 2.0, 3.0] vs reference [0.0, 0.0, 0.0]; a, b, c differ: h"
+    )
+    # a named mistake wins over rows; rows of the wrong length, or a scalar, are not used
+    assert told(
+        expect_close, [1, 2, 3], [1, 0, 3], "v", "h", rows=rows, mistakes=[("m", [1, 2, 3])]
+    ) == ("v: mine [1.0, 2.0, 3.0] vs reference [1.0, 0.0, 3.0]; m")
+    assert told(expect_close, [1, 2, 3], [1, 0, 3], "v", "h", rows=["a", "b"]) == (
+        "v: mine [1.0, 2.0, 3.0] vs reference [1.0, 0.0, 3.0]; h"
+    )
+    assert told(expect_close, 1.0, 0.0, "s", "h", rows=["a"]) == "s: mine 1.0 vs reference 0.0; h"
+    # 2-D rows are whole rows: row 1 differs in one entry, row 0 agrees in both
+    assert told(expect_close, [[1, 2], [3, 4]], [[1, 2], [3, 5]], "m", rows=["r0", "r1"]) == (
+        "m: mine [[1.0, 2.0], [3.0, 4.0]] vs reference [[1.0, 2.0], [3.0, 5.0]]; r1 differs; "
+        "r0 agrees"
+    )
+
+
+def test_a_big_answer_shows_its_first_row_or_six_entries_that_differ():
+    from qlearn.teaching.exercises import expect_close
+
+    mine, ref = np.zeros((3, 3)), np.zeros((3, 3))  # 9 entries: more than 8
+    mine[1, 2] = 1.0
+    assert told(expect_close, mine, ref, "m", "h") == (
+        "m, row 1 of 3: mine [0.0, 0.0, 1.0] vs reference [0.0, 0.0, 0.0]; h"
+    )
+    assert told(expect_close, np.zeros((2, 4)), np.eye(2, 4), "m") == (  # 8 entries: whole
+        "m: mine [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]] vs reference [[1.0, 0.0, 0.0, "
+        "0.0], [0.0, 1.0, 0.0, 0.0]]"
+    )
+    deep = np.zeros((2, 3, 2))  # a row of a 3-D answer is named by its index
+    deep[1, 2, 0] = 1.0
+    assert told(expect_close, deep, np.zeros((2, 3, 2)), "d") == (
+        "d, row (1, 2) of (2, 3): mine [1.0, 0.0] vs reference [0.0, 0.0]"
+    )
+    long = np.arange(20.0)
+    assert told(expect_close, long, np.where(long == 15, 0, long), "l") == (
+        "l, entries 15-19 of 20: mine [15.0, 16.0, 17.0, 18.0, 19.0] vs reference [0.0, 16.0, "
+        "17.0, 18.0, 19.0]"
+    )
+    assert told(expect_close, long, np.where(long == 3, 0, long), "l") == (
+        "l, entries 3-8 of 20: mine [3.0, 4.0, 5.0, 6.0, 7.0, 8.0] vs reference [0.0, 4.0, 5.0, "
+        "6.0, 7.0, 8.0]"
+    )
+    twelve = np.arange(12.0)
+    assert told(expect_close, twelve, twelve + 1, "t") == (
+        f"t: mine {twelve.tolist()} vs reference {(twelve + 1).tolist()}"
+    )
+
+
+def test_which_mistake_names_the_first_match_and_skips_what_is_no_array():
+    from qlearn.teaching.exercises import which_mistake
+
+    assert which_mistake([1.0, 2.0], [("a", [1.0, 3.0]), ("b", [1.0, 2.0]), ("c", [1, 2])]) == "b"
+    assert which_mistake([1.0, 2.0], [("ragged", [[1.0], [2.0, 3.0]]), ("ok", [1.0, 2.0])]) == "ok"
+    assert which_mistake([1.0, 2.0], [("text", "abc"), ("none", None)]) is None
+    assert which_mistake(1.0, [("near", 1.0 + 1e-7)]) == "near"
+    assert which_mistake(1.0, [("far", 1.0 + 1e-5)]) is None
+    assert which_mistake(1.0, [("near enough", 1.05)], rtol=0.1) == "near enough"
+    assert which_mistake(0.0, [("near enough", 0.05)], atol=0.1) == "near enough"

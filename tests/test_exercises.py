@@ -1588,13 +1588,14 @@ P_OF_I = "[0.044, 0.115, 0.174, 0.264, 0.066, 0.337]"  # (|delta| + eps)^0.6, no
 
 def test_a_sampler_4_standard_errors_off_on_one_slot_passes():
     # 9600 draws: P(i) 9600 = 420.1, 1103.3, 1672.3, 2534.7, 636.7, 3232.9, and 4 standard
-    # errors of the last slot's frequency, 4 sqrt(P (1 - P) / 9600), are 185.2 draws (+ 9.6
-    # for the 1e-3): 190 more draws of it pass
-    within = [420, 1103, 1577, 2440, 637, 3423]
+    # errors of each slot's frequency, 4 sqrt(P (1 - P) / 9600), are 80.2, 125.0, 148.6,
+    # 172.8, 97.5 and 185.2 draws, + 9.6 for the 1e-3: slot 3 drawn 182 times more and slot 0
+    # 89 times less pass, at the edge of the bound
+    within = [331, 1103, 1672, 2717, 637, 3140]
     memory.sampling_matches_priorities_and_weights_match_formula(learners_buffer(within))
 
 
-def test_a_sampler_205_draws_off_on_one_slot_or_uniform_is_told_its_frequencies():
+def test_a_sampler_205_draws_off_on_one_slot_or_near_uniform_is_told_its_frequencies():
     beyond = [420, 1103, 1570, 2432, 637, 3438]  # slot 5: 205 draws over, 4 sigma is 195
     message = told(
         memory.sampling_matches_priorities_and_weights_match_formula, learners_buffer(beyond)
@@ -1603,12 +1604,17 @@ def test_a_sampler_205_draws_off_on_one_slot_or_uniform_is_told_its_frequencies(
         "sampling frequencies mine [0.044, 0.115, 0.164, 0.253, 0.066, 0.358] vs reference P(i) "
         f"{P_OF_I}"
     )
-    uniform = told(
-        memory.sampling_matches_priorities_and_weights_match_formula, learners_buffer([1600] * 6)
-    )
+    # uniform is within 4 sqrt((1/6)(5/6) / 9600) + 1e-3 of 1/6 on every slot: 155.7 draws
+    # of 1600; 155 more on one slot is uniform still, 165 is not
+    check = memory.sampling_matches_priorities_and_weights_match_formula
+    uniform = told(check, learners_buffer([1755] + [1569] * 5))
     assert uniform == (
-        "sampling frequencies mine [0.167, 0.167, 0.167, 0.167, 0.167, 0.167] vs reference "
+        "sampling frequencies mine [0.183, 0.163, 0.163, 0.163, 0.163, 0.163] vs reference "
         f"P(i) {P_OF_I} (yours draw uniformly: find each stratified prefix mass u in self.tree)"
+    )
+    assert told(check, learners_buffer([1765] + [1567] * 5)) == (
+        "sampling frequencies mine [0.184, 0.163, 0.163, 0.163, 0.163, 0.163] vs reference "
+        f"P(i) {P_OF_I}"
     )
 
 

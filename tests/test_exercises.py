@@ -1,7 +1,8 @@
 """qlearn/teaching/exercises/: what each check feeds a learner's code and what it tells a
-wrong answer, word for word. A learner's version is written here by hand (a brute-force
-tree, a recording NStep), never the library's; each hint is the one the module documents
-for that mistake, and each reference helper is held to values worked by hand."""
+wrong answer, word for word. A learner's answer is written here, by hand or as the
+library's own with one mistake planted; each hint is the one the module gives that mistake,
+and each reference helper (the walk, Huber, Adam) is held to values worked by hand. One
+file for the package's eight modules: their checks share one message format."""
 
 import numpy as np
 import pytest

@@ -2209,3 +2209,31 @@ def test_which_mistake_names_the_first_match_and_skips_what_is_no_array():
     assert which_mistake(1.0, [("far", 1.0 + 1e-5)]) is None
     assert which_mistake(1.0, [("near enough", 1.05)], rtol=0.1) == "near enough"
     assert which_mistake(0.0, [("near enough", 0.05)], atol=0.1) == "near enough"
+
+
+def test_the_bins_check_asks_54_observations_of_cartpole_seeded_at_0():
+    import gymnasium as gym
+
+    from qlearn.teaching.exercises import tables
+
+    seen = []
+
+    class Bins(gym.ObservationWrapper):  # keeps its bounds under names of its own
+        def __init__(self, env, bins, low, high):
+            super().__init__(env)
+            seen.append((env.spec.id, np.asarray(bins).tolist(), list(low), list(high)))
+            self._bins, self._low, self._high = np.asarray(bins), np.asarray(low), np.asarray(high)
+
+        def observation(self, obs):
+            seen.append(np.array(obs))
+            scaled = (obs - self._low) / (self._high - self._low) * self._bins
+            index = np.clip(np.floor(scaled), 0, self._bins - 1).astype(np.int64)
+            return np.where(self._bins == 1, 0, index)
+
+    tables.discretize_matches_floor_and_clip(Bins)
+    low, high = [-2.4, -3.0, -0.21, -2.0], [2.4, 3.0, 0.21, 2.0]
+    assert seen[0] == ("CartPole-v1", [3, 1, 6, 4], low, high)
+    drawn = np.random.default_rng(0).uniform(low, high, (50, 4))
+    assert len(seen) == 1 + 54 and np.array_equal(np.array(seen[1:51]), drawn)
+    three = 3 * np.array(low)
+    assert np.allclose(seen[51:], [low, high, three, -three])

@@ -2237,3 +2237,59 @@ def test_the_bins_check_asks_54_observations_of_cartpole_seeded_at_0():
     assert len(seen) == 1 + 54 and np.array_equal(np.array(seen[1:51]), drawn)
     three = 3 * np.array(low)
     assert np.allclose(seen[51:], [low, high, three, -three])
+
+
+def seed_of(rng):
+    """Which of seeds 0-9 ``rng`` is fresh from (None: none of them)."""
+    states = {s: np.random.default_rng(s).bit_generator.state["state"]["state"] for s in range(10)}
+    return next(
+        (s for s, v in states.items() if rng.bit_generator.state["state"]["state"] == v), None
+    )
+
+
+def test_the_dyna_checks_plan_with_the_models_and_seed_their_comments_give():
+    from qlearn.planning import DynaQ
+    from qlearn.teaching.exercises import tables
+
+    seen = []
+
+    class Recording(DynaQ):
+        def __init__(self, n_states, n_actions, planning_steps, kappa=None):
+            seen.append(("DynaQ", n_states, n_actions, planning_steps, kappa))
+            super().__init__(n_states, n_actions, planning_steps, kappa)
+
+        def plan(self, q, alpha, gamma, rng):
+            m = self.model
+            pair = (
+                m.reward[0, 0],
+                m.next_state[0, 0],
+                bool(m.terminated[0, 0]),
+                m.last_tried[0, 0],
+            )
+            seen.append(("plan", q.tolist(), alpha, gamma, seed_of(rng), self.t, *pair))
+            return super().plan(q, alpha, gamma, rng)
+
+    for check in tables.CHECKS["dyna_planning"]:
+        check(Recording)
+    assert seen == [
+        ("DynaQ", 2, 1, 3, None),
+        ("plan", [[0.0], [0.0]], 0.5, 0.5, 0, 0, 1.0, 0, False, 0),
+        ("DynaQ", 2, 1, 2, None),
+        ("plan", [[0.0], [5.0]], 0.5, 0.9, 0, 0, 1.0, 1, True, 0),
+        ("DynaQ", 2, 1, 1, 0.1),
+        ("plan", [[0.0], [0.0]], 1.0, 0.9, 0, 10, 0.0, 1, True, 1),
+    ]
+
+
+def test_the_greedy_check_draws_its_ties_from_seed_0():
+    from qlearn.tabular import greedy_action
+    from qlearn.teaching.exercises import tables
+
+    seeds = []
+
+    def recording(q_s, rng):
+        seeds.append(seed_of(rng) if not seeds else rng)
+        return greedy_action(q_s, rng)
+
+    tables.greedy_action_breaks_ties_at_random(recording)
+    assert seeds[0] == 0 and len(seeds) == 2001

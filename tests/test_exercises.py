@@ -2293,3 +2293,28 @@ def test_the_greedy_check_draws_its_ties_from_seed_0():
 
     tables.greedy_action_breaks_ties_at_random(recording)
     assert seeds[0] == 0 and len(seeds) == 2001
+
+
+def test_the_epsilon_greedy_check_asks_what_its_docstring_says_from_seeds_7_and_1():
+    from collections import Counter
+
+    from qlearn.tabular import epsilon_greedy
+    from qlearn.teaching.exercises import tables
+
+    asked, seeds, kept = Counter(), {}, []  # kept: no two generators share an id
+
+    def recording(q_s, epsilon, rng):
+        if id(rng) not in seeds:
+            seeds[id(rng)] = seed_of(rng)
+            kept.append(rng)
+        asked[(tuple(q_s.tolist()), epsilon, seeds[id(rng)])] += 1
+        return epsilon_greedy(q_s, epsilon, rng)
+
+    tables.epsilon_greedy_explores_at_rate_epsilon(recording)
+    assert asked == {
+        ((0.0, 1.0, 1.0, 0.0), 0.5, 7): 80,  # twice 40, each from a fresh seed 7
+        ((0.0, 1.0, 0.0, 0.0), 0.0, 1): 200,
+        ((0.0, 1.0, 0.0, 0.0), 0.3, 1): 4000,
+        ((0.0, 1.0, 0.0, 0.0), 1.0, 1): 4000,
+    }
+    assert list(seeds.values()) == [7, 7, 1]

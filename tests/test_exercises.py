@@ -2285,14 +2285,46 @@ def test_the_greedy_check_draws_its_ties_from_seed_0():
     from qlearn.tabular import greedy_action
     from qlearn.teaching.exercises import tables
 
-    seeds = []
+    seeds, asked = [], []
 
     def recording(q_s, rng):
         seeds.append(seed_of(rng) if not seeds else rng)
+        asked.append(q_s.tolist())
         return greedy_action(q_s, rng)
 
     tables.greedy_action_breaks_ties_at_random(recording)
-    assert seeds[0] == 0 and len(seeds) == 2001
+    assert seeds[0] == 0 and asked == [[1.0, 3.0, 2.0]] + [[0.0, 5.0, 5.0, 1.0]] * 2000
+
+
+def test_a_tie_broken_851_times_one_way_in_2000_passes_and_850_fails():
+    from qlearn.teaching.exercises import tables
+
+    def broken(n_first, first, then):
+        ties = []
+
+        def greedy_action(q_s, rng):
+            if (q_s == q_s.max()).sum() == 1:
+                return int(np.argmax(q_s))
+            ties.append(1)
+            return first if len(ties) <= n_first else then
+
+        return greedy_action
+
+    tables.greedy_action_breaks_ties_at_random(broken(851, 1, 2))
+    tables.greedy_action_breaks_ties_at_random(broken(1149, 2, 1))
+    for n_first, first, then in ((850, 1, 2), (1150, 1, 2), (850, 2, 1)):
+        message = told(tables.greedy_action_breaks_ties_at_random, broken(n_first, first, then))
+        counts = [0, n_first, 2000 - n_first, 0] if first == 1 else [0, 2000 - n_first, n_first, 0]
+        assert message == (
+            f"greedy_action([0, 5, 5, 1]) 2000 times chose actions 0-3 {counts} times; "
+            "reference: only actions 1 and 2, about 1000 each (break ties with rng.choice, "
+            "np.argmax always takes the first)"
+        )
+    # a tie that also picks action 0, but never action 3, is told to stay among the maxima
+    message = told(tables.greedy_action_breaks_ties_at_random, broken(10, 0, 1))
+    assert message.endswith(
+        "(choose only among the tied maxima: rng.choice(np.flatnonzero(q_s == q_s.max())))"
+    )
 
 
 def test_the_epsilon_greedy_check_asks_what_its_docstring_says_from_seeds_7_and_1():

@@ -195,6 +195,7 @@ def learners_nstep(mistake=None, calls=None):
                 elif mistake == "plus one":
                     ret += 1
                 discount = {"gamma^n": g**self.n, "gamma^(m-1)": g ** (m - 1)}.get(mistake, g**m)
+                discount *= 2 if mistake == "discount twice" else 1
                 first, action_0, _, first_next = self.pending.pop(0)
                 last = first_next if mistake == "next of the first step" else next_obs
                 ended = terminated and mistake != "never terminated"
@@ -233,6 +234,9 @@ N_STEP_TOLD = {
     "mine 4.707 vs reference 5.23; the first reward is not discounted: gamma^k from k = 0",
     "plus one": "the transition from s0 (episode terminated after s3): its return: mine 6.23 "
     "vs reference 5.23; sum_{k<m} gamma^k r_{t+k}",
+    "discount twice": "the transition from s0 (episode terminated after s3): its discount: "
+    "mine 1.458 vs reference 0.729; gamma^m with m the steps it really spans (fewer than n "
+    "at the end)",
     "never terminated": "the transition from s1 (episode terminated after s3): terminated "
     "mine False vs True",
     "gamma^n": "the transition from s2 (episode terminated after s3): its discount: mine "

@@ -2374,3 +2374,26 @@ def test_epsilon_greedy_120_draws_over_on_the_greedy_action_is_told_its_frequenc
         "[0.075, 0.7749999999999999, 0.075, 0.075] (explore with probability epsilon, "
         "uniformly over all actions; else act greedily)"
     )
+
+
+def test_dqn_targets_off_by_float32_rounding_pass():
+    # a net's float32 arithmetic may differ from the check's float64 by a few 1e-6: the
+    # check allows 1e-5 relative and absolute, so 5e-6 of each passes
+    from qlearn.dqn_agent import DQNAgent
+
+    class Rounded(DQNAgent):
+        def targets(self, batch):
+            y = super().targets(batch).astype(np.float64)
+            return y * (1 + 5e-6) + 5e-6
+
+    memory.dqn_targets_from_the_target_network(Rounded)
+    seen = []
+
+    class Recording(DQNAgent):
+        def targets(self, batch):
+            seen.append(np.abs(super().targets(batch)))
+            return super().targets(batch)
+
+    memory.dqn_targets_from_the_target_network(Recording)
+    # rows above 1.25 and below 1, where 1e-6 relative or 1e-9 absolute would refuse it
+    assert max(y.max() for y in seen) > 1.25 and min(y.min() for y in seen) < 1

@@ -1623,6 +1623,16 @@ def test_a_sampler_205_draws_off_on_one_slot_or_near_uniform_is_told_its_frequen
     )
 
 
+def test_a_sampler_that_never_draws_a_slot_or_whose_weights_round_is_told_or_passes():
+    check = memory.sampling_matches_priorities_and_weights_match_formula
+    assert told(check, learners_buffer([1000, 2000, 2000, 2600, 2000, 0])) == (
+        "sampling frequencies mine [0.104, 0.208, 0.208, 0.271, 0.208, 0.0] vs reference P(i) "
+        f"{P_OF_I}"
+    )
+    # float32 weights may be a few 1e-6 off the float64 formula: 1e-5 relative is allowed
+    check(learners_buffer(weights=lambda w: w / w.max() * (1 - 3e-6)))
+
+
 def test_a_sampler_that_draws_an_empty_slot_is_told_which():
     message = told(
         memory.sampling_matches_priorities_and_weights_match_formula, learners_buffer(slot=6)

@@ -373,6 +373,9 @@ def learners_value_iteration(corridor=None, gamble=None, arm=None):
     from qlearn.teaching.exercises import tables
 
     def answer(env, gamma):
+        target = getattr(env, "target", None)
+        target = None if target is None else tuple(np.asarray(target).tolist())
+        answer.envs.append((type(env).__name__, target, gamma))
         q = np.asarray(value_iteration(env, gamma=gamma))
         if isinstance(env, tables.Corridor):
             return corridor(q) if corridor else q
@@ -380,7 +383,20 @@ def learners_value_iteration(corridor=None, gamble=None, arm=None):
             return gamble(q) if gamble else q
         return arm(q) if arm else q
 
+    answer.envs = []
     return answer
+
+
+def test_value_iteration_is_asked_the_corridor_the_coin_flip_and_robotarm_4x3():
+    from qlearn.teaching.exercises import tables
+
+    answer = learners_value_iteration()
+    tables.value_iteration_hand_worked(answer)
+    assert answer.envs == [
+        ("Corridor", None, 0.9),
+        ("Gamble", None, 0.9),
+        ("RobotArmEnv", (3, 1), 0.8),
+    ]
 
 
 def test_value_iteration_stopped_after_one_sweep_is_told_so_against_the_corridors_q():
@@ -550,6 +566,10 @@ def test_epsilon_greedy_that_explores_at_epsilon_0_is_told_its_comparison_is_tur
             learners_epsilon_greedy(among=lambda q_s: np.arange(len(q_s) - 1)),
             "rng.integers(n) draws 0 to n - 1: yours never explores the last action",
         ),
+        (  # right at epsilon 0, turned above it
+            learners_epsilon_greedy(explore=lambda rng, eps: eps > 0 and rng.random() > eps),
+            "explore when rng.random() < epsilon: yours explores with probability 1 - epsilon",
+        ),
         (
             learners_epsilon_greedy(explore=lambda rng, eps: rng.random() < eps / 2),
             "explore with probability epsilon, uniformly over all actions; else act greedily",
@@ -571,6 +591,7 @@ def learners_bins(index):
 
     class Wrong(DiscretizeObservation):
         def observation(self, obs):
+            Wrong.last = obs
             return index((obs - self.low) / (self.high - self.low) * self.bins, self.bins)
 
     return Wrong
@@ -596,6 +617,11 @@ def test_the_bins_check_tells_whose_edge_and_whose_rounding_is_wrong():
     for index, hint in cases:
         message = check(index)
         assert message.startswith(start) and message.endswith(f"; {hint}"), message
+    # the observation that failed, a random one, is shown to 3 decimals
+    rounded = learners_bins(cases[2][0])
+    message = told(tables.discretize_matches_floor_and_clip, rounded)
+    assert message.startswith(f"{start}{np.round(rounded.last, 3).tolist()}: mine ")
+    assert len(str(rounded.last[0]).split(".")[1]) > 3  # a random obs: more than 3 decimals
     other = check(lambda x, n: np.clip(np.floor(x) + 1, 0, n - 1).astype(int))
     assert other.startswith(start) and "differ" in other, other
     assert other.endswith(

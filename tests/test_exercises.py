@@ -2392,21 +2392,22 @@ def test_the_epsilon_greedy_check_asks_what_its_docstring_says_from_seeds_7_and_
     assert list(seeds.values()) == [7, 7, 1]
 
 
-def test_epsilon_greedy_120_draws_over_on_the_greedy_action_is_told_its_frequencies():
+def test_epsilon_greedy_115_draws_over_on_the_greedy_action_is_told_its_frequencies():
     from qlearn.teaching.exercises import tables
 
     # epsilon 0.3 over 4000 draws: P(greedy) 0.775, 4 standard errors sqrt(0.775 * 0.225 /
-    # 4000) + 1e-3 = 109.6 draws; 3220 of 4000 (120 over) fails, where 5 would pass
+    # 4000) + 1e-3 = 109.6 draws; 3215 of 4000 (115 over) fails, where 5 would pass; the
+    # frequencies are shown to 3 decimals (265 / 4000 = 0.06625)
     drawn = {}
 
     def scheduled(q_s, epsilon, rng):
         k = drawn[epsilon] = drawn.get(epsilon, -1) + 1
         if epsilon == 0.3:
-            return int(np.repeat([0, 1, 2, 3], [260, 3220, 260, 260])[k])
+            return int(np.repeat([0, 1, 2, 3], [265, 3215, 260, 260])[k])
         return k % 4 if epsilon == 1.0 else 1
 
     assert told(tables.epsilon_greedy_explores_at_rate_epsilon, scheduled) == (
-        "epsilon=0.3: action frequencies mine [0.065, 0.805, 0.065, 0.065] vs reference "
+        "epsilon=0.3: action frequencies mine [0.066, 0.804, 0.065, 0.065] vs reference "
         "[0.075, 0.7749999999999999, 0.075, 0.075] (explore with probability epsilon, "
         "uniformly over all actions; else act greedily)"
     )

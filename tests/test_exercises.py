@@ -622,6 +622,12 @@ def test_the_bins_check_tells_whose_edge_and_whose_rounding_is_wrong():
     message = told(tables.discretize_matches_floor_and_clip, rounded)
     assert message.startswith(f"{start}{np.round(rounded.last, 3).tolist()}: mine ")
     assert len(str(rounded.last[0]).split(".")[1]) > 3  # a random obs: more than 3 decimals
+    # clipped into [1, bins - 1]: no known mistake, so the rows and the rule, not a hint
+    # about bins (whose mistake clips into [0, bins])
+    above_0 = check(lambda x, n: np.clip(np.floor(x), 1, n - 1).astype(int))
+    assert above_0.endswith(
+        ": index = floor((obs - low) / (high - low) * bins), clipped into [0, bins - 1]"
+    )
     other = check(lambda x, n: np.clip(np.floor(x) + 1, 0, n - 1).astype(int))
     assert other.startswith(start) and "differ" in other, other
     assert other.endswith(

@@ -1759,7 +1759,7 @@ def test_a_q_update_is_told_what_it_returned_and_which_row_it_moved():
     start = "the returned TD error: mine "
     for value, hint in [
         (
-            lambda d, q: d + 0.25 * d - 0.25 * d - 0.65,
+            lambda d, q: d - 0.65,  # y - Q after the update: 4.6 - 2.65
             "return y - Q(s, a) measured before the update, not after",
         ),
         (lambda d, q: 0.25 * d, "return the TD error y - Q(s, a), not alpha times it"),

@@ -2440,3 +2440,16 @@ def test_dqn_targets_off_by_float32_rounding_pass():
     memory.dqn_targets_from_the_target_network(Recording)
     # rows above 1.25 and below 1, where 1e-6 relative or 1e-9 absolute would refuse it
     assert max(y.max() for y in seen) > 1.25 and min(y.min() for y in seen) < 1
+
+
+def test_a_dueling_backward_that_sets_no_gradient_is_told_the_streams_short_name():
+    from qlearn.nn import DuelingHead
+    from qlearn.teaching.exercises import networks
+
+    class Idle(DuelingHead):
+        def backward(self, dq):
+            return dq @ np.zeros((dq.shape[1], self.value.W.shape[0]))
+
+    assert told(networks.dueling_head_backward_per_stream, Idle) == (
+        "grads[0] (value.W) is unchanged by backward: backward must set dW too"
+    )

@@ -2453,3 +2453,33 @@ def test_a_dueling_backward_that_sets_no_gradient_is_told_the_streams_short_name
     assert told(networks.dueling_head_backward_per_stream, Idle) == (
         "grads[0] (value.W) is unchanged by backward: backward must set dW too"
     )
+
+
+def test_the_adam_check_steps_seed_0s_arrays_five_times_then_tiny_gradients():
+    from qlearn.optim import Adam
+    from qlearn.teaching.exercises import networks
+
+    made, stepped = [], []
+
+    class Recording(Adam):
+        def __init__(self, params, **settings):
+            made.append(([p.copy() for p in params], settings))
+            super().__init__(params, **settings)
+
+        def step(self, grads):
+            stepped.append([g.copy() for g in grads])
+            return super().step(grads)
+
+    networks.adam_matches_algorithm_1(Recording)
+    rng = np.random.default_rng(0)  # two arrays, then gradients of 1000, 1, 1/1000, 5, 1
+    params = [rng.normal(size=(3, 2)), rng.normal(size=4)]
+    grads = [[rng.normal(size=p.shape) * s for p in params] for s in (1e3, 1, 1e-3, 5, 1)]
+    assert [len(p) for p, _ in made] == [2, 1]
+    assert all(np.array_equal(a, b) for a, b in zip(made[0][0], params))
+    assert made[0][1] == {"lr": 0.01, "beta1": 0.8, "beta2": 0.95, "eps": 1e-6}
+    assert made[1][1] == {"lr": 0.01, "beta1": 0.9, "beta2": 0.999, "eps": 1e-8}
+    assert np.array_equal(made[1][0][0], np.zeros(3))
+    assert len(stepped) == 6
+    for mine, ref in zip(stepped, grads):
+        assert all(np.array_equal(a, b) for a, b in zip(mine, ref))
+    assert np.array_equal(stepped[5][0], np.full(3, 1e-9))

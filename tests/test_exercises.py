@@ -2483,3 +2483,31 @@ def test_the_adam_check_steps_seed_0s_arrays_five_times_then_tiny_gradients():
     for mine, ref in zip(stepped, grads):
         assert all(np.array_equal(a, b) for a, b in zip(mine, ref))
     assert np.array_equal(stepped[5][0], np.full(3, 1e-9))
+
+
+def test_the_layer_checks_build_their_layers_in_float64_from_seed_0():
+    from qlearn.nn import Dense, DuelingHead
+    from qlearn.teaching.exercises import networks
+
+    built = []
+
+    def recording(base):
+        class Recording(base):
+            def __init__(self, n_in, n_out, *, rng, dtype=np.float32):
+                built.append((base.__name__, n_in, n_out, np.dtype(dtype).name, seed_of(rng)))
+                super().__init__(n_in, n_out, rng=rng, dtype=dtype)
+
+            def forward(self, x):
+                built.append(np.shape(x))
+                return super().forward(x)
+
+        return Recording
+
+    networks.dense_backward_matches_finite_differences(recording(Dense))
+    assert built[:2] == [("Dense", 3, 2, "float64", 0), (5, 3)]
+    built.clear()
+    networks.dueling_head_mean_over_actions_per_state(recording(DuelingHead))
+    assert built == [("DuelingHead", 4, 3, "float64", 0), (5, 4), (1, 4)]
+    built.clear()
+    networks.dueling_head_backward_per_stream(recording(DuelingHead))
+    assert built[:2] == [("DuelingHead", 4, 3, "float64", 0), (5, 4)]

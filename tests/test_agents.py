@@ -2,10 +2,12 @@
 worked by hand (a time limit's return, a replay buffer's bytes)."""
 
 import gymnasium
+import numpy as np
 import pytest
 
 from qlearn.cli.agents import MAX_BYTES, NO_LIMIT_STEPS, agent_kind
 from qlearn.dqn import DQNConfig
+from qlearn.nn import state_dict
 from qlearn.rollout import rollout
 from qlearn.tabular import TabularConfig
 
@@ -47,3 +49,20 @@ def test_a_replay_buffer_over_4_gib_is_refused_before_it_is_allocated():
     make_env(DQNConfig(buffer_size=76_695_844))  # 4,294,967,264 bytes: allowed, not allocated
     with pytest.raises(ValueError, match=r"replay buffer would need 4\.3 GB.*--buffer-size"):
         make_env(DQNConfig(buffer_size=76_695_845))  # 4,294,967,320 bytes
+
+
+def test_a_noisy_agents_q_values_are_those_of_its_mean_weights_which_it_acts_on():
+    # Q(s, .) by hand: relu(s W_mu0 + b_mu0) W_mu2 + b_mu2, the noise left out. The noise
+    # drawn when the agent was built (or by any later act) must not show in the values
+    # that `play` prints beside the action and `doctor` holds against the returns.
+    kind = agent_kind("dqn")
+    config = DQNConfig(noisy=True, epsilon="0", hidden=[8])
+    result = kind.empty(config, kind.make_env(config))
+    p = state_dict(result.agent.online)
+    q_values, policy = kind.q_values(result), kind.policy(result)
+    for obs in np.random.default_rng(3).normal(size=(20, 4)).astype(np.float32):
+        result.agent.act(obs)  # a new noise sample each time
+        hidden = np.maximum(obs @ p["0.W_mu"] + p["0.b_mu"], 0.0)
+        by_hand = hidden @ p["2.W_mu"] + p["2.b_mu"]
+        np.testing.assert_allclose(q_values(obs), by_hand, rtol=1e-5, atol=1e-6)
+        assert policy(obs) == int(np.argmax(by_hand))

@@ -18,6 +18,7 @@ from gymnasium.wrappers import TimeLimit
 from qlearn import dqn, dynamic_programming, linear, tabular
 from qlearn.envs import make
 from qlearn.exploring.snapshots import TableSnapshots, default_every
+from qlearn.noisy import mean_weights
 from qlearn.schedules import parse as parse_schedule
 from qlearn.tabular import q_table_shape, state_index
 
@@ -204,8 +205,9 @@ def _dqn_policy(result):
 
 
 def _dqn_q_values(result):
-    def q_values(obs):
-        return result.agent.q_values(obs[None])[0]
+    def q_values(obs):  # a noisy net's on the mean weights it acts on, not a noise sample
+        with mean_weights(result.agent.online):
+            return result.agent.q_values(obs[None])[0]
 
     return q_values
 

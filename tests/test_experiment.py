@@ -1,15 +1,23 @@
 """qlearn/cli/experiment.py: settings resolved in order, a stopped run folder resumed to exactly
 the folder of the run never stopped, refusals, and agents loaded back from checkpoints."""
 
+import contextlib
+import dataclasses
+import io
 import json
+import math
+import re
+import shutil
 
+import gymnasium
 import numpy as np
 import pytest
 
 from qlearn import tabular
-from qlearn.cli import experiment, saved_run
+from qlearn.cli import agents, experiment, run_folder, saved_run
 from qlearn.cli.agents import agent_kind
-from qlearn.harness.checkpoint import load
+from qlearn.harness import checkpoint
+from qlearn.harness.checkpoint import load, save
 from qlearn.harness.config import to_dict
 
 
@@ -243,3 +251,204 @@ def test_noisy_alone_replaces_a_recipes_epsilon_schedule_and_an_explicit_one_is_
         experiment.resolve_config(
             "dqn", flags={"env": "Acrobot-v1", "noisy": True, "epsilon": "0.1"}
         )
+
+
+# -- what the first mutation run of experiment.py left untested (issue 33, eleventh pass) --
+@pytest.fixture(scope="module")
+def arm_runs(tmp_path_factory):
+    """A finished 25-episode run ("done") and one stopped at env step 97 ("cut"), trained
+    once for the tests below, which copy them; with what each printed."""
+    root, said = tmp_path_factory.mktemp("arm"), {}
+    config = experiment.resolve_config("tabular", flags=SETTINGS["tabular"])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(experiment, "StopOnSignal", StopAfter)
+        for name, k, code in (("done", None, 0), ("cut", 97, 130)):
+            StopAfter.k, out = k, io.StringIO()
+            with contextlib.redirect_stdout(out):
+                assert experiment.start("tabular", config, root / name, log_every=5) == code
+            said[name] = out.getvalue().splitlines()
+        StopAfter.k = None
+    return root, config, said
+
+
+def copy_of(arm_runs, name, tmp_path, to=None):
+    out = tmp_path / (to or name)
+    shutil.copytree(arm_runs[0] / name, out)
+    return out
+
+
+def test_a_run_says_what_it_trains_where_each_kth_episode_and_what_it_wrote(arm_runs):
+    root, config, said = arm_runs
+    done, cut = root / "done", root / "cut"
+    assert said["done"][0] == f"training tabular on qlearn/RobotArm-v0 (seed 0) -> {done}"
+    progress = [line for line in said["done"] if line.startswith("episode ")]
+    assert [line.split("|")[0] for line in progress] == [
+        f"episode {k:6d}/25 " for k in (5, 10, 15, 20, 25)
+    ]  # log_every=5; the default, 100, says nothing in 25 episodes
+    assert said["done"][7] == (
+        f"wrote {done}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
+        "checkpoint.npz, evaluations.csv, best.npz)"
+    )
+    assert said["cut"][-1] == (
+        f"stopped after 97 env steps; saved to {cut}/. Continue with: python -m qlearn "
+        f"train --resume {cut}"
+    )
+
+
+def test_resume_refuses_in_one_line_naming_the_folder_and_the_way_on(arm_runs, tmp_path):
+    fresh = tmp_path / "fresh"  # killed before its first checkpoint: config.json alone
+    fresh.mkdir()
+    shutil.copy(arm_runs[0] / "done" / "config.json", fresh)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(fresh)
+    assert str(e.value) == (
+        f"--resume {fresh}: no checkpoint yet (the run stopped before its first save, "
+        "which comes after --save-every seconds); start it again with: python -m qlearn "
+        f"train tabular --config {fresh}/config.json --out {fresh} --overwrite"
+    )
+    (fresh / "config.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"train AGENT --config"):
+        experiment.resume(fresh)
+    spaced = copy_of(arm_runs, "cut", tmp_path, to="my run")
+    with pytest.raises(ValueError) as e:
+        experiment.resume(spaced, agent="dqn")
+    assert str(e.value) == (
+        f"--resume {spaced} holds a tabular run, not dqn; continue it with: python -m "
+        f"qlearn train --resume '{spaced}'"
+    )
+    (spaced / "config.json").write_text("not json")
+    with pytest.raises(
+        ValueError, match=rf"^--resume {re.escape(str(spaced))}: not a run folder \("
+    ):
+        experiment.resume(spaced)
+    done = copy_of(arm_runs, "done", tmp_path)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done, overrides={"episodes": 25, "gamma": 0.9})  # no change
+    assert str(e.value) == (
+        f"--resume {done}: that run finished its 25 episodes; to train it longer, give "
+        f"more: python -m qlearn train --resume {done} --episodes N"
+    )
+    arrays, header = load(done / "checkpoint.npz")
+    del header["resume"]  # a run finished before checkpoints kept their resume state
+    save(done / "checkpoint.npz", arrays, **header)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done)
+    assert str(e.value) == (
+        f"--resume {done}: that run finished before qlearn kept what extending it needs; "
+        "train a new run with the budget you want"
+    )
+
+
+@pytest.mark.parametrize("wall", [True, -1.0, "7", None])
+def test_a_checkpoints_training_time_must_be_a_number_of_seconds_at_least_0(
+    wall, arm_runs, tmp_path
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    arrays, header = load(cut / "checkpoint.npz")
+    save(cut / "checkpoint.npz", arrays, **(header | {"wall_seconds": wall}))
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(cut)
+    assert str(e.value) == f"{cut / 'checkpoint.npz'}: wall_seconds={wall!r} must be a number >= 0"
+
+
+def test_a_resumed_runs_budget_may_only_grow_and_no_other_setting_change(
+    arm_runs, tmp_path, capsys
+):
+    done = copy_of(arm_runs, "done", tmp_path)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done, overrides={"gamma": 0.5, "env_kwargs": {}, "episodes": 30})
+    assert str(e.value) == (
+        f"--resume {done}: --env-kwargs, --gamma cannot change in a resumed run (the run "
+        "so far was trained with its settings); what can: --episodes (more than the 25 "
+        "done), --save-every, --log-every, --threads; for other settings start a new run"
+    )
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done, overrides={"episodes": 20})
+    assert str(e.value) == (
+        f"--resume {done}: --episodes 20 must be more than the 25 episodes already done"
+    )
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    episodes = len(load(cut / "checkpoint.npz")[0]["returns"])  # whole episodes before the stop
+    with pytest.raises(
+        ValueError, match=rf"--episodes {episodes} must be more than the {episodes} episodes"
+    ):
+        experiment.resume(cut, overrides={"episodes": episodes})
+    capsys.readouterr()
+    assert experiment.resume(done, overrides={"episodes": 27}) == 0
+    assert capsys.readouterr().out.splitlines()[0] == (
+        f"extending tabular on qlearn/RobotArm-v0 (seed 0) in {done} from 25 to 27 episodes"
+    )
+    assert json.loads((done / "config.json").read_text())["episodes"] == 27
+    before = load(arm_runs[0] / "done" / "checkpoint.npz")[0]["returns"]
+    after = load(done / "checkpoint.npz")[0]["returns"]
+    assert len(after) == 27 and np.array_equal(after[:25], before)
+
+
+class InfiniteRewardAt(gymnasium.Wrapper):
+    """The env, but its ``k``-th step (counted over episodes) pays an infinite reward."""
+
+    def __init__(self, env, k):
+        super().__init__(env)
+        self.k, self.steps = k, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return obs, math.inf if self.steps == self.k else reward, terminated, truncated, info
+
+
+def test_a_run_whose_td_error_overflows_stops_saved_and_replaces_the_run_it_overwrote(
+    arm_runs, tmp_path, monkeypatch
+):
+    spec = agents.AGENTS["tabular"]
+    diverging = dataclasses.replace(
+        spec, make_env=lambda *args: InfiniteRewardAt(spec.make_env(*args), 30)
+    )
+    monkeypatch.setitem(agents.AGENTS, "tabular", diverging)
+    out = copy_of(arm_runs, "done", tmp_path, to="run")  # overwritten by the run that diverges
+    with pytest.raises(ValueError) as e:
+        experiment.start("tabular", arm_runs[1], out, overwrite=True)
+    why = "the TD error became inf at env step 30; rewards this large need gamma < 1 or a "
+    why += "smaller alpha"
+    assert str(e.value) == f"training stopped: {why}. What was learned so far is in {out}/"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # the old run is gone
+    header = checkpoint.read_header(out / "checkpoint.npz")
+    assert header["diverged"] == why and "resume" not in header
+    with np.load(out / "checkpoint.npz", allow_pickle=False) as arrays:
+        assert np.isinf(arrays["q"]).any()  # what was learned, the overflow included
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["diverged"] == why and "eval_mean_return" not in metrics
+    assert run_folder.status(out) == ("failed", why)
+
+
+def returns_by_hand(policy, env, episodes, seed):
+    """Undiscounted returns of ``policy``, the first reset seeded, the later ones not."""
+    returns = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed if i == 0 else None)
+        g, done = 0.0, False
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(policy(obs))
+            g, done = g + r, terminated or truncated
+        returns.append(g)
+    return np.array(returns)
+
+
+def test_the_optimum_is_evaluated_on_the_same_seed_and_the_gap_of_chance_is_two_errors(arm_runs):
+    from qlearn.dynamic_programming import optimal_policy
+    from qlearn.envs import make
+
+    root, config, said = arm_runs
+    env = make(config.env, config.env_kwargs)
+    seed, n = config.seed + saved_run.EVAL_SEED_OFFSET, config.eval_episodes
+    q = load(root / "done" / "checkpoint.npz")[0]["q"]
+    greedy = returns_by_hand(lambda obs: int(np.argmax(q[tuple(obs)])), env, n, seed)
+    best = returns_by_hand(optimal_policy(env), env, n, seed)
+    metrics = json.loads((root / "done" / "metrics.json").read_text())
+    assert metrics["eval_optimal_mean_return"] == pytest.approx(best.mean(), abs=1e-12)
+    gap = 2 * math.sqrt((greedy.var() + best.var()) / n)  # two standard errors of the difference
+    assert said["done"][6] == (
+        f"greedy evaluation over {n} episodes: {greedy.mean():.2f} +- {greedy.std():.2f}; "
+        f"optimal {best.mean():.2f} (value iteration's policy; gaps under {gap:.2f}, two "
+        "standard errors, are chance)"
+    )

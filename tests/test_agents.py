@@ -86,14 +86,13 @@ def test_learning_must_start_before_the_last_step():
     )
 
 
-@pytest.mark.parametrize("agent", ["dqn", "linear"])
+@pytest.mark.parametrize("agent", ["tabular", "dqn", "linear"])
 def test_the_env_is_built_with_the_configs_env_kwargs_and_the_render_mode(agent):
     # Sutton and Barto's CartPole reward: 0 a step until the pole falls (gymnasium's: 1)
     bounds = dict(low=[-2.4, -3, -0.21, -3], high=[2.4, 3, 0.21, 3])
-    config = {"dqn": DQNConfig, "linear": LinearConfig}[agent](
-        env="CartPole-v1",
-        env_kwargs={"sutton_barto_reward": True},
-        **(bounds if agent == "linear" else {}),
+    more = {"tabular": dict(bounds, bins=[3] * 4), "dqn": {}, "linear": bounds}[agent]
+    config = agent_kind(agent).config(
+        env="CartPole-v1", env_kwargs={"sutton_barto_reward": True}, **more
     )
     env = agent_kind(agent).make_env(config, "rgb_array")
     assert env.render_mode == "rgb_array"

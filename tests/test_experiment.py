@@ -452,3 +452,43 @@ def test_the_optimum_is_evaluated_on_the_same_seed_and_the_gap_of_chance_is_two_
         f"optimal {best.mean():.2f} (value iteration's policy; gaps under {gap:.2f}, two "
         "standard errors, are chance)"
     )
+
+
+def progress_of(lines):
+    """``{episode: (its "k/total" field, its return(100) field)}`` of the progress lines."""
+    fields = [line.split("|") for line in lines if line.startswith("episode ")]
+    return {int(f[0].split()[1].split("/")[0]): (f[0], f[1]) for f in fields}
+
+
+def test_progress_goes_on_with_the_moving_mean_of_every_episode_so_far_after_a_resume(
+    arm_runs, tmp_path, capsys
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    before = len(load(cut / "checkpoint.npz")[0]["returns"])
+    capsys.readouterr()
+    assert experiment.resume(cut, log_every=5) == 0
+    returns = load(cut / "checkpoint.npz")[0]["returns"]
+    for lines, first in (
+        (capsys.readouterr().out.splitlines(), before + 1),
+        (arm_runs[2]["done"], 1),
+    ):
+        shown = progress_of(lines)
+        assert sorted(shown) == [k for k in (5, 10, 15, 20, 25) if k >= first]
+        for k, (episode, mean) in shown.items():  # the mean of the last 100: all k here
+            assert (episode, mean) == (
+                f"episode {k:6d}/25 ",
+                f" return(100) {np.mean(returns[:k]):9.2f} ",
+            )
+
+
+def test_a_new_runs_folder_is_named_after_it_and_its_watchers_are_checked_before_any_file(
+    arm_runs, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match="snapshot"):
+        experiment.start("tabular", arm_runs[1], watch={"snapshot_every": -1})
+    assert not any(tmp_path.iterdir())
+    assert experiment.start("tabular", arm_runs[1]) == 0
+    (made,) = (tmp_path / "runs").iterdir()  # runs/AGENT-ENV-seedS-YYYYmmdd-HHMMSS
+    assert re.fullmatch(r"tabular-qlearn_RobotArm-v0-seed0-\d{8}-\d{6}", made.name), made
+    assert run_folder.status(made) == ("done", "")

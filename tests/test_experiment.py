@@ -492,3 +492,13 @@ def test_a_new_runs_folder_is_named_after_it_and_its_watchers_are_checked_before
     (made,) = (tmp_path / "runs").iterdir()  # runs/AGENT-ENV-seedS-YYYYmmdd-HHMMSS
     assert re.fullmatch(r"tabular-qlearn_RobotArm-v0-seed0-\d{8}-\d{6}", made.name), made
     assert run_folder.status(made) == ("done", "")
+
+
+def test_a_config_json_from_before_eval_every_existed_is_not_a_difference():
+    config = tabular.TabularConfig(eval_every=7)
+    older = {k: v for k, v in {"agent": "tabular", **to_dict(config)}.items() if k != "eval_every"}
+    assert experiment.settings_differ(older, "tabular", config) == []
+    assert experiment.settings_differ(older | {"eval_every": 8}, "tabular", config) == [
+        "eval_every"
+    ]
+    assert experiment.settings_differ(older | {"gamma": 0.5}, "tabular", config) == ["gamma"]

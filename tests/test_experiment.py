@@ -502,3 +502,20 @@ def test_a_config_json_from_before_eval_every_existed_is_not_a_difference():
         "eval_every"
     ]
     assert experiment.settings_differ(older | {"gamma": 0.5}, "tabular", config) == ["gamma"]
+
+
+def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
+    arm_runs, tmp_path, monkeypatch
+):
+    told, real = [], experiment.Run
+
+    def run(**kwargs):
+        told.append(kwargs["save_every"])
+        return real(**kwargs)
+
+    monkeypatch.setattr(experiment, "Run", run)
+    short = dataclasses.replace(arm_runs[1], episodes=2)
+    assert experiment.start("tabular", short, tmp_path / "new") == 0
+    assert experiment.resume(copy_of(arm_runs, "cut", tmp_path)) == 0
+    assert experiment.start("tabular", short, tmp_path / "often", save_every=5.0) == 0
+    assert told == [60.0, 60.0, 5.0]

@@ -519,3 +519,37 @@ def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
     assert experiment.resume(copy_of(arm_runs, "cut", tmp_path)) == 0
     assert experiment.start("tabular", short, tmp_path / "often", save_every=5.0) == 0
     assert told == [60.0, 60.0, 5.0]
+
+
+def test_resume_checks_the_checkpoints_agent_and_arrays_naming_the_file(arm_runs, tmp_path):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    path = cut / "checkpoint.npz"
+    arrays, header = load(path)
+    save(path, {k: v for k, v in arrays.items() if k != "visits"}, **header)
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(cut)
+    assert str(e.value) == f"{path} has no array 'visits', which its agent needs"
+    save(path, arrays | {"visits": arrays["visits"][:2]}, **header)  # another shape
+    with pytest.raises(checkpoint.CheckpointError, match=r"'visits' has shape \(2, 3, 4\)"):
+        experiment.resume(cut)
+    save(path, arrays, **(header | {"agent": "ppo"}))
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(cut)
+    assert str(e.value) == f"{path} holds agent='ppo'; qlearn can load tabular, dqn, linear"
+
+
+def test_a_setting_missing_from_config_json_differs_unless_the_checkpoint_lacks_it_too(
+    arm_runs, tmp_path
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    saved = json.loads((cut / "config.json").read_text())
+    (cut / "config.json").write_text(json.dumps({k: v for k, v in saved.items() if k != "gamma"}))
+    with pytest.raises(ValueError, match=r"disagrees with the checkpoint on \['gamma'\]"):
+        experiment.resume(cut)
+    # a setting qlearn gained after the run was made is in neither file: it has its default
+    older = {k: v for k, v in saved.items() if k != "alpha_clock"}
+    (cut / "config.json").write_text(json.dumps(older))
+    arrays, header = load(cut / "checkpoint.npz")
+    header["config"].pop("alpha_clock")
+    save(cut / "checkpoint.npz", arrays, **header)
+    assert experiment.resume(cut) == 0

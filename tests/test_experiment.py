@@ -553,3 +553,27 @@ def test_a_setting_missing_from_config_json_differs_unless_the_checkpoint_lacks_
     header["config"].pop("alpha_clock")
     save(cut / "checkpoint.npz", arrays, **header)
     assert experiment.resume(cut) == 0
+
+
+def test_a_dqn_checkpoint_past_its_step_budget_is_refused_naming_both(tmp_path, stop_after):
+    config = experiment.resolve_config("dqn", flags=SETTINGS["dqn"])
+    stop_after(150)
+    assert experiment.start("dqn", config, tmp_path / "cut") == 130
+    path = tmp_path / "cut" / "checkpoint.npz"
+    arrays, header = load(path)
+    header["config"]["steps"] = 140  # as if the run had been given 140 steps
+    save(path, arrays, **header)
+    saved = json.loads((tmp_path / "cut" / "config.json").read_text())
+    (tmp_path / "cut" / "config.json").write_text(json.dumps(saved | {"steps": 140}))
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(tmp_path / "cut")
+    assert str(e.value) == f"{path}: resume.env_steps=150 is beyond the run's budget of 140"
+
+
+def test_a_checkpoint_from_before_wall_seconds_was_kept_resumes_from_0_seconds(arm_runs, tmp_path):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    arrays, header = load(cut / "checkpoint.npz")
+    del header["wall_seconds"]
+    save(cut / "checkpoint.npz", arrays, **header)
+    assert experiment.resume(cut) == 0
+    assert 0 < json.loads((cut / "metrics.json").read_text())["wall_seconds"] < 60

@@ -8,6 +8,7 @@ import json
 import math
 import re
 import shutil
+import types
 
 import gymnasium
 import numpy as np
@@ -339,7 +340,7 @@ def test_resume_refuses_in_one_line_naming_the_folder_and_the_way_on(arm_runs, t
     )
 
 
-@pytest.mark.parametrize("wall", [True, -1.0, "7", None])
+@pytest.mark.parametrize("wall", [True, -1.0, math.inf, "7", None])
 def test_a_checkpoints_training_time_must_be_a_number_of_seconds_at_least_0(
     wall, arm_runs, tmp_path
 ):
@@ -555,7 +556,9 @@ def test_a_setting_missing_from_config_json_differs_unless_the_checkpoint_lacks_
     assert experiment.resume(cut) == 0
 
 
-def test_a_dqn_checkpoint_past_its_step_budget_is_refused_naming_both(tmp_path, stop_after):
+def test_a_dqn_checkpoint_past_its_step_budget_is_refused_and_an_extension_says_why_it_differs(
+    tmp_path, stop_after, capsys
+):
     config = experiment.resolve_config("dqn", flags=SETTINGS["dqn"])
     stop_after(150)
     assert experiment.start("dqn", config, tmp_path / "cut") == 130
@@ -568,12 +571,25 @@ def test_a_dqn_checkpoint_past_its_step_budget_is_refused_naming_both(tmp_path, 
     with pytest.raises(checkpoint.CheckpointError) as e:
         experiment.resume(tmp_path / "cut")
     assert str(e.value) == f"{path}: resume.env_steps=150 is beyond the run's budget of 140"
+    header["config"]["steps"] = 400
+    save(path, arrays, **header)
+    (tmp_path / "cut" / "config.json").write_text(json.dumps(saved))
+    stop_after(1)  # extended, then stopped at once
+    assert experiment.resume(tmp_path / "cut", overrides={"steps": 420}) == 130
+    said = capsys.readouterr().out.splitlines()
+    i = said.index(
+        f"extending dqn on CartPole-v1 (seed 0) in {tmp_path / 'cut'} from 400 to 420 steps"
+    )
+    assert said[i + 1] == f"note: {agents.AGENTS['dqn'].budget_bound(config)}"  # prioritized
 
 
-def test_a_checkpoint_from_before_wall_seconds_was_kept_resumes_from_0_seconds(arm_runs, tmp_path):
+def test_a_checkpoint_from_before_wall_seconds_was_kept_resumes_from_0_seconds(
+    arm_runs, tmp_path, monkeypatch
+):
     cut = copy_of(arm_runs, "cut", tmp_path)
     arrays, header = load(cut / "checkpoint.npz")
     del header["wall_seconds"]
     save(cut / "checkpoint.npz", arrays, **header)
-    assert experiment.resume(cut) == 0
-    assert 0 < json.loads((cut / "metrics.json").read_text())["wall_seconds"] < 60
+    monkeypatch.setattr(experiment, "time", types.SimpleNamespace(perf_counter=lambda: 5.0))
+    assert experiment.resume(cut) == 0  # a clock that stands still: no time passes in it
+    assert json.loads((cut / "metrics.json").read_text())["wall_seconds"] == 0.0

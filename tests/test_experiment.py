@@ -574,6 +574,9 @@ def test_a_dqn_checkpoint_past_its_step_budget_is_refused_and_an_extension_says_
     header["config"]["steps"] = 400
     save(path, arrays, **header)
     (tmp_path / "cut" / "config.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError) as e:  # DQN's budget counts env steps, not episodes
+        experiment.resume(tmp_path / "cut", overrides={"steps": 150})
+    assert str(e.value).endswith(": --steps 150 must be more than the 150 steps already done")
     stop_after(1)  # extended, then stopped at once
     assert experiment.resume(tmp_path / "cut", overrides={"steps": 420}) == 130
     said = capsys.readouterr().out.splitlines()

@@ -379,7 +379,11 @@ def test_a_resumed_runs_budget_may_only_grow_and_no_other_setting_change(
     assert capsys.readouterr().out.splitlines()[0] == (
         f"extending tabular on qlearn/RobotArm-v0 (seed 0) in {done} from 25 to 27 episodes"
     )
-    assert json.loads((done / "config.json").read_text())["episodes"] == 27
+    longer = dataclasses.replace(arm_runs[1], episodes=27)
+    assert json.loads((done / "config.json").read_text()) == {
+        "agent": "tabular",
+        **to_dict(longer),
+    }
     before = load(arm_runs[0] / "done" / "checkpoint.npz")[0]["returns"]
     after = load(done / "checkpoint.npz")[0]["returns"]
     assert len(after) == 27 and np.array_equal(after[:25], before)
@@ -469,10 +473,9 @@ def test_progress_goes_on_with_the_moving_mean_of_every_episode_so_far_after_a_r
     capsys.readouterr()
     assert experiment.resume(cut, log_every=5) == 0
     returns = load(cut / "checkpoint.npz")[0]["returns"]
-    for lines, first in (
-        (capsys.readouterr().out.splitlines(), before + 1),
-        (arm_runs[2]["done"], 1),
-    ):
+    said = capsys.readouterr().out.splitlines()
+    assert said[0] == f"resuming tabular on qlearn/RobotArm-v0 (seed 0) in {cut}"
+    for lines, first in ((said, before + 1), (arm_runs[2]["done"], 1)):
         shown = progress_of(lines)
         assert sorted(shown) == [k for k in (5, 10, 15, 20, 25) if k >= first]
         for k, (episode, mean) in shown.items():  # the mean of the last 100: all k here

@@ -522,7 +522,8 @@ def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
     assert experiment.start("tabular", short, tmp_path / "new") == 0
     assert experiment.resume(copy_of(arm_runs, "cut", tmp_path)) == 0
     assert experiment.start("tabular", short, tmp_path / "often", save_every=5.0) == 0
-    assert told == [60.0, 60.0, 5.0]
+    assert experiment.resume(copy_of(arm_runs, "cut", tmp_path, "again"), save_every=7.0) == 0
+    assert told == [60.0, 60.0, 5.0, 7.0]
 
 
 def test_resume_checks_the_checkpoints_agent_and_arrays_naming_the_file(arm_runs, tmp_path):

@@ -511,18 +511,24 @@ def test_a_config_json_from_before_eval_every_existed_is_not_a_difference():
 def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
     arm_runs, tmp_path, monkeypatch
 ):
-    told, real = [], experiment.Run
+    told = []
 
-    def run(**kwargs):
+    class Told(Exception):
+        pass
+
+    def run(**kwargs):  # what each run is told, and no training
         told.append(kwargs["save_every"])
-        return real(**kwargs)
+        raise Told
 
     monkeypatch.setattr(experiment, "Run", run)
-    short = dataclasses.replace(arm_runs[1], episodes=2)
-    assert experiment.start("tabular", short, tmp_path / "new") == 0
-    assert experiment.resume(copy_of(arm_runs, "cut", tmp_path)) == 0
-    assert experiment.start("tabular", short, tmp_path / "often", save_every=5.0) == 0
-    assert experiment.resume(copy_of(arm_runs, "cut", tmp_path, "again"), save_every=7.0) == 0
+    for call in (
+        lambda: experiment.start("tabular", arm_runs[1], tmp_path / "new"),
+        lambda: experiment.resume(copy_of(arm_runs, "cut", tmp_path)),
+        lambda: experiment.start("tabular", arm_runs[1], tmp_path / "often", save_every=5.0),
+        lambda: experiment.resume(tmp_path / "cut", save_every=7.0),
+    ):
+        with pytest.raises(Told):
+            call()
     assert told == [60.0, 60.0, 5.0, 7.0]
 
 

@@ -1,15 +1,24 @@
 """qlearn/cli/experiment.py: settings resolved in order, a stopped run folder resumed to exactly
 the folder of the run never stopped, refusals, and agents loaded back from checkpoints."""
 
+import contextlib
+import dataclasses
+import io
 import json
+import math
+import re
+import shutil
+import types
 
+import gymnasium
 import numpy as np
 import pytest
 
 from qlearn import tabular
-from qlearn.cli import experiment, saved_run
+from qlearn.cli import agents, experiment, run_folder, saved_run
 from qlearn.cli.agents import agent_kind
-from qlearn.harness.checkpoint import load
+from qlearn.harness import checkpoint
+from qlearn.harness.checkpoint import load, save
 from qlearn.harness.config import to_dict
 
 
@@ -243,3 +252,357 @@ def test_noisy_alone_replaces_a_recipes_epsilon_schedule_and_an_explicit_one_is_
         experiment.resolve_config(
             "dqn", flags={"env": "Acrobot-v1", "noisy": True, "epsilon": "0.1"}
         )
+
+
+# -- what the first mutation run of experiment.py left untested (issue 33, eleventh pass) --
+@pytest.fixture(scope="module")
+def arm_runs(tmp_path_factory):
+    """A finished 25-episode run ("done") and one stopped at env step 97 ("cut"), trained
+    once for the tests below, which copy them; with what each printed."""
+    root, said = tmp_path_factory.mktemp("arm"), {}
+    config = experiment.resolve_config("tabular", flags=SETTINGS["tabular"])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(experiment, "StopOnSignal", StopAfter)
+        for name, k, code in (("done", None, 0), ("cut", 97, 130)):
+            StopAfter.k, out = k, io.StringIO()
+            with contextlib.redirect_stdout(out):
+                assert experiment.start("tabular", config, root / name, log_every=5) == code
+            said[name] = out.getvalue().splitlines()
+        StopAfter.k = None
+    return root, config, said
+
+
+def copy_of(arm_runs, name, tmp_path, to=None):
+    out = tmp_path / (to or name)
+    shutil.copytree(arm_runs[0] / name, out)
+    return out
+
+
+def test_a_run_says_what_it_trains_where_each_kth_episode_and_what_it_wrote(arm_runs):
+    root, config, said = arm_runs
+    done, cut = root / "done", root / "cut"
+    assert said["done"][0] == f"training tabular on qlearn/RobotArm-v0 (seed 0) -> {done}"
+    progress = [line for line in said["done"] if line.startswith("episode ")]
+    assert [line.split("|")[0] for line in progress] == [
+        f"episode {k:6d}/25 " for k in (5, 10, 15, 20, 25)
+    ]  # log_every=5; the default, 100, says nothing in 25 episodes
+    assert said["done"][7] == (
+        f"wrote {done}/ (config.json, metrics.json, returns.csv, learning_curve.png, "
+        "checkpoint.npz, evaluations.csv, best.npz)"
+    )
+    assert said["cut"][-1] == (
+        f"stopped after 97 env steps; saved to {cut}/. Continue with: python -m qlearn "
+        f"train --resume {cut}"
+    )
+
+
+def test_resume_refuses_in_one_line_naming_the_folder_and_the_way_on(arm_runs, tmp_path):
+    fresh = tmp_path / "fresh"  # killed before its first checkpoint: config.json alone
+    fresh.mkdir()
+    shutil.copy(arm_runs[0] / "done" / "config.json", fresh)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(fresh)
+    assert str(e.value) == (
+        f"--resume {fresh}: no checkpoint yet (the run stopped before its first save, "
+        "which comes after --save-every seconds); start it again with: python -m qlearn "
+        f"train tabular --config {fresh}/config.json --out {fresh} --overwrite"
+    )
+    (fresh / "config.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"train AGENT --config"):
+        experiment.resume(fresh)
+    spaced = copy_of(arm_runs, "cut", tmp_path, to="my run")
+    with pytest.raises(ValueError) as e:
+        experiment.resume(spaced, agent="dqn")
+    assert str(e.value) == (
+        f"--resume {spaced} holds a tabular run, not dqn; continue it with: python -m "
+        f"qlearn train --resume '{spaced}'"
+    )
+    (spaced / "config.json").write_text("not json")
+    with pytest.raises(
+        ValueError, match=rf"^--resume {re.escape(str(spaced))}: not a run folder \("
+    ):
+        experiment.resume(spaced)
+    done = copy_of(arm_runs, "done", tmp_path)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done, overrides={"episodes": 25, "gamma": 0.9})  # no change
+    assert str(e.value) == (
+        f"--resume {done}: that run finished its 25 episodes; to train it longer, give "
+        f"more: python -m qlearn train --resume {done} --episodes N"
+    )
+    arrays, header = load(done / "checkpoint.npz")
+    del header["resume"]  # a run finished before checkpoints kept their resume state
+    save(done / "checkpoint.npz", arrays, **header)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done)
+    assert str(e.value) == (
+        f"--resume {done}: that run finished before qlearn kept what extending it needs; "
+        "train a new run with the budget you want"
+    )
+
+
+@pytest.mark.parametrize("wall", [True, -1.0, math.inf, "7", None])
+def test_a_checkpoints_training_time_must_be_a_number_of_seconds_at_least_0(
+    wall, arm_runs, tmp_path
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    arrays, header = load(cut / "checkpoint.npz")
+    save(cut / "checkpoint.npz", arrays, **(header | {"wall_seconds": wall}))
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(cut)
+    assert str(e.value) == f"{cut / 'checkpoint.npz'}: wall_seconds={wall!r} must be a number >= 0"
+
+
+def test_a_resumed_runs_budget_may_only_grow_and_no_other_setting_change(
+    arm_runs, tmp_path, capsys
+):
+    done = copy_of(arm_runs, "done", tmp_path)
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done, overrides={"gamma": 0.5, "env_kwargs": {}, "episodes": 30})
+    assert str(e.value) == (
+        f"--resume {done}: --env-kwargs, --gamma cannot change in a resumed run (the run "
+        "so far was trained with its settings); what can: --episodes (more than the 25 "
+        "done), --save-every, --log-every, --threads; for other settings start a new run"
+    )
+    with pytest.raises(ValueError) as e:
+        experiment.resume(done, overrides={"episodes": 20})
+    assert str(e.value) == (
+        f"--resume {done}: --episodes 20 must be more than the 25 episodes already done"
+    )
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    episodes = len(load(cut / "checkpoint.npz")[0]["returns"])  # whole episodes before the stop
+    with pytest.raises(
+        ValueError, match=rf"--episodes {episodes} must be more than the {episodes} episodes"
+    ):
+        experiment.resume(cut, overrides={"episodes": episodes})
+    capsys.readouterr()
+    assert experiment.resume(done, overrides={"episodes": 27}) == 0
+    assert capsys.readouterr().out.splitlines()[0] == (
+        f"extending tabular on qlearn/RobotArm-v0 (seed 0) in {done} from 25 to 27 episodes"
+    )
+    longer = dataclasses.replace(arm_runs[1], episodes=27)
+    assert json.loads((done / "config.json").read_text()) == {
+        "agent": "tabular",
+        **to_dict(longer),
+    }
+    before = load(arm_runs[0] / "done" / "checkpoint.npz")[0]["returns"]
+    after = load(done / "checkpoint.npz")[0]["returns"]
+    assert len(after) == 27 and np.array_equal(after[:25], before)
+
+
+class InfiniteRewardAt(gymnasium.Wrapper):
+    """The env, but its ``k``-th step (counted over episodes) pays an infinite reward."""
+
+    def __init__(self, env, k):
+        super().__init__(env)
+        self.k, self.steps = k, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        return obs, math.inf if self.steps == self.k else reward, terminated, truncated, info
+
+
+def test_a_run_whose_td_error_overflows_stops_saved_and_replaces_the_run_it_overwrote(
+    arm_runs, tmp_path, monkeypatch
+):
+    spec = agents.AGENTS["tabular"]
+    diverging = dataclasses.replace(
+        spec, make_env=lambda *args: InfiniteRewardAt(spec.make_env(*args), 30)
+    )
+    monkeypatch.setitem(agents.AGENTS, "tabular", diverging)
+    out = copy_of(arm_runs, "done", tmp_path, to="run")  # overwritten by the run that diverges
+    with pytest.raises(ValueError) as e:
+        experiment.start("tabular", arm_runs[1], out, overwrite=True)
+    why = "the TD error became inf at env step 30; rewards this large need gamma < 1 or a "
+    why += "smaller alpha"
+    assert str(e.value) == f"training stopped: {why}. What was learned so far is in {out}/"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # the old run is gone
+    header = checkpoint.read_header(out / "checkpoint.npz")
+    assert header["diverged"] == why and "resume" not in header
+    with np.load(out / "checkpoint.npz", allow_pickle=False) as arrays:
+        assert np.isinf(arrays["q"]).any()  # what was learned, the overflow included
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["diverged"] == why and "eval_mean_return" not in metrics
+    assert run_folder.status(out) == ("failed", why)
+
+
+def returns_by_hand(policy, env, episodes, seed):
+    """Undiscounted returns of ``policy``, the first reset seeded, the later ones not."""
+    returns = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed if i == 0 else None)
+        g, done = 0.0, False
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(policy(obs))
+            g, done = g + r, terminated or truncated
+        returns.append(g)
+    return np.array(returns)
+
+
+def test_the_optimum_is_evaluated_on_the_same_seed_and_the_gap_of_chance_is_two_errors(arm_runs):
+    from qlearn.dynamic_programming import optimal_policy
+    from qlearn.envs import make
+
+    root, config, said = arm_runs
+    env = make(config.env, config.env_kwargs)
+    seed, n = config.seed + saved_run.EVAL_SEED_OFFSET, config.eval_episodes
+    q = load(root / "done" / "checkpoint.npz")[0]["q"]
+    greedy = returns_by_hand(lambda obs: int(np.argmax(q[tuple(obs)])), env, n, seed)
+    best = returns_by_hand(optimal_policy(env), env, n, seed)
+    metrics = json.loads((root / "done" / "metrics.json").read_text())
+    assert metrics["eval_optimal_mean_return"] == pytest.approx(best.mean(), abs=1e-12)
+    gap = 2 * math.sqrt((greedy.var() + best.var()) / n)  # two standard errors of the difference
+    assert said["done"][6] == (
+        f"greedy evaluation over {n} episodes: {greedy.mean():.2f} +- {greedy.std():.2f}; "
+        f"optimal {best.mean():.2f} (value iteration's policy; gaps under {gap:.2f}, two "
+        "standard errors, are chance)"
+    )
+
+
+def progress_of(lines):
+    """``{episode: (its "k/total" field, its return(100) field)}`` of the progress lines."""
+    fields = [line.split("|") for line in lines if line.startswith("episode ")]
+    return {int(f[0].split()[1].split("/")[0]): (f[0], f[1]) for f in fields}
+
+
+def test_progress_goes_on_with_the_moving_mean_of_every_episode_so_far_after_a_resume(
+    arm_runs, tmp_path, capsys
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    before = len(load(cut / "checkpoint.npz")[0]["returns"])
+    capsys.readouterr()
+    assert experiment.resume(cut, log_every=5) == 0
+    returns = load(cut / "checkpoint.npz")[0]["returns"]
+    said = capsys.readouterr().out.splitlines()
+    assert said[0] == f"resuming tabular on qlearn/RobotArm-v0 (seed 0) in {cut}"
+    for lines, first in ((said, before + 1), (arm_runs[2]["done"], 1)):
+        shown = progress_of(lines)
+        assert sorted(shown) == [k for k in (5, 10, 15, 20, 25) if k >= first]
+        for k, (episode, mean) in shown.items():  # the mean of the last 100: all k here
+            assert (episode, mean) == (
+                f"episode {k:6d}/25 ",
+                f" return(100) {np.mean(returns[:k]):9.2f} ",
+            )
+
+
+def test_a_new_runs_folder_is_named_after_it_and_its_watchers_are_checked_before_any_file(
+    arm_runs, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match="snapshot"):
+        experiment.start("tabular", arm_runs[1], watch={"snapshot_every": -1})
+    assert not any(tmp_path.iterdir())
+    assert experiment.start("tabular", arm_runs[1]) == 0
+    (made,) = (tmp_path / "runs").iterdir()  # runs/AGENT-ENV-seedS-YYYYmmdd-HHMMSS
+    assert re.fullmatch(r"tabular-qlearn_RobotArm-v0-seed0-\d{8}-\d{6}", made.name), made
+    assert run_folder.status(made) == ("done", "")
+
+
+def test_a_config_json_from_before_eval_every_existed_is_not_a_difference():
+    config = tabular.TabularConfig(eval_every=7)
+    older = {k: v for k, v in {"agent": "tabular", **to_dict(config)}.items() if k != "eval_every"}
+    assert experiment.settings_differ(older, "tabular", config) == []
+    assert experiment.settings_differ(older | {"eval_every": 8}, "tabular", config) == [
+        "eval_every"
+    ]
+    assert experiment.settings_differ(older | {"gamma": 0.5}, "tabular", config) == ["gamma"]
+
+
+def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
+    arm_runs, tmp_path, monkeypatch
+):
+    told = []
+
+    class Told(Exception):
+        pass
+
+    def run(**kwargs):  # what each run is told, and no training
+        told.append(kwargs["save_every"])
+        raise Told
+
+    monkeypatch.setattr(experiment, "Run", run)
+    for call in (
+        lambda: experiment.start("tabular", arm_runs[1], tmp_path / "new"),
+        lambda: experiment.resume(copy_of(arm_runs, "cut", tmp_path)),
+        lambda: experiment.start("tabular", arm_runs[1], tmp_path / "often", save_every=5.0),
+        lambda: experiment.resume(tmp_path / "cut", save_every=7.0),
+    ):
+        with pytest.raises(Told):
+            call()
+    assert told == [60.0, 60.0, 5.0, 7.0]
+
+
+def test_resume_checks_the_checkpoints_agent_and_arrays_naming_the_file(arm_runs, tmp_path):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    path = cut / "checkpoint.npz"
+    arrays, header = load(path)
+    save(path, {k: v for k, v in arrays.items() if k != "visits"}, **header)
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(cut)
+    assert str(e.value) == f"{path} has no array 'visits', which its agent needs"
+    save(path, arrays | {"visits": arrays["visits"][:2]}, **header)  # another shape
+    with pytest.raises(checkpoint.CheckpointError, match=r"'visits' has shape \(2, 3, 4\)"):
+        experiment.resume(cut)
+    save(path, arrays, **(header | {"agent": "ppo"}))
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(cut)
+    assert str(e.value) == f"{path} holds agent='ppo'; qlearn can load tabular, dqn, linear"
+
+
+def test_a_setting_missing_from_config_json_differs_unless_the_checkpoint_lacks_it_too(
+    arm_runs, tmp_path
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    saved = json.loads((cut / "config.json").read_text())
+    (cut / "config.json").write_text(json.dumps({k: v for k, v in saved.items() if k != "gamma"}))
+    with pytest.raises(ValueError, match=r"disagrees with the checkpoint on \['gamma'\]"):
+        experiment.resume(cut)
+    # a setting qlearn gained after the run was made is in neither file: it has its default
+    older = {k: v for k, v in saved.items() if k != "alpha_clock"}
+    (cut / "config.json").write_text(json.dumps(older))
+    arrays, header = load(cut / "checkpoint.npz")
+    header["config"].pop("alpha_clock")
+    save(cut / "checkpoint.npz", arrays, **header)
+    assert experiment.resume(cut) == 0
+
+
+def test_a_dqn_checkpoint_past_its_step_budget_is_refused_and_an_extension_says_why_it_differs(
+    tmp_path, stop_after, capsys
+):
+    config = experiment.resolve_config("dqn", flags=SETTINGS["dqn"])
+    stop_after(150)
+    assert experiment.start("dqn", config, tmp_path / "cut") == 130
+    path = tmp_path / "cut" / "checkpoint.npz"
+    arrays, header = load(path)
+    header["config"]["steps"] = 140  # as if the run had been given 140 steps
+    save(path, arrays, **header)
+    saved = json.loads((tmp_path / "cut" / "config.json").read_text())
+    (tmp_path / "cut" / "config.json").write_text(json.dumps(saved | {"steps": 140}))
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        experiment.resume(tmp_path / "cut")
+    assert str(e.value) == f"{path}: resume.env_steps=150 is beyond the run's budget of 140"
+    header["config"]["steps"] = 400
+    save(path, arrays, **header)
+    (tmp_path / "cut" / "config.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError) as e:  # DQN's budget counts env steps, not episodes
+        experiment.resume(tmp_path / "cut", overrides={"steps": 150})
+    assert str(e.value).endswith(": --steps 150 must be more than the 150 steps already done")
+    stop_after(1)  # extended, then stopped at once
+    assert experiment.resume(tmp_path / "cut", overrides={"steps": 420}) == 130
+    said = capsys.readouterr().out.splitlines()
+    i = said.index(
+        f"extending dqn on CartPole-v1 (seed 0) in {tmp_path / 'cut'} from 400 to 420 steps"
+    )
+    assert said[i + 1] == f"note: {agents.AGENTS['dqn'].budget_bound(config)}"  # prioritized
+
+
+def test_a_checkpoint_from_before_wall_seconds_was_kept_resumes_from_0_seconds(
+    arm_runs, tmp_path, monkeypatch
+):
+    cut = copy_of(arm_runs, "cut", tmp_path)
+    arrays, header = load(cut / "checkpoint.npz")
+    del header["wall_seconds"]
+    save(cut / "checkpoint.npz", arrays, **header)
+    monkeypatch.setattr(experiment, "time", types.SimpleNamespace(perf_counter=lambda: 5.0))
+    assert experiment.resume(cut) == 0  # a clock that stands still: no time passes in it
+    assert json.loads((cut / "metrics.json").read_text())["wall_seconds"] == 0.0

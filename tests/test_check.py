@@ -122,3 +122,133 @@ def test_bad_input_is_one_line_and_exit_2(args, fragment, tmp_path, monkeypatch,
     code, out, err = check(*args, capsys=capsys)
     assert code == 2 and err.count("\n") == 1 and fragment in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+# -- issue 33, eleventh mutation pass: what the tests above did not reach ----------------------
+
+
+def test_check_help_says_what_each_flag_does_and_lists_every_exercise_sorted(monkeypatch, capsys):
+    monkeypatch.setenv("COLUMNS", "1000")  # argparse wraps help to the terminal's width
+    with pytest.raises(SystemExit) as exit:
+        main(["check", "-h"])
+    assert exit.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert out == (
+        "usage: python -m qlearn check [-h] [--file FILE] [--template] [--all] [--dir DIR] "
+        "[--json] [--junit FILE] [exercise] Check a lesson exercise and say PASS or FAIL: "
+        "the functions in your own file (--file), or the library's code if you edited it in "
+        "place. --template writes a starter file; --all checks every my_NAME.py in a folder. "
+        f"Exercises: {', '.join(sorted(checks.EXERCISES))} positional arguments: exercise the "
+        "exercise; omit it to list them all options: -h, --help show this help message and "
+        "exit --file FILE your answer, e.g. my_adam.py (the library is not touched) "
+        "--template write a starter file (to --file or my_EXERCISE.py) with the signatures "
+        "and docstrings; never overwrites --all check every exercise whose file (my_NAME.py) "
+        "is in --dir; print a score table --dir DIR the folder --all looks in [default: this "
+        "one] --json print the results as JSON instead --junit FILE also write the results "
+        "as JUnit XML (replaced if there)"
+    )
+    assert "adam, categorical_projection, dense_backward" in out  # sorted, not the lessons'
+
+
+def test_check_alone_lists_the_exercises_and_refuses_a_flag_that_needs_one(capsys):
+    code, out, err = check(capsys=capsys)
+    assert code == 0 and err == ""
+    assert out.split()[0] == "td_target"  # the table of exercises, in the lessons' order
+    for flags in (["--file", "x.py"], ["--template"], ["--junit", "r.xml"]):
+        code, out, err = check(*flags, capsys=capsys)
+        assert (code, out) == (2, "")
+        assert err == (
+            "qlearn: error: name the exercise, e.g. python -m qlearn check adam --template\n"
+        )
+
+
+def test_template_writes_my_exercise_py_or_the_file_named_and_says_how_to_check_it(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = check("huber_loss", "--template", capsys=capsys)
+    assert (code, err) == (0, "")
+    assert out == (
+        "wrote my_huber_loss.py: fill in the bodies, then run: python -m qlearn check "
+        "huber_loss --file my_huber_loss.py\n"
+    )
+    assert "def huber_loss(" in (tmp_path / "my_huber_loss.py").read_text()
+    (tmp_path / "sub").mkdir()
+    code, out, _ = check("td_target", "--template", "--file", "sub/mine.py", capsys=capsys)
+    assert code == 0 and out == (
+        "wrote sub/mine.py: fill in the bodies, then run: python -m qlearn check td_target "
+        "--file sub/mine.py\n"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["my_huber_loss.py", "sub"]
+    assert [p.name for p in (tmp_path / "sub").iterdir()] == ["mine.py"]
+
+
+@pytest.mark.parametrize("under", ["afile/my_adam.py", "afile/deeper/my_adam.py"])
+def test_a_template_under_a_file_is_a_file_system_error_exit_1(
+    under, tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("")
+    code, out, err = check("adam", "--template", "--file", under, capsys=capsys)
+    assert (code, out) == (1, "")
+    assert err == (
+        f"qlearn: error: {under}: Not a directory (files already saved are untouched)\n"
+    )
+    assert (tmp_path / "afile").read_text() == ""
+
+
+def test_one_exercise_to_junit_writes_the_file_and_prints_no_table(tmp_path, capsys):
+    answer, report = tmp_path / "mine.py", tmp_path / "report.xml"
+    answer.write_text(NO_MASK)
+    code, out, _ = check("td_target", "--file", answer, "--junit", report, capsys=capsys)
+    assert (code, out) == (1, "")  # one check of three fails
+    (suite,) = ET.parse(report).getroot()
+    assert (suite.get("name"), suite.get("tests"), suite.get("failures")) == (
+        "td_target",
+        "3",
+        "1",
+    )
+    assert report.read_text().startswith("<?xml version='1.0' encoding='utf-8'?>\n")
+    assert report.read_text().endswith("</testsuites>\n")
+
+
+def test_the_library_in_place_is_reported_with_no_file(capsys):
+    code, out, _ = check("td_target", "--json", capsys=capsys)
+    report = json.loads(out)
+    assert code == 0 and report["exercises"][0]["file"] is None
+    assert (report["passed"], report["total"], report["ok"]) == (3, 3, True)
+
+
+def test_the_table_ends_with_how_to_see_why_and_the_json_is_indented_one_space(folder, capsys):
+    _, out, _ = check("--all", "--dir", folder, capsys=capsys)
+    assert out.splitlines()[-2:] == [
+        "",
+        "why: python -m qlearn check NAME --file FILE prints every check of one file",
+    ]
+    _, out, _ = check("--all", "--dir", folder, "--json", capsys=capsys)
+    assert out.startswith('{\n "exercises": [\n  {\n   "exercise": "td_target",\n   "file": ')
+
+
+def test_the_junit_file_is_indented_xml_with_each_case_classed_by_its_exercise(
+    folder, tmp_path, capsys
+):
+    report = tmp_path / "report.xml"
+    check("--all", "--dir", folder, "--junit", report, capsys=capsys)
+    lines = report.read_text().splitlines()
+    assert lines[:3] == [
+        "<?xml version='1.0' encoding='utf-8'?>",
+        '<testsuites name="qlearn check">',
+        '  <testsuite name="td_target" tests="3" failures="1" errors="0">',
+    ]
+    suites = ET.parse(report).getroot()
+    assert [c.get("classname") for s in suites for c in s] == ["td_target"] * 3 + [
+        "q_update",
+        "huber_loss",
+    ]
+    assert "defines no q_update" in suites[1][0][0].get("message")
+
+
+def test_all_without_dir_checks_the_folder_it_is_run_in(folder, monkeypatch, capsys):
+    monkeypatch.chdir(folder)
+    code, out, _ = check("--all", capsys=capsys)
+    assert code == 1 and out.splitlines()[-3] == "total       2/5     0 of 3 exercises pass"

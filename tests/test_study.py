@@ -290,3 +290,27 @@ def test_the_pruner_evaluates_the_run_on_its_own_clock_only(clock):
         watcher.after_step(run)
         watcher.after_episode(run)
     assert watcher.scores == [(2, 7.0), (4, 7.0), (6, 7.0)] and len(reported) == 3
+
+
+# -- issue 33, eleventh mutation pass -----------------------------------------------------------
+
+
+def test_recover_only_asks_whether_a_live_worker_is_there_and_leaves_it_running(tmp_path):
+    # The worker is a process of its own that takes SIGHUP's default (dying), whatever this
+    # one was started with (nohup ignores SIGHUP, and an ignored signal is inherited): a
+    # look that sent it a real signal would end the worker it was asking about.
+    code = "import signal, time; signal.signal(signal.SIGHUP, signal.SIG_DFL); "
+    code += "print(1, flush=True); time.sleep(60)"
+    worker = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
+    try:
+        assert worker.stdout.readline() == b"1\n"  # its SIGHUP is the default by now
+        study = studies.load(sqlite(tmp_path), "s", seed=0)
+        trial = study.ask(SPACE)
+        trial.set_user_attr("pid", worker.pid)
+        trial.set_user_attr("host", socket.gethostname())
+        assert studies.recover(study) == 0
+        assert study.trials[0].state.name == "RUNNING"
+        assert worker.poll() is None  # still running: asked, not signalled
+    finally:
+        worker.kill()
+        worker.wait()

@@ -252,3 +252,43 @@ def test_all_without_dir_checks_the_folder_it_is_run_in(folder, monkeypatch, cap
     monkeypatch.chdir(folder)
     code, out, _ = check("--all", capsys=capsys)
     assert code == 1 and out.splitlines()[-3] == "total       2/5     0 of 3 exercises pass"
+
+
+def test_the_refusals_that_say_what_to_type_instead_are_given_in_full(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    for args, message in (
+        (
+            ["td_target", "--dir", "."],
+            "--dir goes with --all (python -m qlearn check --all --dir DIR)",
+        ),
+        (
+            ["--all", "--dir", "."],
+            ". holds no exercise files: each is named my_NAME.py, as python -m qlearn check "
+            "NAME --template writes it (e.g. my_td_target.py)",
+        ),
+    ):
+        code, _, err = check(*args, capsys=capsys)
+        assert (code, err) == (2, f"qlearn: error: {message}\n")
+
+
+def test_a_junit_suite_holds_testcases_only(folder, tmp_path, capsys):
+    report = tmp_path / "report.xml"
+    check("--all", "--dir", folder, "--junit", report, capsys=capsys)
+    suites = ET.parse(report).getroot()
+    assert suites.tag == "testsuites" and {s.tag for s in suites} == {"testsuite"}
+    assert {case.tag for s in suites for case in s} == {"testcase"}
+
+
+def test_check_is_listed_with_its_summary_and_refuses_a_flag_it_does_not_know(monkeypatch, capsys):
+    monkeypatch.setenv("COLUMNS", "1000")
+    with pytest.raises(SystemExit):
+        main(["-h"])
+    assert "  check     check an exercise you wrote yourself\n" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit:
+        main(["check", "td_target", "--bogus"])
+    assert exit.value.code == 2
+    assert capsys.readouterr().err == (
+        "qlearn: error: unrecognized arguments: --bogus (see: python -m qlearn check --help)\n"
+    )

@@ -420,3 +420,10 @@ def test_main_reads_sys_argv_takes_any_words_and_sets_the_threads_and_stdout_afr
     assert threads.calls == [((3,), {}), ((None,), {})] and len(forgot.calls) == 2
     monkeypatch.setattr(commands, "limit_blas_threads", Calls(ValueError("--threads 0 must be")))
     assert commands.main(["evaluate", "r"]) == 2  # the threads' refusal is one line too
+
+
+def test_train_without_an_agent_names_every_agent_it_could_train(capsys):
+    assert commands.main(["train"]) == 2
+    assert capsys.readouterr().err == (
+        "qlearn: error: train needs an agent (tabular, dqn, linear), or --resume RUN_DIR\n"
+    )

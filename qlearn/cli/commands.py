@@ -229,7 +229,7 @@ def cmd_train(args):
             args.resume, args.log_every, args.save_every, args.agent, overrides, watch=vars(args)
         )
     if args.agent is None:
-        raise ValueError("train needs an agent (tabular or dqn), or --resume RUN_DIR")
+        raise ValueError(f"train needs an agent ({', '.join(AGENTS)}), or --resume RUN_DIR")
     file_values = run_folder.read_config(args.config, args.agent) if args.config else {}
     values = flags.given(args, AGENTS[args.agent].config)
     config = experiment.resolve_config(args.agent, file_values, values)

@@ -330,7 +330,12 @@ def test_resume_refuses_a_flag_that_would_start_another_run(flag, monkeypatch, c
 # -- train --resume RUN: the agent its folder names --------------------------------------------
 @pytest.fixture
 def folders(tmp_path):
-    for name, text in (("dqn", '{"agent": "dqn"}'), ("odd", '{"agent": "ppo"}'), ("bad", "{")):
+    named = (
+        ("dqn", '{"agent": "dqn"}'),
+        ("a=b", '{"agent": "linear"}'),
+        ("odd", '{"agent": "ppo"}'),
+    )
+    for name, text in (*named, ("bad", "{")):
         (tmp_path / name).mkdir()
         (tmp_path / name / "config.json").write_text(text)
     (tmp_path / "none").mkdir()
@@ -340,6 +345,9 @@ def folders(tmp_path):
 def test_train_resume_gets_the_agent_its_folders_config_names(folders):
     d = str(folders / "dqn")
     resumed = commands._with_resumed_agent
+    assert resumed(["train", "--resume", d]) == ["train", "dqn", "--resume", d]  # last word
+    e = str(folders / "a=b")  # after --resume=, the rest of the word is the folder
+    assert resumed(["train", f"--resume={e}"]) == ["train", "linear", f"--resume={e}"]
     assert resumed(["train", "--resume", d, "--steps", "9"]) == [
         "train",
         "dqn",

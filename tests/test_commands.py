@@ -435,3 +435,23 @@ def test_train_without_an_agent_names_every_agent_it_could_train(capsys):
     assert capsys.readouterr().err == (
         "qlearn: error: train needs an agent (tabular, dqn, linear), or --resume RUN_DIR\n"
     )
+
+
+def test_no_command_is_one_line_naming_what_is_missing(capsys):
+    with pytest.raises(SystemExit) as exit:
+        commands.main([])
+    assert exit.value.code == 2
+    assert capsys.readouterr().err == (
+        "qlearn: error: the following arguments are required: COMMAND "
+        "(see: python -m qlearn --help)\n"
+    )
+
+
+def test_the_top_level_description_is_printed_as_written_on_a_narrow_terminal(monkeypatch, capsys):
+    monkeypatch.setenv("COLUMNS", "60")  # narrower than the line: it is not rewrapped
+    with pytest.raises(SystemExit):
+        commands.main(["-h"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[2] == (
+        "python -m qlearn: train, evaluate, plot, play, sweep, check and grade from the shell."
+    )

@@ -455,3 +455,20 @@ def test_the_top_level_description_is_printed_as_written_on_a_narrow_terminal(mo
     assert lines[2] == (
         "python -m qlearn: train, evaluate, plot, play, sweep, check and grade from the shell."
     )
+
+
+def test_resume_before_the_agent_is_still_a_resume_of_that_agent(monkeypatch):
+    monkeypatch.setattr(experiment, "start", Calls(0))
+    monkeypatch.setattr(experiment, "resume", Calls(0))
+    assert commands.main(["train", "--resume", "r", "dqn", "--steps", "9"]) == 0
+    assert experiment.start.calls == []
+    assert experiment.resume.calls[0][0] == ("r", None, 60.0, "dqn", {"steps": 9})
+
+
+def test_train_without_an_agent_refuses_an_unknown_flag_naming_trains_help(capsys):
+    with pytest.raises(SystemExit) as exit:
+        commands.main(["train", "--resume", "r", "--zzz"])
+    assert exit.value.code == 2
+    assert capsys.readouterr().err == (
+        "qlearn: error: unrecognized arguments: --zzz (see: python -m qlearn train --help)\n"
+    )

@@ -472,3 +472,20 @@ def test_train_without_an_agent_refuses_an_unknown_flag_naming_trains_help(capsy
     assert capsys.readouterr().err == (
         "qlearn: error: unrecognized arguments: --zzz (see: python -m qlearn train --help)\n"
     )
+
+
+@pytest.mark.parametrize(
+    "argv, command",
+    [
+        (["evaluate", "r"], "evaluate"),
+        (["play", "r"], "play"),
+        (["plot", "a", "--out", "c.png"], "plot"),
+        (["sweep", "dqn"], "sweep dqn"),
+        (["train", "tabular"], "train tabular"),
+    ],
+)
+def test_each_commands_unknown_flag_names_that_commands_help(argv, command, capsys):
+    with pytest.raises(SystemExit) as exit:
+        commands.main([*argv, "--zzz"])
+    assert exit.value.code == 2
+    assert capsys.readouterr().err.endswith(f" (see: python -m qlearn {command} --help)\n")

@@ -186,3 +186,37 @@ def test_baird_control_is_reproduced_by_its_seed_alone():
     np.testing.assert_array_equal(largest, again)
     np.testing.assert_array_equal(w, w_again)
     assert not np.array_equal(largest, other)
+
+
+def test_the_model_under_pi_takes_every_state_to_the_lower_one_and_mu_is_bs_stationary():
+    p_pi, r_pi, mu = solid_model()  # called here, not at import: a test sees what it returns
+    np.testing.assert_array_equal(p_pi, [[0, 0, 0, 0, 0, 0, 1]] * 7)
+    np.testing.assert_array_equal(r_pi, np.zeros(7))
+    # b by hand: dashed (6/7) to each upper state with 1/6, solid (1/7) to the lower one
+    p_b = np.array([[6 / 7 / 6] * 6 + [1 / 7]] * 7)
+    np.testing.assert_allclose(mu, np.full(7, 1 / 7), rtol=1e-15)
+    np.testing.assert_allclose(mu @ p_b, mu, rtol=1e-15)
+
+
+@pytest.mark.parametrize("max_steps", [1, 3, 1000])
+def test_every_episode_is_truncated_on_its_max_steps_th_step_and_never_terminated(max_steps):
+    env = BairdCounterexampleEnv() if max_steps == 1000 else BairdCounterexampleEnv(max_steps)
+    for episode in range(2):  # a reset starts the count again
+        env.reset(seed=episode)
+        ends = [env.step(episode % 2)[2:4] for _ in range(max_steps)]
+        assert ends == [(False, False)] * (max_steps - 1) + [(False, True)]
+
+
+@pytest.mark.parametrize("max_steps", [0, -1, 2.0, True, "3", None])
+def test_a_max_steps_that_is_not_a_positive_integer_is_refused_naming_it(max_steps):
+    with pytest.raises(ValueError, match=rf"^max_steps={max_steps!r} must be a positive integer$"):
+        BairdCounterexampleEnv(max_steps)
+
+
+def test_the_two_actions_are_dashed_and_solid_and_any_other_is_refused():
+    env = BairdCounterexampleEnv()
+    assert env.action_space == gym.spaces.Discrete(2)
+    env.reset(seed=0)
+    for action in (2, -1):
+        with pytest.raises(ValueError, match=rf"^action={action}; valid: 0 \(dashed\) or 1"):
+            env.step(action)

@@ -108,3 +108,42 @@ def test_an_action_other_than_0_is_refused():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action=1"):
         env.step(1)
+
+
+def test_the_default_true_values_are_example_7_1s_nineteen_states():
+    # V(k) = -1 + 2 k / 20 for k = 1..19, and 0 at the two exits
+    np.testing.assert_allclose(true_values(), [0.0, *np.arange(-18, 19, 2) / 20, 0.0])
+
+
+@pytest.mark.parametrize("n_states, start", [(1, 1), (2, 1), (4, 2), (5, 3), (19, 10)])
+def test_the_walk_starts_in_the_middle_cell_the_left_one_of_two(n_states, start):
+    assert RandomWalkEnv(n_states).reset(seed=0)[0] == start
+
+
+def test_the_model_of_a_two_cell_walk_written_out_by_hand():
+    env = RandomWalkEnv(n_states=2, left_reward=-0.5, right_reward=2.0)
+    assert env.P == {
+        0: {0: [(1.0, 0, 0.0, True)]},  # an exit loops on itself, terminal, reward 0
+        3: {0: [(1.0, 3, 0.0, True)]},
+        1: {0: [(0.5, 0, -0.5, True), (0.5, 2, 0.0, False)]},
+        2: {0: [(0.5, 1, 0.0, False), (0.5, 3, 2.0, True)]},
+    }
+
+
+def test_the_ansi_drawing_shows_the_walker_in_its_cell_and_no_walker_once_out():
+    env = RandomWalkEnv(n_states=3, render_mode="ansi")
+    env.reset(seed=0)
+    drawn = {env._state: env.render()}
+    while len(drawn) < 5:  # every cell, and the exits, seen by walking from the middle
+        if env._state in (0, 4):  # out: a new episode from the middle
+            env.reset()
+        env.step(0)
+        drawn[env._state] = env.render()
+    assert drawn == {
+        0: "[ . . . ]",
+        1: "[ * . . ]",
+        2: "[ . * . ]",
+        3: "[ . . * ]",
+        4: "[ . . . ]",
+    }
+    assert RandomWalkEnv(n_states=3).render() is None  # no render_mode: nothing drawn

@@ -9,6 +9,7 @@ import threading
 import numpy as np
 import pytest
 
+from qlearn.cli import terminal
 from qlearn.cli.terminal import Progress, StopOnSignal, signals_held
 
 
@@ -114,3 +115,168 @@ def test_the_time_left_reads_as_a_person_says_it():
     assert [duration(s) for s in (0.4, 59.4, 60, 3599, 3600, 7500)] == [
         "0 s", "59 s", "1 min 00 s", "59 min 59 s", "1 h 00 min", "2 h 05 min"
     ]  # fmt: skip
+
+
+class ClosedStdout:
+    """A stdout whose reader went away: each write raises ``error``; its file descriptor is
+    a scratch file's, so that pointing it at /dev/null touches no real stream."""
+
+    def __init__(self, fd, error=BrokenPipeError):
+        self.fd, self.error, self.writes = fd, error, 0
+
+    def write(self, text):
+        self.writes += 1
+        raise self.error(32, "Broken pipe") if self.error is BrokenPipeError else self.error()
+
+    def flush(self):
+        pass
+
+    def fileno(self):
+        return self.fd
+
+
+@pytest.fixture
+def closed_stdout(tmp_path, monkeypatch):
+    """Call it in the test (pytest sets its own sys.stdout again between a fixture and the
+    test): ``(stdout, stderr)``, a closed stdout and a stderr to read."""
+    fd = os.open(tmp_path / "out", os.O_WRONLY | os.O_CREAT)
+
+    def close():
+        stdout, stderr = ClosedStdout(fd), io.StringIO()
+        monkeypatch.setattr("sys.stdout", stdout)
+        monkeypatch.setattr("sys.stderr", stderr)
+        return stdout, stderr
+
+    yield close
+    terminal.forget_closed_stdout()
+    os.close(fd)
+
+
+def test_say_prints_a_line_on_stdout(capsys):
+    terminal.say("one line")
+    assert capsys.readouterr() == ("one line\n", "")
+
+
+def test_once_stdout_is_closed_say_writes_to_stderr_stops_the_run_and_silences_stdout(
+    closed_stdout,
+):
+    stdout, stderr = closed_stdout()
+    stop = StopOnSignal()
+    terminal.say("episode 5", stop)
+    assert stop() and stderr.getvalue() == (
+        "episode 5\nqlearn: stdout was closed (the reader went away): "
+        "stopping after this step and saving\n"
+    )
+    assert os.path.samestat(os.fstat(stdout.fd), os.stat(os.devnull))  # fd 1's place
+    terminal.say("episode 6", stop)  # stdout is not tried again, nor the stop said again
+    assert stdout.writes == 1 and stderr.getvalue().endswith("saving\nepisode 6\n")
+    terminal.forget_closed_stdout()  # the next command tries stdout afresh
+    terminal.say("next command")
+    assert stdout.writes == 2
+
+
+def test_a_closed_stdout_without_a_run_to_stop_only_moves_the_line_to_stderr(closed_stdout):
+    stdout, stderr = closed_stdout()
+    stdout.error = OSError  # EIO from a closed terminal
+    terminal.say("a line")
+    stop = StopOnSignal()
+    stop.requested = True  # a stop already asked for is not said again
+    terminal.say("another", stop)
+    assert stderr.getvalue() == "a line\nanother\n"
+
+
+def test_a_line_printed_from_inside_a_signal_handlers_print_is_dropped(closed_stdout):
+    stdout, stderr = closed_stdout()
+    stdout.error = RuntimeError  # "reentrant call": print re-entered
+    stop = StopOnSignal()
+    terminal.say("dropped", stop)
+    assert stderr.getvalue() == "" and not stop()
+    stdout.error = BrokenPipeError
+    terminal.say("moved")  # stdout is still tried: the drop was no closed stdout
+    assert stdout.writes == 2 and stderr.getvalue() == "moved\n"
+
+
+def test_say_survives_stdout_and_stderr_both_gone(closed_stdout, monkeypatch):
+    stdout, _ = closed_stdout()
+    monkeypatch.setattr("sys.stderr", ClosedStdout(stdout.fd))
+
+    def no_fileno():
+        raise OSError("no file descriptor")
+
+    monkeypatch.setattr(stdout, "fileno", no_fileno)
+    terminal.say("lost")  # nothing raised: the run's files still say it all
+
+
+def test_a_second_signal_is_not_said_again_and_an_exception_in_the_block_propagates(
+    sigterm_recorder, capsys
+):
+    with pytest.raises(KeyError):
+        with StopOnSignal() as stop:
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGHUP)
+            raise KeyError("not swallowed")
+    assert stop() and capsys.readouterr().out == (
+        "\nSIGINT: stopping after this step and saving\n"
+    )
+
+
+def test_each_progress_line_is_the_episode_mean_epsilon_steps_and_pace(monkeypatch):
+    clock = [0.0]
+    monkeypatch.setattr("qlearn.cli.terminal.time.perf_counter", lambda: clock[0])
+    stream = io.StringIO()
+    progress = Progress(2, history=[-4.0], stream=stream)
+    for episode, length, epsilon in ((1, 10, 0.25), (2, 30, 0.125), (3, 5, None), (4, 15, None)):
+        clock[0] += 2.0
+        steps = {1: 10, 2: 40, 3: 45, 4: 60}[episode]
+        progress(
+            dict(
+                episode=episode, length=length, env_steps=steps, epsilon=epsilon,
+                **{"return": float(episode)},
+            )
+        )  # fmt: skip
+    # episode 2: 40 steps in 4 s; episode 4: 20 more steps in the 4 s since
+    assert stream.getvalue() == (
+        "episode      2 | return(100)     -0.33 | epsilon 0.125 | steps       40 |"
+        "       10 steps/s\n"
+        "episode      4 | return(100)      1.20 | steps       60 |        5 steps/s\n"
+    )
+
+
+def test_progress_without_a_stream_says_its_line_and_stops_the_run_if_nobody_reads(
+    closed_stdout,
+):
+    _, stderr = closed_stdout()
+    stop = StopOnSignal()
+    progress = Progress(1, stop=stop)
+    progress(dict(episode=1, length=3, env_steps=3, epsilon=None, **{"return": 2.0}))
+    assert stderr.getvalue().startswith("episode      1 | return(100)      2.00 | steps")
+    assert stop()
+
+
+def test_the_mean_is_of_the_last_100_returns_and_no_time_left_is_said_once_done(monkeypatch):
+    clock = [0.0]
+    monkeypatch.setattr("qlearn.cli.terminal.time.perf_counter", lambda: clock[0])
+    stream = io.StringIO()
+    progress = Progress(101, history=[1000.0] + [0.0] * 99, stream=stream, total=("episodes", 101))
+    clock[0] = 1.0
+    progress(dict(episode=101, length=1, env_steps=1, epsilon=None, **{"return": 50.0}))
+    # the last 100: 99 zeros and 50 (1000 has left the window); 101 of 101: nothing left
+    assert stream.getvalue() == (
+        "episode    101/101 | return(100)      0.50 | steps        1 |        1 steps/s\n"
+    )
+
+
+def test_the_time_left_counts_from_where_this_process_began_a_resumed_run(monkeypatch):
+    clock = [0.0]
+    monkeypatch.setattr("qlearn.cli.terminal.time.perf_counter", lambda: clock[0])
+    for total, says in ((("steps", 1400), "1 min 25 s left"), (("episodes", 30), "20 s left")):
+        stream, clock[0] = io.StringIO(), 0.0
+        progress = Progress(5, stream=stream, total=total)
+        for episode in range(6, 11):  # resumed after 5 episodes and 500 steps: 10 a second
+            clock[0] += 1.0
+            steps = 500 + 10 * (episode - 5)
+            progress(
+                dict(episode=episode, length=10, env_steps=steps, epsilon=None, **{"return": 0.0})
+            )
+        # steps: (1400 - 550) / (50 steps / 5 s) = 85 s; episodes: (30 - 10) / (5 / 5 s)
+        assert says in stream.getvalue(), stream.getvalue()

@@ -3,6 +3,7 @@ the agent, the page carries the run's own numbers and loads nothing, it stays sm
 bad input is one line (the page in a browser: tests/test_explorer_browser.py)."""
 
 import base64
+import contextlib
 import io
 import json
 import re
@@ -219,3 +220,139 @@ def test_a_page_of_hand_kept_tables_gives_each_episode_the_sum_of_its_own_reward
     assert decoded(data["returns"]).tolist() == [0.0, 1.0, 0.0]
     assert data["snapshots"]["env_steps"] == [3, 4, 6] and data["visits_known"] is False
     assert decoded(data["snapshots"]["q"])[:, 0, 0].tolist() == [0.0, 1.0, 2.0]
+
+
+# -- small runs, fast: the command's own rules (the pages above are of whole runs) -------------
+LAKE = ["--env", "FrozenLake-v1", "--env-kwargs", '{"is_slippery": false}', "--log-every", "1000"]
+ARM = ["--env-kwargs", '{"width": 3, "height": 2, "target": [2, 1]}', "--log-every", "1000"]
+
+
+@pytest.fixture(scope="module")
+def small_runs(tmp_path_factory):
+    """Tiny runs: FrozenLake 4 x 4 for 5 episodes kept every 2nd (so the final table is a
+    frame of its own), Double Q-learning on a 3 x 2 RobotArm, no snapshots, tabular
+    CartPole, DQN of 60 steps."""
+    root = tmp_path_factory.mktemp("small")
+    quiet = ["--eval-episodes", "1", "--out"]
+    runs = {
+        "lake": ["tabular", *LAKE, "--episodes", "5", "--snapshot-every", "2"],
+        "double": ["tabular", *ARM, "--algorithm", "double_q_learning", "--episodes", "3"],
+        "bare": ["tabular", *LAKE, "--episodes", "1", "--snapshot-every", "0"],
+        "pole": ["tabular", "--env", "CartPole-v1", "--episodes", "1", "--snapshot-every", "0"],
+        "net": ["dqn", "--steps", "60", "--learning-starts", "20", "--hidden", "4"],
+    }
+    with contextlib.redirect_stdout(io.StringIO()):
+        for name, args in runs.items():
+            assert main(["train", *args, *quiet, root / name]) == 0
+    return root
+
+
+def test_a_tabular_runs_page_is_its_snapshots_then_its_final_table_and_its_settings(small_runs):
+    run = small_runs / "lake"
+    arrays, header = load(run / "checkpoint.npz")
+    data = embedded(explorer_html(run))
+    lengths = np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1)[:, 2]
+    assert data["snapshots"]["episodes"] == [2, 4, 5]  # episode 5's table: the final one
+    assert data["snapshots"]["env_steps"] == [lengths[:2].sum(), lengths[:4].sum(), lengths.sum()]
+    frames, visits = decoded(data["snapshots"]["q"]), decoded(data["snapshots"]["visits"])
+    np.testing.assert_array_equal(frames[-1], arrays["q"].reshape(16, 4).astype(np.float32))
+    np.testing.assert_array_equal(visits[-1], arrays["visits"].reshape(16, 4))
+    assert visits[-1].sum() == lengths.sum()  # one visit a step
+    np.testing.assert_array_equal(decoded(data["returns"]), arrays["returns"])
+    assert (data["title"], data["env"], data["algorithm"]) == (
+        "q_learning on FrozenLake-v1: lake",
+        "FrozenLake-v1",
+        "q_learning",
+    )
+    config = json.loads((run / "config.json").read_text())
+    assert (data["gamma"], data["seed"], data["episodes_planned"]) == (config["gamma"], 0, 5)
+    assert data["episode"]["seed"] == 10_000 and data["visits_known"] is True
+    assert header["resume"]["env_steps"] == lengths.sum()
+    assert explorer_html(run / "checkpoint.npz") == explorer_html(run)  # named by its file
+
+
+def test_a_double_q_learning_runs_page_shows_the_mean_of_its_two_tables(small_runs):
+    arrays, _ = load(small_runs / "double" / "checkpoint.npz")
+    assert arrays["q2"].shape == arrays["q"].shape and not np.array_equal(
+        arrays["q"], arrays["q2"]
+    )
+    data = embedded(explorer_html(small_runs / "double"))
+    mean = (arrays["q"] + arrays["q2"]) / 2  # (3, 2, 4): x, y, action
+    np.testing.assert_array_equal(
+        decoded(data["snapshots"]["q"])[-1], mean.reshape(6, 4).astype(np.float32)
+    )
+
+
+def test_runs_without_snapshots_or_a_grid_and_folders_without_a_run_are_refused(small_runs):
+    with pytest.raises(ValueError, match=r"bare has no snapshots of its table \(trained with "):
+        explorer_html(small_runs / "bare")
+    with pytest.raises(ValueError, match="CartPole-v1 is not a grid world"):  # said first
+        explorer_html(small_runs / "pole")
+    with pytest.raises(ValueError, match=rf"^{small_runs} is not a run folder \(it has no "):
+        explorer_html(small_runs)
+    with pytest.raises(ValueError, match=r"config.json is not a run folder"):
+        explorer_html(small_runs / "lake" / "config.json")
+
+
+def test_explore_writes_the_page_beside_the_run_or_to_out_and_says_its_size(small_runs, capsys):
+    run = small_runs / "lake"
+    capsys.readouterr()
+    assert main(["explore", run]) == 0
+    page = run / "explorer.html"
+    size = page.stat().st_size
+    assert capsys.readouterr().out == (
+        f"wrote {page} ({size / 1e3:.0f} kB): open it in a browser; it needs no network\n"
+    )
+    assert page.read_bytes() == explorer_html(run).encode("utf-8")
+    out = small_runs / "elsewhere.html"
+    assert main(["explore", run, "--out", out]) == 0
+    assert out.read_bytes() == page.read_bytes() and str(out) in capsys.readouterr().out
+
+
+def test_explore_help_says_what_the_page_is_without_rst_marks(capsys):
+    for argv in (["explore", "--help"], ["--help"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+    out = " ".join(capsys.readouterr().out.split())
+    assert "python -m qlearn explore RUN --out page.html: one self-contained HTML page" in out
+    assert "(DQN, linear) with its Q-values under each frame (:mod:`qlearn.exploring`)." in out
+    assert "through it" not in out and "``" not in out
+    assert "explore an HTML page to step through a run: a tabular run's Q-table over" in out
+    assert "run a run folder: tabular on a grid world, or dqn / linear" in out
+    assert "--out OUT the .html to write [default: RUN/explorer.html]" in out
+
+
+def test_a_network_runs_page_is_its_evaluations_else_its_training_returns(small_runs, monkeypatch):
+    monkeypatch.setattr("qlearn.exploring.episode.png_base64", lambda frame: "")  # not drawn
+    run = small_runs / "net"
+    arrays, _ = load(run / "checkpoint.npz")
+    assert (run / "evaluations.csv").read_text().count("\n") == 1  # a header: none yet
+    data = embedded(explorer_html(run))
+    assert (data["title"], data["agent"], data["episode_seed"]) == (
+        "dqn on CartPole-v1: net",
+        "dqn",
+        10_000,
+    )
+    curve = data["curve"]
+    assert curve["kind"] == "training" and curve["x"] == np.cumsum(arrays["lengths"]).tolist()
+    assert curve["mean"] == arrays["returns"].tolist()
+    header = (run / "evaluations.csv").read_text()
+    (run / "evaluations.csv").write_text(header + "50,9.5,0.5,10\n")
+    try:
+        assert embedded(explorer_html(run))["curve"] == {
+            "x": [50.0],
+            "mean": [9.5],
+            "std": [0.5],
+            "episodes": [10.0],
+            "kind": "evaluation",
+        }
+    finally:
+        (run / "evaluations.csv").write_text(header)
+
+
+def test_a_network_run_that_finished_no_episode_has_nothing_to_draw(tmp_path):
+    with contextlib.redirect_stdout(io.StringIO()):
+        args = ["--steps", "5", "--learning-starts", "2", "--hidden", "4"]
+        assert main(["train", "dqn", *args, "--eval-episodes", "1", "--out", tmp_path / "r"]) == 0
+    with pytest.raises(ValueError, match=r"/r has finished no episode yet: nothing to draw$"):
+        explorer_html(tmp_path / "r")

@@ -6,6 +6,7 @@ import base64
 import contextlib
 import io
 import json
+import os
 import re
 import zlib
 
@@ -316,14 +317,18 @@ def test_explore_help_says_what_the_page_is_without_rst_marks(capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "python -m qlearn explore RUN --out page.html: one self-contained HTML page" in out
     assert "(DQN, linear) with its Q-values under each frame (:mod:`qlearn.exploring`)." in out
-    assert "through it" not in out and "``" not in out
-    assert "explore an HTML page to step through a run: a tabular run's Q-table over" in out
+    assert "The page holds its script" not in out and "``" not in out  # the first paragraph
+    assert (
+        "explore an HTML page to step through a run: a tabular run's Q-table over training, "
+        "a network's greedy episode"
+    ) in out
     assert "run a run folder: tabular on a grid world, or dqn / linear" in out
     assert "--out OUT the .html to write [default: RUN/explorer.html]" in out
 
 
 def test_a_network_runs_page_is_its_evaluations_else_its_training_returns(small_runs, monkeypatch):
     monkeypatch.setattr("qlearn.exploring.episode.png_base64", lambda frame: "")  # not drawn
+    monkeypatch.delenv("SDL_VIDEODRIVER", raising=False)
     run = small_runs / "net"
     arrays, _ = load(run / "checkpoint.npz")
     assert (run / "evaluations.csv").read_text().count("\n") == 1  # a header: none yet
@@ -336,6 +341,7 @@ def test_a_network_runs_page_is_its_evaluations_else_its_training_returns(small_
     curve = data["curve"]
     assert curve["kind"] == "training" and curve["x"] == np.cumsum(arrays["lengths"]).tolist()
     assert curve["mean"] == arrays["returns"].tolist()
+    assert os.environ["SDL_VIDEODRIVER"] == "dummy"  # pygame draws the frames off screen
     header = (run / "evaluations.csv").read_text()
     (run / "evaluations.csv").write_text(header + "50,9.5,0.5,10\n")
     try:
@@ -356,3 +362,32 @@ def test_a_network_run_that_finished_no_episode_has_nothing_to_draw(tmp_path):
         assert main(["train", "dqn", *args, "--eval-episodes", "1", "--out", tmp_path / "r"]) == 0
     with pytest.raises(ValueError, match=r"/r has finished no episode yet: nothing to draw$"):
         explorer_html(tmp_path / "r")
+
+
+def test_explores_own_flags_and_a_bad_out_are_refused_naming_them(small_runs, capsys):
+    run = small_runs / "lake"
+    with pytest.raises(SystemExit) as raised:
+        main(["explore", run, "--bogus"])
+    assert raised.value.code == 2
+    assert capsys.readouterr().err.endswith(
+        "unrecognized arguments: --bogus; did you mean --out? "
+        "(see: python -m qlearn explore --help)\n"
+    )
+    assert main(["explore", run, "--out", small_runs / "page.png"]) == 2
+    assert (
+        capsys.readouterr().err
+        == f"qlearn: error: --out {small_runs / 'page.png'} must end in .html\n"
+    )
+
+
+def test_the_size_said_is_the_pages_in_kilobytes_rounded(tmp_path, monkeypatch, capsys):
+    import argparse
+
+    from qlearn.cli import explore
+
+    page = tmp_path / "p.html"
+    monkeypatch.setattr(explore, "explore", lambda run, out: page)
+    for size, said in ((1500, "2 kB"), (1499, "1 kB"), (12_345_678, "12346 kB")):
+        page.write_bytes(b"x" * size)
+        assert explore.cmd_explore(argparse.Namespace(run="r", out=None)) == 0
+        assert f"wrote {page} ({said}): open it" in capsys.readouterr().out

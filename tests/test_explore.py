@@ -9,6 +9,7 @@ import json
 import os
 import re
 import zlib
+from importlib import resources
 
 import gymnasium
 import numpy as np
@@ -231,13 +232,22 @@ ARM = ["--env-kwargs", '{"width": 3, "height": 2, "target": [2, 1]}', "--log-eve
 @pytest.fixture(scope="module")
 def small_runs(tmp_path_factory):
     """Tiny runs: FrozenLake 4 x 4 for 5 episodes kept every 2nd (so the final table is a
-    frame of its own), Double Q-learning on a 3 x 2 RobotArm, no snapshots, tabular
+    frame of its own), Double Q-learning on a 3 x 2 RobotArm (the same), no snapshots, tabular
     CartPole, DQN of 60 steps."""
     root = tmp_path_factory.mktemp("small")
     quiet = ["--eval-episodes", "1", "--out"]
     runs = {
         "lake": ["tabular", *LAKE, "--episodes", "5", "--snapshot-every", "2"],
-        "double": ["tabular", *ARM, "--algorithm", "double_q_learning", "--episodes", "3"],
+        "double": [
+            "tabular",
+            *ARM,
+            "--algorithm",
+            "double_q_learning",
+            "--episodes",
+            "3",
+            "--snapshot-every",
+            "2",
+        ],
         "bare": ["tabular", *LAKE, "--episodes", "1", "--snapshot-every", "0"],
         "pole": ["tabular", "--env", "CartPole-v1", "--episodes", "1", "--snapshot-every", "0"],
         "net": ["dqn", "--steps", "60", "--learning-starts", "20", "--hidden", "4"],
@@ -278,6 +288,7 @@ def test_a_double_q_learning_runs_page_shows_the_mean_of_its_two_tables(small_ru
         arrays["q"], arrays["q2"]
     )
     data = embedded(explorer_html(small_runs / "double"))
+    assert data["snapshots"]["episodes"] == [2, 3]  # the last frame is the checkpoint's
     mean = (arrays["q"] + arrays["q2"]) / 2  # (3, 2, 4): x, y, action
     np.testing.assert_array_equal(
         decoded(data["snapshots"]["q"])[-1], mean.reshape(6, 4).astype(np.float32)
@@ -332,7 +343,11 @@ def test_a_network_runs_page_is_its_evaluations_else_its_training_returns(small_
     run = small_runs / "net"
     arrays, _ = load(run / "checkpoint.npz")
     assert (run / "evaluations.csv").read_text().count("\n") == 1  # a header: none yet
-    data = embedded(explorer_html(run))
+    html = explorer_html(run)
+    files = resources.files("qlearn.exploring")
+    assert (files / "episode.js").read_text(encoding="utf-8") in html  # the episode page
+    assert (files / "explorer.js").read_text(encoding="utf-8") not in html
+    data = embedded(html)
     assert (data["title"], data["agent"], data["episode_seed"]) == (
         "dqn on CartPole-v1: net",
         "dqn",
@@ -391,3 +406,22 @@ def test_the_size_said_is_the_pages_in_kilobytes_rounded(tmp_path, monkeypatch, 
         page.write_bytes(b"x" * size)
         assert explore.cmd_explore(argparse.Namespace(run="r", out=None)) == 0
         assert f"wrote {page} ({said}): open it" in capsys.readouterr().out
+
+
+def test_a_checkpoint_without_resume_counts_give_the_final_frame_the_last_snapshots_steps(
+    small_runs, monkeypatch
+):
+    from qlearn.cli import explore
+
+    real_load = explore.checkpoint.load
+
+    def load_without_resume(path, **kwargs):
+        arrays, header = real_load(path, **kwargs)
+        return arrays, {k: v for k, v in header.items() if k != "resume"}  # an older header
+
+    monkeypatch.setattr(explore.checkpoint, "load", load_without_resume)
+    run = small_runs / "lake"
+    lengths = np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1)[:, 2]
+    data = embedded(explorer_html(run))
+    steps = [lengths[:2].sum(), lengths[:4].sum()]
+    assert data["snapshots"]["env_steps"] == [*steps, steps[-1]]  # the final: as episode 4's

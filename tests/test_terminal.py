@@ -280,3 +280,41 @@ def test_the_time_left_counts_from_where_this_process_began_a_resumed_run(monkey
             )
         # steps: (1400 - 550) / (50 steps / 5 s) = 85 s; episodes: (30 - 10) / (5 / 5 s)
         assert says in stream.getvalue(), stream.getvalue()
+
+
+class Recorder(io.StringIO):
+    """A stream that counts its flushes: a line must reach a pipe or a file as it is said."""
+
+    flushes = 0
+
+    def flush(self):
+        self.flushes += 1
+        super().flush()
+
+
+def test_every_line_said_or_shown_is_flushed_at_once(monkeypatch, closed_stdout):
+    out = Recorder()
+    monkeypatch.setattr("sys.stdout", out)
+    terminal.say("one")
+    assert (out.getvalue(), out.flushes) == ("one\n", 1)
+    stream = Recorder()
+    Progress(1, stream=stream)(
+        dict(episode=1, length=1, env_steps=1, epsilon=None, **{"return": 0.0})
+    )
+    assert stream.flushes == 1
+    stdout, _ = closed_stdout()
+    err = Recorder()
+    monkeypatch.setattr("sys.stderr", err)
+    terminal.say("to stderr")
+    assert (err.getvalue(), err.flushes) == ("to stderr\n", 1)
+
+
+def test_the_pace_is_measured_over_intervals_shorter_than_a_second_from_any_clock(monkeypatch):
+    clock = [100.0]  # perf_counter's zero is anywhere
+    monkeypatch.setattr("qlearn.cli.terminal.time.perf_counter", lambda: clock[0])
+    stream = io.StringIO()
+    progress = Progress(1, stream=stream, total=("steps", 40))
+    clock[0] += 0.25
+    progress(dict(episode=1, length=10, env_steps=10, epsilon=None, **{"return": 0.0}))
+    # 10 steps in 0.25 s: 40 a second; 30 steps left at 40 a second: 0.75 s, said as 1 s
+    assert stream.getvalue().endswith("|       40 steps/s | 1 s left\n"), stream.getvalue()

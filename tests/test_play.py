@@ -169,6 +169,12 @@ def test_one_episode_prints_its_first_steps_drawn_as_text_then_its_return(runs, 
     assert 0 < steps.count("\n") <= 20
 
 
+def test_the_first_episode_starts_from_reset_seed_0_by_default(runs, capsys):
+    play(runs / "arm")
+    steps, ret = by_hand(runs / "arm", 0, "ansi")
+    assert capsys.readouterr().out == f"{steps}episode 1: return {ret:.2f}\n"
+
+
 def test_several_episodes_print_a_return_each_from_consecutive_reset_seeds(runs, capsys):
     assert play(runs / "arm", episodes=3, seed=5) == 0
     returns = [by_hand(runs / "arm", seed)[1] for seed in (5, 6, 7)]

@@ -268,3 +268,13 @@ def test_the_page_is_its_html_with_style_scripts_and_data_inline_and_the_title_e
     assert "/*STYLE*/" not in html and "/*SCRIPT*/" not in html and "/*DATA*/" not in html
     assert embedded(html) == data and html.count("</script>") == template.count("</script>")
     assert len(html) > len(template)
+
+
+@pytest.mark.parametrize("kind", ["explorer", "episode"])
+def test_a_title_that_holds_the_templates_marks_stays_a_title(kind):
+    # a learner's own title may say anything; the data and the scripts still go where the
+    # template's marks are, and the title's text is not searched for marks
+    title = "my /*DATA*/ run /*SCRIPT*/ TITLE"
+    html = render({"title": title}, kind)
+    assert html.count(f"<title>{title}</title>") == 1 and html.count(f"<h1>{title}</h1>") == 1
+    assert embedded(html) == {"title": title}

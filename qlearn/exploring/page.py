@@ -14,6 +14,7 @@ no server and opens from disk, from an e-mail or inside the book.
 
 import base64
 import json
+import re
 import zlib
 from importlib import resources
 
@@ -202,10 +203,11 @@ def render(data, page="explorer"):
     )
     # "</" inside a <script> element would end it early; JSON may write it as "<\/"
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    html = html.replace("TITLE", _escape(data["title"]))  # first: the rest is not searched
-    for mark, text in (("/*STYLE*/", style), ("/*SCRIPT*/", script), ("/*DATA*/", payload)):
-        html = html.replace(mark, text, 1)
-    return html
+    fill = {"TITLE": _escape(data["title"]), "/*STYLE*/": style, "/*SCRIPT*/": script}
+    fill["/*DATA*/"] = payload
+    # one pass over the template: what goes in (a title, the data) is never searched for
+    # marks, so a learner's title that holds "/*DATA*/" stays a title
+    return re.sub("|".join(map(re.escape, fill)), lambda m: fill[m.group(0)], html)
 
 
 def _escape(text):

@@ -3,6 +3,11 @@
 import dataclasses
 import json
 import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -259,3 +264,217 @@ def test_threads_reach_every_cell_and_its_resume_command(tmp_path):
     # without --threads the cells say nothing, and each starts on one thread by itself
     plain = sweep.plan("dqn", dict(TINY), grid, [0], tmp_path)
     assert all("--threads" not in cell.args for cell in plain)
+
+
+# -- train_cells and main, each cell's process a stand-in ---------------------------------------
+class FakeTrain:
+    """Stands in for ``subprocess.Popen`` of a cell's ``python -m qlearn train``: the cell
+    (found by its ``--out``, as ``SETTING/seedN``) ends as ``outcomes`` says once it has been
+    polled ``polls`` times: ``("score", x)`` writes a metrics.json that scores x and exits 0,
+    ``("exit", code, log)`` writes ``log`` to the cell's log and exits with ``code``."""
+
+    def __init__(self, outcomes, polls=1):
+        self.outcomes, self.polls = outcomes, polls
+        self.started, self.alive, self.most_alive, self.signals = [], 0, 0, []
+
+    def __call__(self, argv, stdout, stderr, env):
+        assert stderr is subprocess.STDOUT
+        self.alive += 1
+        self.most_alive = max(self.most_alive, self.alive)
+        process = SimpleNamespace(argv=argv, env=env, log=stdout, returncode=None)
+        left = [self.polls]
+
+        def poll():
+            left[0] -= 1
+            if left[0] < 0 and process.returncode is None:
+                out = Path(argv[argv.index("--out") + 1] if "--out" in argv else argv[5])
+                what = self.outcomes[f"{out.parent.name}/{out.name}"]
+                if what[0] == "score":
+                    run_folder.write_json(out / "metrics.json", {"eval_mean_return": what[1]})
+                    process.returncode = 0
+                else:
+                    stdout.write(what[2].encode())
+                    stdout.flush()
+                    process.returncode = what[1]
+                self.alive -= 1
+            return process.returncode
+
+        def wait():
+            process.returncode = 130
+
+        process.poll, process.wait, process.send_signal = poll, wait, self.signals.append
+        self.started.append(process)
+        return process
+
+
+def stand_ins(monkeypatch, outcomes, polls=1, step=30.0, sleep=None):
+    """sweep's processes are FakeTrain's, its clock reads 0, step, 2 step, ... and its
+    sleep takes no time (or does ``sleep``); nothing outside sweep.py is touched."""
+    fake = FakeTrain(outcomes, polls)
+    monkeypatch.setattr(sweep, "subprocess", SimpleNamespace(Popen=fake, STDOUT=subprocess.STDOUT))
+    ticks = iter(np.arange(10_000) * step)
+    clock = SimpleNamespace(perf_counter=lambda: float(next(ticks)), sleep=sleep or (lambda s: 0))
+    monkeypatch.setattr(sweep, "time", clock)
+    return fake
+
+
+def sigterm(seconds):  # `kill` of the sweep while it waits for its cells
+    signal.raise_signal(signal.SIGTERM)
+
+
+def test_a_cells_process_is_python_m_qlearn_its_command_on_one_blas_thread(
+    tmp_path, monkeypatch, capsys
+):
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    cells = [one_cell(tmp_path, n_step=1), one_cell(tmp_path, n_step=2)]
+    fake = stand_ins(
+        monkeypatch, {"n_step=1/seed0": ("score", 5.0), "n_step=2/seed0": ("score", -1.5)}
+    )
+    errors, stopped = sweep.train_cells(cells, jobs=1, log_dir=tmp_path / "logs")
+    assert (errors, stopped) == ({}, False)
+    assert [p.argv for p in fake.started] == [
+        [sys.executable, "-m", "qlearn", *c.args] for c in cells
+    ]
+    assert all(p.env["OPENBLAS_NUM_THREADS"] == "1" for p in fake.started)
+    logs = sorted(f.name for f in (tmp_path / "logs").iterdir())
+    assert logs == ["n_step=1-seed0.log", "n_step=2-seed0.log"]
+    assert all(p.log.closed for p in fake.started)
+    # the clock: cell 1 runs from 0 to 30 s, cell 2 from 60 to 90 s; the ETA is the mean
+    # time so far x the cells left
+    assert capsys.readouterr().out.splitlines() == [
+        "0 of 2 runs already finished; 0 to resume, 2 to start",
+        "[1 done | 0 running | 1 left | ETA 0m30s] n_step=1 seed 0: 5.00 "
+        "(30 s with start-up and evaluation)",
+        "[2 done | 0 running | 0 left | ETA 0m00s] n_step=2 seed 0: -1.50 "
+        "(30 s with start-up and evaluation)",
+    ]
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's choice is passed on as it is
+    fake.started.clear()
+    for cell in cells:
+        (cell.out / "metrics.json").unlink()
+    sweep.train_cells(cells, jobs=1, log_dir=tmp_path / "logs")
+    assert [p.env.get("OPENBLAS_NUM_THREADS") for p in fake.started] == [None, None]
+    assert fake.started[0].env["OMP_NUM_THREADS"] == "3"
+
+
+def test_jobs_cells_run_at_once_and_each_ending_is_reported(tmp_path, monkeypatch, capsys):
+    cells = [one_cell(tmp_path, n_step=n) for n in (1, 2, 3, 4)]
+    write_run(cells[3], {"interrupted": True}, header_resume={"step": 5})
+    outcomes = {
+        "n_step=1/seed0": ("exit", 2, "starting\nqlearn: error: lr=x is not a number\nbye\n"),
+        "n_step=2/seed0": ("exit", 1, "Traceback\n  line\nRuntimeError: boom\n"),
+        "n_step=3/seed0": ("exit", 0, ""),  # ended well, but wrote no metrics.json
+        "n_step=4/seed0": ("score", 2.0),
+    }
+    fake = stand_ins(monkeypatch, outcomes, polls=2, step=1.0)
+    errors, stopped = sweep.train_cells(cells, jobs=2, log_dir=tmp_path / "logs")
+    assert fake.most_alive == 2 and len(fake.started) == 4 and not stopped
+    assert fake.started[3].argv[3:6] == ["train", "--resume", str(cells[3].out)]
+    assert errors[0] == "lr=x is not a number" and errors[1] == "RuntimeError: boom"
+    assert errors[2].startswith("finished, but its metrics.json cannot be read (")
+    assert set(errors) == {0, 1, 2}
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "0 of 4 runs already finished; 1 to resume, 3 to start"
+    # cells 1 and 2 start at 0 and 1 s and end at 2 and 3 s: 2 s each, 3 cells to go
+    assert lines[1] == (
+        "[1 done | 1 running | 2 left | ETA 0m03s] n_step=1 seed 0: FAILED: lr=x is not a "
+        "number (2 s with start-up and evaluation)"
+    )
+    assert lines[4].startswith("[4 done | 0 running | 0 left | ETA 0m00s] n_step=4 seed 0: 2.00")
+
+
+def test_a_cell_stopped_by_its_own_signal_is_saved_not_failed(tmp_path, monkeypatch, capsys):
+    stand_ins(monkeypatch, {"n_step=1/seed0": ("exit", 130, "")})
+    cell = one_cell(tmp_path, n_step=1)
+    assert sweep.train_cells([cell], jobs=1, log_dir=tmp_path / "logs") == ({}, False)
+    assert (
+        capsys.readouterr()
+        .out.splitlines()[-1]
+        .endswith("n_step=1 seed 0: stopped, saved (30 s with start-up and evaluation)")
+    )
+
+
+def test_sigterm_stops_the_sweep_and_each_running_cell_gets_ctrl_c(tmp_path, monkeypatch, capsys):
+    cells = [one_cell(tmp_path, n_step=n) for n in (1, 2, 3)]
+    outcomes = {f"n_step={n}/seed0": ("score", 1.0) for n in (1, 2, 3)}
+    fake = stand_ins(monkeypatch, outcomes, sleep=sigterm)
+    before = signal.getsignal(signal.SIGTERM)
+    errors, stopped = sweep.train_cells(cells, jobs=2, log_dir=tmp_path / "logs")
+    assert (errors, stopped) == ({}, True) and signal.getsignal(signal.SIGTERM) is before
+    assert len(fake.started) == 2 and fake.signals == [signal.SIGINT, signal.SIGINT]
+    assert all(p.returncode == 130 and p.log.closed for p in fake.started)  # waited for
+    assert capsys.readouterr().out.splitlines()[-1] == (
+        "stopping: waiting for 2 running cell(s) to save"
+    )
+
+
+@pytest.mark.parametrize(
+    "seconds, shown",
+    [
+        (0.4, "0m00s"),
+        (59.6, "1m00s"),
+        (754, "12m34s"),
+        (3599.4, "59m59s"),
+        (3600, "1h00m"),
+        (2 * 3600 + 5 * 60 + 59, "2h05m"),
+    ],
+)
+def test_the_eta_clock_reads_minutes_and_seconds_then_hours_and_minutes(seconds, shown):
+    assert sweep._clock(seconds) == shown
+
+
+def test_a_logs_last_error_is_its_last_qlearn_error_line_else_its_last_line(tmp_path):
+    log = tmp_path / "a.log"
+    for text, error in [
+        ("qlearn: error: first\nqlearn: error: second\nafter\n", "second"),
+        ("one\n  two  \n\n", "  two"),
+        ("", "no output"),
+        ("x" * 400, "x" * 300),
+    ]:
+        log.write_text(text)
+        assert sweep._last_error(log) == error
+
+
+def test_a_whole_sweep_tells_its_size_and_its_exit_code_says_how_it_ended(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sweep.os, "sched_getaffinity", lambda pid: {0, 1, 2})
+    outcomes = {f"alpha={a}/seed{s}": ("score", 1.0) for a in ("0.1", "0.5") for s in (0, 1)}
+    stand_ins(monkeypatch, outcomes)
+    small = {"env": "qlearn/RobotArm-v0", "episodes": 5}
+    assert sweep.main("tabular", small, ["alpha=0.1,0.5"], "0-1") == 0
+    out = capsys.readouterr().out
+    where = "runs/sweep-tabular-qlearn_RobotArm-v0"
+    assert out.startswith(f"sweep: 2 setting(s) x 2 seed(s) = 4 runs, 3 at a time -> {where}/\n")
+    assert out.endswith(f"wrote {where}/summary.csv, summary.md, curves.png\n")
+    summary = (tmp_path / where / "summary.md").read_text()
+    assert "| alpha=0.5 | 2/2 | 1.00 [1.00, 1.00] |" in summary
+    outcomes["alpha=0.5/seed1"] = ("exit", 1, "qlearn: error: no\n")
+    for name in outcomes:
+        (tmp_path / where / name / "metrics.json").unlink()
+    assert sweep.main("tabular", small, ["alpha=0.1,0.5"], "0-1", jobs=1) == 1
+    assert "- alpha=0.5 seed 1: no" in (tmp_path / where / "summary.md").read_text()
+    stand_ins(monkeypatch, outcomes, sleep=sigterm)
+    assert sweep.main("tabular", small, ["alpha=0.1,0.5"], "0-1", out="b") == 130
+    assert capsys.readouterr().out.endswith("stopped; give the same command again to continue\n")
+    assert (tmp_path / "b" / "summary.md").is_file()
+
+
+def test_a_sweep_over_envs_is_named_for_them_all_and_a_bad_one_is_refused_first(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    grid = ["env=qlearn/RobotArm-v0,FrozenLake-v1"]
+    assert sweep.main("tabular", {"episodes": 5}, grid, "0", print_only=True) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and lines[1].endswith(
+        "--out runs/sweep-tabular-qlearn_RobotArm-v0+FrozenLake-v1/env=FrozenLake-v1/seed0"
+    )
+    with pytest.raises(ValueError, match="^sweep takes --seeds"):
+        sweep.main("tabular", {"seed": 1}, [], "0", print_only=True)
+    bad = ["env=FrozenLake-v1,Nowhere-v0"]
+    with pytest.raises(ValueError, match="Nowhere-v0"):
+        sweep.main("tabular", {"episodes": 5}, bad, "0", print_only=True)
+    assert not (tmp_path / "runs").exists()

@@ -418,6 +418,7 @@ def test_sigterm_stops_the_sweep_and_each_running_cell_gets_ctrl_c(tmp_path, mon
         (3599.4, "59m59s"),
         (3600, "1h00m"),
         (2 * 3600 + 5 * 60 + 59, "2h05m"),
+        (3600 + 59 * 60, "1h59m"),
     ],
 )
 def test_the_eta_clock_reads_minutes_and_seconds_then_hours_and_minutes(seconds, shown):
@@ -427,13 +428,16 @@ def test_the_eta_clock_reads_minutes_and_seconds_then_hours_and_minutes(seconds,
 def test_a_logs_last_error_is_its_last_qlearn_error_line_else_its_last_line(tmp_path):
     log = tmp_path / "a.log"
     for text, error in [
-        ("qlearn: error: first\nqlearn: error: second\nafter\n", "second"),
-        ("one\n  two  \n\n", "  two"),
+        ("qlearn: error: a\nqlearn: error: b\nqlearn: error: c\nafter\n", "c"),
+        ("one\n  two  \nthree\n\n", "three"),
+        ("zero\none\n  two  \n\n", "  two"),
         ("", "no output"),
         ("x" * 400, "x" * 300),
     ]:
         log.write_text(text)
         assert sweep._last_error(log) == error
+    log.write_bytes(b"qlearn: error: a \xff byte\n")  # not UTF-8: still read
+    assert sweep._last_error(log) == "a \ufffd byte"
 
 
 def test_a_whole_sweep_tells_its_size_and_its_exit_code_says_how_it_ended(
@@ -478,3 +482,86 @@ def test_a_sweep_over_envs_is_named_for_them_all_and_a_bad_one_is_refused_first(
     with pytest.raises(ValueError, match="Nowhere-v0"):
         sweep.main("tabular", {"episodes": 5}, bad, "0", print_only=True)
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_cells_setting_and_folder_name_its_grid_values_as_typed(tmp_path):
+    from qlearn.tabular import TabularConfig
+
+    (cell,) = sweep.plan("tabular", {}, [], [3], tmp_path)  # no grid: the defaults
+    assert (cell.setting, cell.out) == ("default", tmp_path / "default" / "seed3")
+    grid = flags.parse_grid(TabularConfig, ["env=qlearn/RobotArm-v0", "gamma=0.50"])
+    (cell,) = sweep.plan("tabular", {}, grid, [0], tmp_path)
+    assert cell.setting == "env=qlearn/RobotArm-v0 gamma=0.50"
+    assert cell.out == tmp_path / "env=qlearn-RobotArm-v0_gamma=0.50" / "seed0"
+    assert cell.args[2:6] == ["--env", "qlearn/RobotArm-v0", "--gamma", "0.50"]
+    assert cell.config.gamma == 0.5
+
+
+def test_a_folder_of_other_settings_is_refused_naming_each_of_them(tmp_path):
+    cell = one_cell(tmp_path, n_step=1)
+    write_run(cell)
+    other = dataclasses.replace(cell.config, steps=400, seed=5)
+    with pytest.raises(ValueError) as e:
+        sweep.state(dataclasses.replace(cell, config=other))
+    assert str(e.value) == (
+        f"{cell.out} holds a run with other settings (seed, steps); "
+        "choose another --out or remove it"
+    )
+
+
+def test_print_commands_writes_to_its_stream_a_restart_and_a_resume(tmp_path, capsys):
+    import io
+
+    restart, resume, new = (one_cell(tmp_path, n_step=n) for n in (1, 2, 3))
+    write_run(restart)
+    write_run(resume, {"interrupted": True}, header_resume={"step": 5})
+    stream = io.StringIO()
+    sweep.print_commands([restart, resume, new], stream=stream)
+    assert capsys.readouterr() == ("", "")
+    lines = stream.getvalue().splitlines()
+    assert lines[0].endswith(f"--out {restart.out} --overwrite")
+    assert lines[1] == f"python -m qlearn train --resume {resume.out}"
+    assert lines[2].endswith(f"--out {new.out}")
+
+
+def test_a_piped_sweep_shows_its_plan_before_the_first_cell_and_passes_its_options(
+    tmp_path, monkeypatch
+):
+    import io
+
+    class Pipe(io.StringIO):  # what a reader at the other end has been sent
+        sent = ""
+
+        def flush(self):
+            self.sent = self.getvalue()
+
+    pipe = Pipe()
+    monkeypatch.setattr(sys, "stdout", pipe)
+    outcomes = {"alpha=0.1/seed0": ("score", 1.0)}
+    fake = stand_ins(monkeypatch, outcomes)
+    seen_at_start = []
+    start = fake.__call__
+    monkeypatch.setattr(
+        sweep.subprocess,
+        "Popen",
+        lambda *a, **k: (seen_at_start.append(pipe.sent), start(*a, **k))[1],
+    )
+    reports = []
+    report = sweep.sweep_summary.report
+    monkeypatch.setattr(
+        sweep.sweep_summary, "report", lambda *a: (reports.append(a), report(*a))[1]
+    )
+    small = {"env": "qlearn/RobotArm-v0", "episodes": 5}
+    out = tmp_path / "sw"
+    code = sweep.main(
+        "tabular", small, ["alpha=0.1"], "0", out=out, jobs=1, save_every=5.0, threads=2
+    )
+    assert code == 0
+    assert seen_at_start[0].splitlines() == [
+        f"sweep: 1 setting(s) x 1 seed(s) = 1 runs, 1 at a time -> {out}/",
+        "0 of 1 runs already finished; 0 to resume, 1 to start",
+    ]
+    assert fake.started[0].argv[-4:] == ["--save-every", "5.0", "--threads", "2"]
+    (args,) = reports
+    assert args[0] == out and [c.out for c in args[1]] == [out / "alpha=0.1" / "seed0"]
+    assert args[2:] == ({}, 20, "tabular on qlearn/RobotArm-v0")  # the default window

@@ -19,11 +19,13 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import command_line
+import numpy as np
 import pytest
 
-from qlearn.cli import saved_run
+from qlearn.cli import agents, saved_run
 from qlearn.cli.commands import main
 
 optuna = pytest.importorskip("optuna", reason="tune needs the [tune] extra (Optuna)")
@@ -427,3 +429,265 @@ def test_without_optuna_tune_says_which_extra_to_install(tmp_path, capsys, monke
     monkeypatch.setitem(sys.modules, "optuna", None)  # import optuna now fails
     code, _, err = in_process(*SMALL, "--out", "s", cwd=tmp_path, capsys=capsys)
     assert code == 2 and 'pip install -e ".[tune]"' in err and len(err.splitlines()) == 1
+
+
+# -- cmd_tune and a trial's objective, training a stand-in (no run, no figures) --------------
+class FakeTraining:
+    """Stands in for ``experiment.start`` in tune's trials: trial k (by its seed, study seed
+    + k) ends as ``outcomes[k]`` says: a number is the run's eval_mean_return, "prune" has
+    the pruner stop it at episode 8 with a score of -2.5, 130 is a run cut by a signal, an
+    exception is raised. ``report.write`` is recorded and gives the best finished trial."""
+
+    def __init__(self, monkeypatch, outcomes, seed=0):
+        from qlearn.cli import tune
+
+        self.outcomes, self.seed, self.started, self.reports = outcomes, seed, [], []
+        monkeypatch.setattr(tune.experiment, "start", self.start)
+        monkeypatch.setattr(tune.report, "write", self.write)
+
+    def start(self, agent, config, out, log_every, watchers):
+        self.started.append(
+            SimpleNamespace(agent=agent, config=config, out=out, watchers=watchers)
+        )
+        print("training", config.seed)  # into the trial's log, not the terminal
+        out.mkdir(parents=True)
+        what = self.outcomes[config.seed - self.seed]
+        if isinstance(what, Exception):
+            raise what
+        if what == "prune":
+            watchers["pruning"].pruned_at = 8
+            watchers["pruning"].scores += [(4, -1.0), (8, -2.5)]
+            return 0
+        if what == 130:
+            return 130
+        (out / "metrics.json").write_text(json.dumps({"eval_mean_return": what}))
+        return 0
+
+    def write(self, out, study, agent, space, fixed, wall_seconds):
+        self.reports.append((out, agent, space, fixed, wall_seconds))
+        finished = [t for t in study.get_trials() if t.state.name == "COMPLETE"]
+        return max(finished, key=lambda t: t.value) if finished else None
+
+
+TINY = ["tune", "tabular", "--env", "qlearn/RobotArm-v0", "--episodes", "40", "--out", "s"]
+
+
+def test_trial_k_trains_its_own_folder_with_seed_study_seed_plus_k_and_scores_its_run(
+    tmp_path, capsys
+):
+    monkeypatch = pytest.MonkeyPatch()
+    with monkeypatch.context() as m:
+        fake = FakeTraining(m, [-3.0, -1.25, -2.0], seed=5)
+        code, out, err = in_process(
+            *TINY, "--trials", "3", "--seed", "5", "--epsilon", "0.2", cwd=tmp_path, capsys=capsys
+        )
+    assert (code, err) == (0, ""), err
+    s, url, name = tmp_path / "s", "sqlite:///s/study.db", "tabular-qlearn/RobotArm-v0"
+    lines = out.splitlines()
+    assert lines[0] == f"study {name} in {url}: 0 of 3 trials done; 3 more on 1 worker(s)"
+    assert [line.split(" (")[0] for line in lines[1:4]] == [
+        "trial 0: -3.000",
+        "trial 1: -1.250",
+        "trial 2: -2.000",
+    ]
+    assert lines[2].startswith("trial 1: -1.250 (seed 6, ") and lines[2].endswith(
+        " s) s/trial_0001"
+    )
+    assert lines[4] == (
+        "best: trial 1, -1.250. Repeat it: python -m qlearn train tabular --config "
+        "s/best.json; the study: s/tune.md"
+    )
+    assert len(lines) == 5
+    for k, run in enumerate(fake.started):
+        assert run.agent == "tabular" and run.out == Path("s") / f"trial_{k:04d}"
+        assert (run.config.seed, run.config.epsilon, run.config.episodes) == (5 + k, "0.2", 40)
+        pruning = run.watchers["pruning"]  # a greedy look every tenth of the 40 episodes
+        assert (pruning.every, pruning.clock, pruning.budget) == (4, "episodes", 40)
+        assert type(pruning.trial.study.pruner).__name__ == "MedianPruner"
+        assert (s / "logs" / f"trial_{k:04d}.log").read_text() == f"training {5 + k}\n"
+    study = optuna.load_study(study_name=name, storage=f"sqlite:///{s / 'study.db'}")
+    assert study.user_attrs["env"] == "qlearn/RobotArm-v0"
+    identity = study.user_attrs["identity"]
+    assert (identity["agent"], identity["env"], identity["seed"]) == (
+        "tabular",
+        "qlearn/RobotArm-v0",
+        5,
+    )
+    assert identity["fixed"]["epsilon"] == "0.2" and "seed" not in identity["fixed"]
+    for k, t in enumerate(study.get_trials()):
+        assert t.value == [-3.0, -1.25, -2.0][k]
+        assert t.user_attrs["run"] == str(Path("s") / f"trial_{k:04d}")
+        assert (
+            t.user_attrs["seed"] == 5 + k and json.loads(t.user_attrs["config"])["seed"] == 5 + k
+        )
+        assert (t.user_attrs["pid"], t.user_attrs["host"]) == (os.getpid(), socket.gethostname())
+    assert study.get_trials()[0].user_attrs["recipe"] is True
+    ((where, agent, space, fixed, wall),) = fake.reports
+    assert (where, agent, set(space), fixed["epsilon"], wall >= 0) == (
+        Path("s"),
+        "tabular",
+        {"alpha", "gamma"},
+        "0.2",
+        True,
+    )
+
+
+@pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
+def test_the_same_command_runs_only_the_trials_left_and_other_settings_are_refused(
+    tmp_path, capsys
+):
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [-1.0, -2.0, -3.0])
+        assert in_process(*TINY, "--trials", "2", cwd=tmp_path, capsys=capsys)[0] == 0
+        code, out, _ = in_process(
+            *TINY, "--trials", "3", "--jobs", "4", cwd=tmp_path, capsys=capsys
+        )
+        assert code == 0 and ": 2 of 3 trials done; 1 more on 1 worker(s)" in out.splitlines()[0]
+        code, out, _ = in_process(*TINY, "--trials", "3", cwd=tmp_path, capsys=capsys)
+        assert code == 0 and out.splitlines()[0].endswith(": 3 of 3 trials done")
+        assert len(fake.started) == 3 and len(fake.reports) == 3  # nothing run, still reported
+        code, _, err = in_process(
+            *TINY, "--trials", "3", "--seed", "1", cwd=tmp_path, capsys=capsys
+        )
+    assert code == 2 and err == (
+        "qlearn: error: study tabular-qlearn/RobotArm-v0 in sqlite:///s/study.db was begun with "
+        "seed=0; give the same settings to continue it, or another --study or --out\n"
+    )
+
+
+@pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
+def test_a_failed_a_pruned_and_a_cut_trial_are_each_said_and_kept_apart(tmp_path, capsys):
+    with pytest.MonkeyPatch().context() as m:
+        FakeTraining(m, [-1.0, ValueError("loss is nan"), "prune", 130])
+        code, out, _ = in_process(*TINY, "--trials", "4", cwd=tmp_path, capsys=capsys)
+    assert code == 130
+    lines = out.splitlines()
+    assert lines[2] == "trial 1: failed: loss is nan"
+    assert lines[3].startswith("trial 2: pruned at episodes 8 (-2.50), ") and lines[3].endswith(
+        " s"
+    )
+    assert lines[4] == "trial 3: cut; it runs again when the study continues"
+    assert lines[-1] == "interrupted: the same command continues the study (cut trials run again)"
+    trials = trials_of(f"sqlite:///{tmp_path / 's' / 'study.db'}", "tabular-qlearn/RobotArm-v0")
+    assert [t.state.name for t in trials] == ["COMPLETE", "FAIL", "PRUNED", "FAIL"]
+    assert trials[1].user_attrs["why"] == "loss is nan" and "cut" not in trials[1].user_attrs
+    assert trials[3].user_attrs["cut"] is True and "why" not in trials[3].user_attrs
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [-1.0, None, None, -4.0, None, -5.0])
+        code, out, _ = in_process(*TINY, "--trials", "4", cwd=tmp_path, capsys=capsys)
+    assert code == 0 and "2 of 4 trials done, 1 cut trial(s) queued again; 2 more" in out
+    assert [run.config.seed for run in fake.started] == [3, 5]  # the cut one's seed again
+
+
+@pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
+def test_the_pruner_scores_the_live_agent_greedily_on_its_own_seeds(tmp_path, capsys):
+    from qlearn import tabular
+    from qlearn.rollout import evaluate
+
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [0.0])
+        args = ["tune", "tabular", "--env", "FrozenLake-v1", "--episodes", "25", "--trials", "1"]
+        assert in_process(*args, "--no-prune", "--out", "s", cwd=tmp_path, capsys=capsys)[0] == 0
+    ((run,),) = [fake.started]
+    pruning = run.watchers["pruning"]
+    assert (pruning.every, pruning.budget) == (2, 25)  # 25 // 10
+    q = np.random.default_rng(0).normal(size=(16, 4))
+    env = agents.AGENTS["tabular"].make_env(run.config)
+    want = evaluate(tabular.greedy_policy(q), env, 10, seed=run.config.seed + 20_000).mean()
+    assert pruning.evaluate(SimpleNamespace(agent=q)) == want
+    assert type(pruning.trial.study.pruner).__name__ == "NopPruner"  # --no-prune
+
+
+@pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
+def test_a_dqn_trials_pruner_counts_env_steps(tmp_path, capsys):
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [0.0])
+        args = ["tune", "dqn", "--steps", "50", "--learning-starts", "10", "--trials", "1"]
+        assert in_process(*args, "--out", "s", cwd=tmp_path, capsys=capsys)[0] == 0
+    pruning = fake.started[0].watchers["pruning"]
+    assert (pruning.every, pruning.clock, pruning.budget) == (5, "env_steps", 50)
+
+
+@pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
+def test_the_default_folder_and_study_are_named_for_the_agent_and_env(tmp_path, capsys):
+    with pytest.MonkeyPatch().context() as m:
+        FakeTraining(m, [-1.0])
+        args = [
+            "tune",
+            "tabular",
+            "--env",
+            "qlearn/RobotArm-v0",
+            "--episodes",
+            "5",
+            "--trials",
+            "1",
+        ]
+        code, out, _ = in_process(*args, cwd=tmp_path, capsys=capsys)
+    folder = "runs/tune-tabular-qlearn-RobotArm-v0"
+    assert code == 0 and (tmp_path / folder / "study.db").is_file()
+    assert out.startswith(f"study tabular-qlearn/RobotArm-v0 in sqlite:///{folder}/study.db: ")
+    (tmp_path / "file").write_text("")
+    code, _, err = in_process(*TINY[:-1], "file", cwd=tmp_path, capsys=capsys)
+    assert code == 2 and "--out file is a file, not a folder" in err
+    code, _, err = in_process(*TINY, "--seed", "-1", cwd=tmp_path, capsys=capsys)
+    assert code == 2 and "--seed -1 must be an integer >= 0" in err
+
+
+class FakeWorkers:
+    """A stand-in for multiprocessing's spawn context: each worker "runs" when it is
+    started, exits with ``codes[i]``, and records what it was given."""
+
+    def __init__(self, codes, on_join=None):
+        self.codes, self.on_join, self.made = codes, on_join, []
+
+    def Process(self, target, args):
+        fake, i = self, len(self.made)
+        worker = SimpleNamespace(args=args, pid=1000 + i, exitcode=None, alive=False)
+        worker.start = lambda: setattr(worker, "alive", True)
+        worker.is_alive = lambda: worker.alive
+
+        def join():
+            if fake.on_join is not None:
+                fake.on_join(worker)
+            worker.alive, worker.exitcode = False, fake.codes[i]
+
+        worker.join = join
+        self.made.append(worker)
+        return worker
+
+
+def test_workers_share_the_trials_left_and_a_lost_worker_is_said(monkeypatch, capsys):
+    from qlearn.cli import tune
+
+    fake = FakeWorkers([0, 1, 0])
+    monkeypatch.setattr(tune.multiprocessing, "get_context", lambda how: fake)
+    assert tune._run_workers({"plan": 1}, 8, 3) == 0
+    assert [w.args for w in fake.made] == [
+        ({"plan": 1}, 0, 3),
+        ({"plan": 1}, 1, 3),
+        ({"plan": 1}, 2, 2),
+    ]
+    assert capsys.readouterr().out == (
+        "worker 1 ended with exit code 1; its trial runs again next time\n"
+    )
+    fake = FakeWorkers([0, 130])
+    monkeypatch.setattr(tune.multiprocessing, "get_context", lambda how: fake)
+    assert tune._run_workers({}, 2, 2) == 130 and capsys.readouterr().out == ""
+
+
+def test_a_kill_of_tune_reaches_every_live_worker_and_ctrl_c_is_waited_out(monkeypatch, capsys):
+    from qlearn.cli import tune
+
+    killed, before = [], signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(tune.os, "kill", lambda pid, signum: killed.append((pid, signum)))
+
+    def kill_then_ctrl_c(worker):
+        if not killed:
+            signal.raise_signal(signal.SIGTERM)  # `kill` of tune: passed on, then...
+            raise KeyboardInterrupt  # ...Ctrl-C: the workers save and stop; tune waits
+
+    fake = FakeWorkers([130, 130], kill_then_ctrl_c)
+    monkeypatch.setattr(tune.multiprocessing, "get_context", lambda how: fake)
+    assert tune._run_workers({}, 2, 2) == 130
+    assert killed == [(1000, signal.SIGTERM), (1001, signal.SIGTERM)]
+    assert signal.getsignal(signal.SIGTERM) is before and capsys.readouterr().out == ""

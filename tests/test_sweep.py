@@ -282,12 +282,13 @@ class FakeTrain:
         self.alive += 1
         self.most_alive = max(self.most_alive, self.alive)
         process = SimpleNamespace(argv=argv, env=env, log=stdout, returncode=None)
-        left = [self.polls]
+        out = Path(argv[argv.index("--out") + 1] if "--out" in argv else argv[5])
+        polls = self.polls if isinstance(self.polls, int) else self.polls[out.parent.name]
+        left = [polls]
 
         def poll():
             left[0] -= 1
             if left[0] < 0 and process.returncode is None:
-                out = Path(argv[argv.index("--out") + 1] if "--out" in argv else argv[5])
                 what = self.outcomes[f"{out.parent.name}/{out.name}"]
                 if what[0] == "score":
                     run_folder.write_json(out / "metrics.json", {"eval_mean_return": what[1]})
@@ -376,6 +377,7 @@ def test_jobs_cells_run_at_once_and_each_ending_is_reported(tmp_path, monkeypatc
     assert set(errors) == {0, 1, 2}
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "0 of 4 runs already finished; 1 to resume, 3 to start"
+    assert f"n_step=3 seed 0: FAILED: {errors[2]} (" in lines[3]
     # cells 1 and 2 start at 0 and 1 s and end at 2 and 3 s: 2 s each, 3 cells to go
     assert lines[1] == (
         "[1 done | 1 running | 2 left | ETA 0m03s] n_step=1 seed 0: FAILED: lr=x is not a "
@@ -537,7 +539,7 @@ def test_a_piped_sweep_shows_its_plan_before_the_first_cell_and_passes_its_optio
 
     pipe = Pipe()
     monkeypatch.setattr(sys, "stdout", pipe)
-    outcomes = {"alpha=0.1/seed0": ("score", 1.0)}
+    outcomes = {f"env={e}/seed0": ("score", 1.0) for e in ("qlearn-RobotArm-v0", "FrozenLake-v1")}
     fake = stand_ins(monkeypatch, outcomes)
     seen_at_start = []
     start = fake.__call__
@@ -551,17 +553,72 @@ def test_a_piped_sweep_shows_its_plan_before_the_first_cell_and_passes_its_optio
     monkeypatch.setattr(
         sweep.sweep_summary, "report", lambda *a: (reports.append(a), report(*a))[1]
     )
-    small = {"env": "qlearn/RobotArm-v0", "episodes": 5}
+    grid = ["env=qlearn/RobotArm-v0,FrozenLake-v1"]
     out = tmp_path / "sw"
     code = sweep.main(
-        "tabular", small, ["alpha=0.1"], "0", out=out, jobs=1, save_every=5.0, threads=2
+        "tabular", {"episodes": 5}, grid, "0", out=out, jobs=1, save_every=5.0, threads=2
     )
     assert code == 0
     assert seen_at_start[0].splitlines() == [
-        f"sweep: 1 setting(s) x 1 seed(s) = 1 runs, 1 at a time -> {out}/",
-        "0 of 1 runs already finished; 0 to resume, 1 to start",
+        f"sweep: 2 setting(s) x 1 seed(s) = 2 runs, 1 at a time -> {out}/",
+        "0 of 2 runs already finished; 0 to resume, 2 to start",
     ]
     assert fake.started[0].argv[-4:] == ["--save-every", "5.0", "--threads", "2"]
+    assert sorted(f.name for f in (out / "logs").iterdir()) == [
+        "env=FrozenLake-v1-seed0.log",
+        "env=qlearn-RobotArm-v0-seed0.log",
+    ]
     (args,) = reports
-    assert args[0] == out and [c.out for c in args[1]] == [out / "alpha=0.1" / "seed0"]
-    assert args[2:] == ({}, 20, "tabular on qlearn/RobotArm-v0")  # the default window
+    assert args[0] == out and [c.out.parent.name for c in args[1]] == [
+        "env=qlearn-RobotArm-v0",
+        "env=FrozenLake-v1",
+    ]
+    assert args[2:] == ({}, 20, "tabular on qlearn/RobotArm-v0, FrozenLake-v1")  # window 20
+    monkeypatch.chdir(tmp_path)  # a fixed env that is not the agent's default names the folder
+    sweep.main("tabular", {"env": "FrozenLake-v1"}, [], "0", print_only=True)
+    assert (
+        pipe.getvalue()
+        .splitlines()[-1]
+        .endswith("--out runs/sweep-tabular-FrozenLake-v1/default/seed0")
+    )
+
+
+def test_each_line_of_a_sweep_reaches_its_stream_when_printed_and_cells_get_the_environment(
+    tmp_path, monkeypatch
+):
+    import io
+
+    class Pipe(io.StringIO):
+        sent = ""
+
+        def flush(self):
+            self.sent = self.getvalue()
+
+    monkeypatch.setenv("QLEARN_TEST_VARIABLE", "passed on")
+    cells = [one_cell(tmp_path, n_step=n) for n in (1, 2, 3)]
+    outcomes = {f"n_step={n}/seed0": ("score", 1.0) for n in (1, 2, 3)}
+    # cell 1 runs long; cell 2, started beside it, ends first and is reported at once
+    fake = stand_ins(monkeypatch, outcomes, polls={"n_step=1": 3, "n_step=2": 0, "n_step=3": 0})
+    sleeps, sent_at_start = [], []
+    sweep.time.sleep = sleeps.append
+    start = fake.__call__
+    stream = Pipe()
+    sweep.subprocess.Popen = lambda *a, **k: (sent_at_start.append(stream.sent), start(*a, **k))[1]
+    assert sweep.train_cells(cells, jobs=2, log_dir=tmp_path / "logs", stream=stream) == (
+        {},
+        False,
+    )
+    assert set(sleeps) == {0.1}  # a look at the running cells every tenth of a second
+    assert all(p.env["QLEARN_TEST_VARIABLE"] == "passed on" for p in fake.started)
+    lines = stream.getvalue().splitlines()
+    assert [line.split("] ")[1].split(":")[0] for line in lines[1:]] == [
+        "n_step=2 seed 0",
+        "n_step=3 seed 0",
+        "n_step=1 seed 0",
+    ]
+    assert sent_at_start == [lines[0] + "\n", lines[0] + "\n", "\n".join(lines[:2]) + "\n"]
+    assert stream.sent == stream.getvalue()
+    sweep.time.sleep = sigterm
+    stream = Pipe()
+    sweep.train_cells(cells[:1], jobs=1, log_dir=tmp_path / "logs", stream=stream)
+    assert stream.sent == stream.getvalue() and stream.sent.endswith("to save\n")

@@ -191,7 +191,7 @@ def test_summary_csv_and_md_are_the_documented_columns_worked_by_hand(tmp_path):
     # but its training time, which its metrics.json does not give.
     cells, errors = hand_made_sweep(tmp_path)
     text = sweep_summary.write_summary(tmp_path, sweep_summary.summarize(cells, errors))
-    assert (tmp_path / "summary.csv").read_text() == (
+    assert (tmp_path / "summary.csv").read_bytes().decode() == (  # "\n", not csv's "\r\n"
         "setting,seeds,finished,iqm,iqm_low,iqm_high,median,q25,q75,iqr,min,max,wall_median,"
         "failed\n"
         "A,2,2,1.5,1.0,2.0,1.5,1.25,1.75,0.5,1.0,2.0,4.0,\n"

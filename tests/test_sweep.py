@@ -594,6 +594,10 @@ def test_each_line_of_a_sweep_reaches_its_stream_when_printed_and_cells_get_the_
         def flush(self):
             self.sent = self.getvalue()
 
+    from qlearn.harness.threads import USER_VARIABLES
+
+    for name in USER_VARIABLES:  # not chosen: the cells get one thread and all else
+        monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("QLEARN_TEST_VARIABLE", "passed on")
     cells = [one_cell(tmp_path, n_step=n) for n in (1, 2, 3)]
     outcomes = {f"n_step={n}/seed0": ("score", 1.0) for n in (1, 2, 3)}

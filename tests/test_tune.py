@@ -642,7 +642,8 @@ class FakeWorkers:
 
     def Process(self, target, args):
         fake, i = self, len(self.made)
-        worker = SimpleNamespace(args=args, pid=1000 + i, exitcode=None, alive=False)
+        worker = SimpleNamespace(target=target, args=args, pid=1000 + i, exitcode=None)
+        worker.alive = False
         worker.start = lambda: setattr(worker, "alive", True)
         worker.is_alive = lambda: worker.alive
 
@@ -659,9 +660,11 @@ class FakeWorkers:
 def test_workers_share_the_trials_left_and_a_lost_worker_is_said(monkeypatch, capsys):
     from qlearn.cli import tune
 
-    fake = FakeWorkers([0, 1, 0])
-    monkeypatch.setattr(tune.multiprocessing, "get_context", lambda how: fake)
+    fake, asked = FakeWorkers([0, 1, 0]), []
+    monkeypatch.setattr(tune.multiprocessing, "get_context", lambda how: asked.append(how) or fake)
     assert tune._run_workers({"plan": 1}, 8, 3) == 0
+    # spawned, not forked: a fork would share the parent's database connections
+    assert asked == ["spawn"] and all(w.target is tune.work for w in fake.made)
     assert [w.args for w in fake.made] == [
         ({"plan": 1}, 0, 3),
         ({"plan": 1}, 1, 3),

@@ -689,7 +689,7 @@ def test_a_kill_of_tune_reaches_every_live_worker_and_ctrl_c_is_waited_out(monke
             signal.raise_signal(signal.SIGTERM)  # `kill` of tune: passed on, then...
             raise KeyboardInterrupt  # ...Ctrl-C: the workers save and stop; tune waits
 
-    fake = FakeWorkers([130, 130], kill_then_ctrl_c)
+    fake = FakeWorkers([0, 0], kill_then_ctrl_c)  # exit 0: each had finished, yet Ctrl-C came
     monkeypatch.setattr(tune.multiprocessing, "get_context", lambda how: fake)
     assert tune._run_workers({}, 2, 2) == 130
     assert killed == [(1000, signal.SIGTERM), (1001, signal.SIGTERM)]

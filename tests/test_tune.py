@@ -549,10 +549,15 @@ def test_the_same_command_runs_only_the_trials_left_and_other_settings_are_refus
         code, _, err = in_process(
             *TINY, "--trials", "3", "--seed", "1", cwd=tmp_path, capsys=capsys
         )
-    assert code == 2 and err == (
-        "qlearn: error: study tabular-qlearn/RobotArm-v0 in sqlite:///s/study.db was begun with "
-        "seed=0; give the same settings to continue it, or another --study or --out\n"
-    )
+        assert code == 2 and err == (
+            "qlearn: error: study tabular-qlearn/RobotArm-v0 in sqlite:///s/study.db was begun "
+            "with seed=0; give the same settings to continue it, or another --study or --out\n"
+        )
+        code, _, err = in_process(
+            *TINY, "--seed", "1", "--gamma", "0.5", cwd=tmp_path, capsys=capsys
+        )
+    fixed = "{'env': 'qlearn/RobotArm-v0', 'episodes': 40}"
+    assert code == 2 and f"was begun with fixed={fixed}, seed=0; give the same" in err, err
 
 
 @pytest.mark.slow  # a study of its own: about 1.5 s of CPU each

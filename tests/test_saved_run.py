@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from test_experiment import greedy_returns_by_hand  # first-argmax play, written out
 
 from qlearn.cli import experiment, saved_run
 from qlearn.harness import checkpoint
@@ -37,20 +38,6 @@ def save_run(folder, q, *, name="checkpoint.npz", agent="tabular", config=None, 
     config = to_dict(CONFIG) if config is None else config
     checkpoint.save(path, arrays, agent=agent, env=CONFIG.env, config=config)
     return path
-
-
-def greedy_returns_by_hand(q, env, episodes, seed):
-    """Undiscounted returns of first-argmax play on ``q``: the first reset seeded, the later
-    ones continuing the env's stream."""
-    returns = []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed if i == 0 else None)
-        g, done = 0.0, False
-        while not done:
-            obs, r, terminated, truncated, _ = env.step(int(np.argmax(q[tuple(obs)])))
-            g, done = g + r, terminated or truncated
-        returns.append(g)
-    return np.array(returns)
 
 
 def test_the_expected_arrays_are_the_shapes_and_dtypes_of_the_headers_own_agent(tmp_path):

@@ -662,3 +662,20 @@ def test_a_support_is_even_when_every_step_is_within_1e_4_of_the_first_and_all_f
     else:
         with pytest.raises(ValueError, match="support must be evenly spaced and increasing"):
             categorical_projection(**args)
+
+
+def test_epsilon_greedy_probs_of_integer_q_values_are_float_probabilities():
+    # 0.3 / 3 = 0.1 to each action; the two tied maxima share 1 - 0.3 = 0.7
+    pi = epsilon_greedy_probs(np.array([1, 3, 3]), 0.3)
+    assert pi.dtype == np.float64
+    np.testing.assert_allclose(pi, [0.1, 0.45, 0.45], rtol=1e-12)
+
+
+def test_expected_sarsa_on_float32_q_values_stays_float32_whatever_terminated_is():
+    # boolean flags must not promote a float32 batch to float64; values worked by hand:
+    # pi = [0.1, 0.9] on [2, 5] -> 4.7; row 0: 1 + 0.9 * 4.7 = 5.23, row 1 terminal: 1
+    next_q = np.array([[2.0, 5.0], [2.0, 5.0]], np.float32)
+    for terminated in (np.array([False, True]), [0, 1], np.array([0.0, 1.0], np.float32)):
+        y = expected_sarsa_target(np.ones(2, np.float32), next_q, terminated, 0.9, 0.2)
+        assert y.dtype == np.float32, terminated
+        np.testing.assert_allclose(y, [5.23, 1.0], rtol=1e-6)

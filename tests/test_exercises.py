@@ -1594,6 +1594,324 @@ def test_the_truncated_check_tells_each_target_mistake_its_hint():
         assert message.startswith(terminal) and message.endswith(f"; {hint}"), message
 
 
+# --- targets.py, mutation pass h-mut19: each scenario's what, rows and hint word for word ---
+
+
+def wrong_on_call(answer, k, wrong):
+    """``answer`` (a library function) with its ``k``-th call (from 0) returning
+    ``wrong(*args, right=...)`` instead."""
+    calls = []
+
+    def learners(*args, **kwargs):
+        calls.append(args)
+        right = answer(*args, **kwargs)
+        return wrong(*args, right=right, **kwargs) if len(calls) == k + 1 else right
+
+    return learners
+
+
+def plus(delta):
+    return lambda *args, right, **kwargs: right + np.asarray(delta)
+
+
+def mean_unmasked(reward, next_q, *rest, right):
+    return reward + rest[-1] * np.asarray(next_q).mean(-1)
+
+
+def td_target_message(k, wrong):
+    from qlearn import bellman
+    from qlearn.teaching.exercises import targets
+
+    check = [targets.td_target_hand_worked, targets.td_target_does_not_bootstrap_terminal][k > 1]
+    return told(check, wrong_on_call(bellman.td_target, k % 2, wrong))
+
+
+@pytest.mark.parametrize(
+    "k, wrong, told_",
+    [
+        (
+            1,
+            plus([0.5, 0.0]),
+            "a batch of two transitions: mine [2.25, 2.0] vs reference [1.75, 2.0]; row 0 "
+            "differs; row 1 agrees: r + gamma max_a' Q(s', a'), row by row",
+        ),
+        # the batch's mean is (0.5 + 1.5) / 2 = 1, (4 - 1) / 2 = 1.5: 1 + 0.5, 0 + 0.75
+        (
+            1,
+            mean_unmasked,
+            f"a batch of two transitions: mine [1.5, 0.75] vs reference [1.75, 2.0]; {MEAN}",
+        ),
+        # argmax over the last axis: [1, 0], so 1 + 0.5 * 1, 0 + 0.5 * 0
+        (
+            1,
+            lambda r, next_q, done, gamma, right: r + gamma * next_q.argmax(-1),
+            f"a batch of two transitions: mine [1.5, 0.0] vs reference [1.75, 2.0]; {ARGMAX}",
+        ),
+        # r alone, no bootstrap on a batch with no terminated row: no inverted-mask hint
+        (
+            1,
+            lambda r, *rest, right: r,
+            "a batch of two transitions: mine [1.0, 0.0] vs reference [1.75, 2.0]; row 0, row 1 "
+            "differ: r + gamma max_a' Q(s', a'), row by row",
+        ),
+        (
+            2,
+            plus(0.5),
+            "td_target(3, [1e6, 2e6], terminated=True, 0.99): mine 3.5 vs reference 3.0; a "
+            "terminated transition's target is its reward r alone",
+        ),
+        # 3 + 0.99 * (1e6 + 2e6) / 2
+        (
+            2,
+            mean_unmasked,
+            "td_target(3, [1e6, 2e6], terminated=True, 0.99): mine 1485003.0 vs reference 3.0; a "
+            "terminated transition's target is its reward r alone",
+        ),
+        # means 10.25 and 5.75: 1 + 0.5 * 10.25, -2 + 0.5 * 5.75
+        (
+            3,
+            mean_unmasked,
+            "a batch whose second row is terminated: mine [6.125, 0.875] vs reference [11.0, "
+            "-2.0]; row 0 (not terminated), row 1 (terminated) differ: row 0: 1 + 0.5 * 20; row "
+            "1: just r",
+        ),
+        # bootstraps where terminated: 1 + 0, -2 + 0.5 * 10
+        (
+            3,
+            lambda r, next_q, done, gamma, right: r + gamma * done * next_q.max(-1),
+            "a batch whose second row is terminated: mine [1.0, 3.0] vs reference [11.0, -2.0]; "
+            "mask with (1 - terminated), not terminated",
+        ),
+        (
+            3,
+            lambda r, next_q, done, gamma, right: (1 - done) * (r + gamma * next_q.max(-1)),
+            "a batch whose second row is terminated: mine [11.0, 0.0] vs reference [11.0, -2.0]; "
+            f"{MASK}",
+        ),
+    ],
+)
+def test_each_td_target_scenario_tells_its_what_rows_and_hint_word_for_word(k, wrong, told_):
+    assert td_target_message(k, wrong) == told_
+
+
+def test_a_td_target_that_masks_with_not_terminated_passes_the_checks_bool_batch():
+    from qlearn.teaching.exercises import targets
+
+    def with_invert(reward, next_q, terminated, gamma):
+        return reward + gamma * ~np.asarray(terminated) * np.max(next_q, -1)
+
+    targets.td_target_hand_worked(with_invert)  # ~ on a float array would raise TypeError
+
+
+def double_message(k, wrong):
+    from qlearn import bellman
+    from qlearn.teaching.exercises import targets
+
+    answer = wrong_on_call(bellman.double_td_target, k, wrong)
+    return told(targets.double_td_target_online_chooses_target_values, answer)
+
+
+def test_each_double_td_target_scenario_and_mistake_is_told_word_for_word():
+    start = "double_td_target on two rows: mine "
+    assert double_message(0, plus([0.0, 0.5])) == (
+        f"{start}[2.5, 0.5] vs reference [2.5, 0.0]; row 1 differs; row 0 agrees: y = r + gamma "
+        "next_q_target[a'] with a' = argmax of next_q_online"
+    )
+
+    def online_values(r, online, target, done, gamma, right):
+        return r + gamma * online.max(1)
+
+    assert double_message(0, online_values) == (
+        f"{start}[1.5, 1.5] vs reference [2.5, 0.0]; the online net chose a' and also valued it: "
+        "value a' with next_q_target[a']"
+    )
+    rows = np.arange(2)  # target's argmax: [1, 0]; online there: [0, 0]
+
+    def swapped(r, online, target, done, gamma, right):
+        return r + gamma * online[rows, target.argmax(1)]
+
+    assert double_message(0, swapped) == (
+        f"{start}[1.0, 1.0] vs reference [2.5, 0.0]; the roles are swapped: next_q_online "
+        "chooses (argmax), next_q_target values"
+    )
+    start = "a terminated transition: mine "
+    assert double_message(1, plus(0.5)) == (
+        f"{start}2.5 vs reference 2.0; a terminated transition's target is its reward r alone"
+    )
+
+    def unmasked(r, online, target, done, gamma, right):  # online picks 0, target values it 3
+        return r + gamma * target[online.argmax()]
+
+    assert double_message(1, unmasked) == f"{start}3.5 vs reference 2.0; {BOOTSTRAP}"
+    assert (
+        double_message(1, lambda *args, right: 0.0 * right)
+        == f"{start}0.0 vs reference 2.0; {MASK}"
+    )
+
+
+def learners_q_update(mistake=None, on_call=0):
+    """Tabular Q-learning's step, with ``mistake`` planted on its ``on_call``-th call."""
+    calls = []
+
+    def q_update(q, state, action, reward, next_state, terminated, alpha, gamma):
+        calls.append(state)
+        wrong = mistake if len(calls) == on_call + 1 else None
+        s, s_next = np.atleast_1d(state), np.atleast_1d(next_state)
+        bootstrap = {
+            "from Q(s, .)": lambda: q[tuple(s)].max(),
+            "table mean, unmasked": lambda: q.mean(),
+        }.get(wrong, lambda: q[tuple(s_next)].max())()
+        alive = 1 if wrong == "table mean, unmasked" else 1 - terminated
+        y = reward + gamma * alive * bootstrap
+        td_error = y - q[tuple(s) + (action,)]
+        q[tuple(s) + (action,)] += alpha * (y if wrong == "alpha * y" else td_error)
+        if wrong == "row 2 moves":
+            q[2, 0] += 0.5
+        if wrong == "cell moves too":
+            q[tuple(s) + (1,)] += 0.5
+        return td_error + (wrong == "error off")
+
+    return q_update
+
+
+@pytest.mark.parametrize(
+    "mistake, on_call, told_",
+    [
+        (
+            "error off",
+            0,
+            "the returned TD error: mine 3.6 vs reference 2.6; y - Q(s, a) = 1 + 0.9 * 4 - 2, "
+            "measured before the update",
+        ),
+        # y = 1 + 0.9 * max(0, 2) = 2.8, td_error = 2.8 - 2
+        (
+            "from Q(s, .)",
+            0,
+            "the returned TD error: mine 0.8 vs reference 2.6; bootstrap from the next state's "
+            "row Q(s', .), not Q(s, .)",
+        ),
+        (
+            "row 2 moves",
+            0,
+            "the table after the update: mine [[0.0, 2.65], [4.0, 2.0], [0.5, 0.0]] vs reference "
+            "[[0.0, 2.65], [4.0, 2.0], [0.0, 0.0]]; row 2 differs; row 0 (s), row 1 (s') agree: "
+            "only Q(0, 1) moves: 2 + alpha * td_error = 2 + 0.25 * 2.6",
+        ),
+        # Q(0, 1) <- 2 + 0.25 * 4.6 = 3.15
+        (
+            "alpha * y",
+            0,
+            "the table after the update: mine [[0.0, 3.15], [4.0, 2.0], [0.0, 0.0]] vs reference "
+            "[[0.0, 2.65], [4.0, 2.0], [0.0, 0.0]]; add alpha * (y - Q(s, a)), not alpha * y",
+        ),
+        (
+            "cell moves too",
+            1,
+            "Q((0, 1), .) after a terminated step on a grid: mine [-0.5, 0.5] vs reference [-0.5, "
+            "0.0]; 0 + 0.5 * (-1 - 0)",
+        ),
+        # the 2x2x2 table's mean is (6 + 1) / 8: 0.5 * (-1 + 0.9 * 0.875)
+        (
+            "table mean, unmasked",
+            1,
+            "Q((0, 1), .) after a terminated step on a grid: mine [-0.10625, 0.0] vs reference "
+            "[-0.5, 0.0]; 0 + 0.5 * (-1 - 0)",
+        ),
+    ],
+)
+def test_each_q_update_scenario_tells_its_what_rows_and_hint_word_for_word(
+    mistake, on_call, told_
+):
+    from qlearn.teaching.exercises import targets
+
+    assert told(targets.q_update_hand_worked, learners_q_update(mistake, on_call)) == told_
+
+
+def test_a_q_update_that_masks_the_whole_step_is_told_a_terminated_step_earns_r():
+    from qlearn import bellman
+    from qlearn.teaching.exercises import targets
+
+    def mask_all(q, state, action, reward, next_state, terminated, alpha, gamma):
+        if not terminated:
+            return bellman.q_update(q, state, action, reward, next_state, False, alpha, gamma)
+        return 0.0
+
+    assert told(targets.q_update_hand_worked, mask_all) == (
+        "Q((0, 1), .) after a terminated step on a grid: mine [0.0, 0.0] vs reference [-0.5, "
+        f"0.0]; {MASK}"
+    )
+
+
+JUST_R = "a terminated transition's target is its reward r alone"
+SARSA_TAKEN = "SARSA values the action actually taken next, Q(s', a'), not "
+SARSA_BATCH = "a batch: actions [0, 1], the second row terminated: mine "
+
+
+@pytest.mark.parametrize(
+    "k, wrong, told_",
+    [
+        # the mean of [-5, -2, -2, -9] is -4.5
+        (
+            0,
+            lambda r, next_q, *rest, right: r + next_q.mean(),
+            "sarsa_target(-1, [-5, -2, -2, -9], next_action=3, False, 1): mine -5.5 vs reference "
+            f"-10.0; {SARSA_TAKEN}the mean over actions",
+        ),
+        (1, plus(0.5), f"the same, terminated: mine -0.5 vs reference -1.0; {JUST_R}"),
+        (1, lambda *args, right: 0.0, f"the same, terminated: mine 0.0 vs reference -1.0; {MASK}"),
+        (
+            2,
+            plus([0.0, 0.5]),
+            f"{SARSA_BATCH}[0.5, 1.5] vs reference [0.5, 1.0]; row 1 (terminated) differs; row 0 "
+            "(not terminated) agrees: row 0: 0 + 0.5 * Q(s', 0) = 0.5 * 1; row 1: just r",
+        ),
+        (
+            2,
+            lambda r, next_q, a, done, gamma, right: r + gamma * (1 - done) * next_q.max(-1),
+            f"{SARSA_BATCH}[1.0, 1.0] vs reference [0.5, 1.0]; {SARSA_TAKEN}the max (that is "
+            "Q-learning)",
+        ),
+        (
+            2,
+            lambda r, next_q, a, done, gamma, right: r + gamma * next_q[[0, 1], a],
+            f"{SARSA_BATCH}[0.5, 3.0] vs reference [0.5, 1.0]; {BOOTSTRAP}",
+        ),
+        # next_q[:, a] is [[1, 2], [3, 4]]; its row means 1.5 and 3.5
+        (
+            2,
+            lambda r, next_q, a, done, gamma, right: (
+                r + gamma * (1 - done) * next_q[:, a].mean(-1)
+            ),
+            f"{SARSA_BATCH}[0.75, 1.0] vs reference [0.5, 1.0]; one action per row: row i takes "
+            "next_q[i, next_action[i]]",
+        ),
+        # row means 1.5 and 3.5, not masked: 0 + 0.75, 1 + 1.75
+        (
+            2,
+            mean_unmasked,
+            f"{SARSA_BATCH}[0.75, 2.75] vs reference [0.5, 1.0]; row 0 (not terminated), row 1 "
+            "(terminated) differ: row 0: 0 + 0.5 * Q(s', 0) = 0.5 * 1; row 1: just r",
+        ),
+    ],
+)
+def test_each_sarsa_target_scenario_tells_its_what_rows_and_hint_word_for_word(k, wrong, told_):
+    from qlearn import bellman
+    from qlearn.teaching.exercises import targets
+
+    answer = wrong_on_call(bellman.sarsa_target, k, wrong)
+    assert told(targets.sarsa_target_hand_worked, answer) == told_
+
+
+def test_an_expected_sarsa_target_off_when_terminated_is_told_a_terminated_target_is_r():
+    from qlearn import bellman
+    from qlearn.teaching.exercises import targets
+
+    answer = wrong_on_call(bellman.expected_sarsa_target, 1, plus(0.5))
+    assert told(
+        targets.expected_sarsa_target_hand_worked, answer, bellman.epsilon_greedy_probs
+    ) == (f"the same, terminated: mine -0.5 vs reference -1.0; {JUST_R}")
+
+
 def learners_buffer(counts=None, weights=None, slot=None):
     """The library's prioritized buffer drawing, over its 300 batches of 32, each slot
     ``counts[i]`` times (in order), or its own draws; its weights (N P(i))^-beta / max,

@@ -489,3 +489,9 @@ def test_each_commands_unknown_flag_names_that_commands_help(argv, command, caps
         commands.main([*argv, "--zzz"])
     assert exit.value.code == 2
     assert capsys.readouterr().err.endswith(f" (see: python -m qlearn {command} --help)\n")
+
+
+def test_evaluates_episodes_and_seed_are_numbers_not_the_words_typed():
+    args = parsed("evaluate", "runs/x", "--episodes", "5", "--seed", "-3")
+    assert (args.episodes, args.seed) == (5, -3)
+    assert type(args.episodes) is int and type(args.seed) is int

@@ -77,9 +77,9 @@ def test_the_scan_finds_code_in_an_init_and_passes_over_one_that_only_re_exports
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 33: cli/experiment's last survivors are not triaged and cli/tune's "
-    "mutants not all judged (the rows that say 'not finished'); when the last is finished "
-    "this passes, and strict xfail fails the suite until the mark is removed",
+    reason="issue 33: cli/tune's mutants are not all judged (the row that says 'not "
+    "finished'); when the last is finished this passes, and strict xfail fails the suite "
+    "until the mark is removed",
 )
 def test_every_modules_mutants_have_all_been_run():
     unfinished = [module for module, row in record_rows().items() if not row[3]]

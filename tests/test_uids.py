@@ -114,3 +114,9 @@ def test_a_wait_that_is_interrupted_leaves_no_file_open(lock_dir, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         uids.hold(64016)
     assert sorted(os.listdir("/proc/self/fd")) == before
+
+
+def test_a_child_without_a_uid_of_its_own_holds_no_lock(lock_dir):
+    assert uids.hold(None) is None
+    uids.release(None)  # nothing to let go
+    assert list(lock_dir.iterdir()) == []

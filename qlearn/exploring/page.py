@@ -203,8 +203,12 @@ def render(data, page="explorer"):
     )
     # "</" inside a <script> element would end it early; JSON may write it as "<\/"
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    fill = {"TITLE": _escape(data["title"]), "/*STYLE*/": style, "/*SCRIPT*/": script}
-    fill["/*DATA*/"] = payload
+    fill = {
+        "TITLE": _escape(data["title"]),
+        "/*STYLE*/": style,
+        "/*SCRIPT*/": script,
+        "/*DATA*/": payload,
+    }
     # one pass over the template: what goes in (a title, the data) is never searched for
     # marks, so a learner's title that holds "/*DATA*/" stays a title
     return re.sub("|".join(map(re.escape, fill)), lambda m: fill[m.group(0)], html)

@@ -261,7 +261,7 @@ class Child:
         self.under_bwrap = protections.bwrap is not None
         drop = {"user": uid, "group": uid, "extra_groups": []}  # bwrap: setpriv does it
         drop = {} if uid is None or self.under_bwrap else drop
-        self.held = None if uid is None else uids.hold(uid)  # until kill(): ours alone
+        self.held = uids.hold(uid)  # until kill(), this uid is ours alone
         try:
             self.proc = subprocess.Popen(
                 protections.command(args, scratch, hidden, uid),
@@ -274,7 +274,7 @@ class Child:
                 **drop,
             )
         except BaseException:  # a child that never started holds no uid
-            self._let_go()
+            uids.release(self.held)
             raise
 
     def read_line(self, deadline, max_bytes):
@@ -309,10 +309,8 @@ class Child:
             kill_uid(self.uid)
         self.proc.wait()
         self.proc.stdout.close()
-        self._let_go()  # every process of its uid has ended: another grader may take it
-
-    def _let_go(self):
-        self.held = None if self.held is None else uids.release(self.held)
+        uids.release(self.held)  # every process of its uid has ended: another may take it
+        self.held = None  # a second kill() releases nothing
 
     def exit_signal(self):
         """The signal that ended the child, or None (bwrap reports one as 128 + its number)."""

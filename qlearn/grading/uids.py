@@ -12,9 +12,11 @@ import tempfile
 
 
 def hold(uid):
-    """Wait for, then take, the lock on ``uid``; returns what :func:`release` lets go.
-    The lock file (empty, left in the temp folder for the next run) is the grader's own,
-    never followed through a link."""
+    """Wait for, then take, the lock on ``uid``; returns what :func:`release` lets go (None
+    for no uid: a child that runs as the grader holds nothing). The lock file (empty, left
+    in the temp folder for the next run) is the grader's own, never followed through a link."""
+    if uid is None:
+        return None
     path = os.path.join(tempfile.gettempdir(), f"qlearn-grading-uid-{int(uid)}.lock")
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
     try:
@@ -26,5 +28,6 @@ def hold(uid):
 
 
 def release(fd):
-    """Let go of a lock :func:`hold` took (closing its file drops the lock)."""
-    os.close(fd)
+    """Let go of a lock :func:`hold` took (closing its file drops the lock); None: nothing."""
+    if fd is not None:
+        os.close(fd)

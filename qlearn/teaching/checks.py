@@ -211,6 +211,7 @@ def check(name, file=None, stream=None):
     """Run exercise ``name``'s checks on the objects in ``file`` (the learner's own file)
     or, without ``file``, on the library's code; print each (to ``stream``, by default the
     ``sys.stdout`` of the moment), return 0 if all pass else 1."""
-    say = lambda text: print(text, file=stream or sys.stdout, flush=True)  # noqa: E731
-    outcome = run_checks(name, file, say)
+    outcome = run_checks(
+        name, file, lambda text: print(text, file=stream or sys.stdout, flush=True)
+    )
     return 0 if outcome.passed == outcome.total else 1

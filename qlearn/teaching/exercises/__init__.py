@@ -63,9 +63,12 @@ def expect_close(mine, reference, what, hint="", rtol=1e-6, atol=1e-9, mistakes=
     if mine_a.ndim > 1 and mine_a.size > 8:  # the first row that differs, not a dump
         i = int(np.flatnonzero(~np.isclose(mine_a, ref_a, rtol, atol).all(axis=-1).ravel())[0])
         lead = mine_a.shape[:-1]  # a row of a 3-D answer is named by its index, (1, 2)
-        row, of = (i, lead[0]) if len(lead) == 1 else (np.unravel_index(i, lead), lead)
+        if len(lead) == 1:
+            where = f"row {i} of {lead[0]}"
+        else:
+            where = f"row {tuple(int(k) for k in np.unravel_index(i, lead))} of {lead}"
         what, mine_a, ref_a = (
-            f"{what}, row {tuple(map(int, row)) if len(lead) > 1 else row} of {of}",
+            f"{what}, {where}",
             mine_a.reshape(-1, mine_a.shape[-1])[i],
             ref_a.reshape(-1, ref_a.shape[-1])[i],
         )

@@ -75,7 +75,8 @@ FLAGS = {
 
 
 def child_env():
-    """The child's whole environment: none of the grader's (HOME, tokens, PYTHON*)."""
+    """All the child's environment: nothing of the grader's (no HOME, no tokens, no
+    PYTHON* variables), one BLAS thread, no display."""
     return {
         "PATH": "/usr/local/bin:/usr/bin:/bin",
         "LANG": "C.UTF-8",
@@ -96,7 +97,8 @@ def child_command(args):
 
 
 def python_folders():
-    """Where the child's Python and qlearn live, kept in view under bwrap's hidden folders."""
+    """The folders the child's Python and qlearn live in, which bwrap keeps in view even
+    under a hidden folder (a venv under /home, Python under /root)."""
     folders = {os.path.realpath(p) for p in (sys.prefix, sys.base_prefix, QLEARN_ROOT)}
     return sorted(folders)
 

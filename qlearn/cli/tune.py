@@ -66,6 +66,7 @@ def add_command(sub, parser_class):
         p.add_argument(
             "--seed",
             dest="study_seed",
+            metavar="SEED",  # as the help names it, not the dest
             type=int,
             default=0,
             help="the study's seed: trial k trains with seed SEED + k [default: 0]",

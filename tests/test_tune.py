@@ -328,7 +328,7 @@ def test_two_workers_a_worker_killed_mid_trial_and_the_study_resumed(tmp_path):
     parent.communicate(timeout=240)
     cut = next(t for t in trials_of(url, name) if t.number == victim.number)
     assert cut.state.name == "RUNNING"  # nobody could say otherwise: its worker is gone
-    second = qlearn(*command, cwd=tmp_path)
+    second = command_line.run_here(*command, cwd=tmp_path, check=True)  # one trial: no worker
     assert "1 cut trial(s) queued again" in second.stdout, second.stdout
     trials = trials_of(url, name)
     tally = states(trials)
@@ -395,7 +395,10 @@ def test_many_workers_on_a_postgresql_study_share_its_trials(tmp_path, postgres)
     # Two "machines" (folders of their own), one with two workers, on one study.
     common = [*SMALL, "--trials", "2", "--storage", postgres, "--study", "shared"]
     qlearn(*common, "--jobs", "2", "--out", "a", cwd=tmp_path)  # a trial each, at once
-    qlearn(*common[:-6], "--trials", "3", *common[-4:], "--out", "b", cwd=tmp_path)
+    # the second machine's one trial in this process: no worker is started for it
+    command_line.run_here(
+        *common[:-6], "--trials", "3", *common[-4:], "--out", "b", cwd=tmp_path, check=True
+    )
     trials = trials_of(postgres, "shared")
     tally = states(trials)
     assert tally.get("COMPLETE", 0) + tally.get("PRUNED", 0) == 3, tally
@@ -435,7 +438,7 @@ def test_without_optuna_tune_says_which_extra_to_install(tmp_path, capsys, monke
 class FakeTraining:
     """Stands in for ``experiment.start`` in tune's trials: trial k (by its seed, study seed
     + k) ends as ``outcomes[k]`` says: a number is the run's eval_mean_return, "prune" has
-    the pruner stop it at episode 8 with a score of -2.5, 130 is a run cut by a signal, an
+    the pruner stop it at episode 12 with a score of -2.5, 130 is a run cut by a signal, an
     exception is raised. ``report.write`` is recorded and gives the best finished trial."""
 
     def __init__(self, monkeypatch, outcomes, seed=0):
@@ -447,16 +450,19 @@ class FakeTraining:
 
     def start(self, agent, config, out, log_every, watchers):
         self.started.append(
-            SimpleNamespace(agent=agent, config=config, out=out, watchers=watchers)
+            SimpleNamespace(
+                agent=agent, config=config, out=out, watchers=watchers, log_every=log_every
+            )
         )
         print("training", config.seed)  # into the trial's log, not the terminal
+        sys.stderr.write(f"warned {config.seed}\n")  # and so is what goes to stderr
         out.mkdir(parents=True)
         what = self.outcomes[config.seed - self.seed]
         if isinstance(what, Exception):
             raise what
-        if what == "prune":
-            watchers["pruning"].pruned_at = 8
-            watchers["pruning"].scores += [(4, -1.0), (8, -2.5)]
+        if what == "prune":  # after its third look
+            watchers["pruning"].pruned_at = 12
+            watchers["pruning"].scores += [(4, -1.0), (8, -2.0), (12, -2.5)]
             return 0
         if what == 130:
             return 130
@@ -475,9 +481,13 @@ TINY = ["tune", "tabular", "--env", "qlearn/RobotArm-v0", "--episodes", "40", "-
 def test_trial_k_trains_its_own_folder_with_seed_study_seed_plus_k_and_scores_its_run(
     tmp_path, capsys
 ):
+    from qlearn.cli import tune
+
     monkeypatch = pytest.MonkeyPatch()
     with monkeypatch.context() as m:
         fake = FakeTraining(m, [-3.0, -1.25, -2.0], seed=5)
+        ticks = iter(range(100, 200, 4))  # tune's clock: 4 s from each look to the next
+        m.setattr(tune, "time", SimpleNamespace(perf_counter=lambda: float(next(ticks))))
         code, out, err = in_process(
             *TINY, "--trials", "3", "--seed", "5", "--epsilon", "0.2", cwd=tmp_path, capsys=capsys
         )
@@ -490,9 +500,8 @@ def test_trial_k_trains_its_own_folder_with_seed_study_seed_plus_k_and_scores_it
         "trial 1: -1.250",
         "trial 2: -2.000",
     ]
-    assert lines[2].startswith("trial 1: -1.250 (seed 6, ") and lines[2].endswith(
-        " s) s/trial_0001"
-    )
+    # each trial's own time (its start to its end: 4 s), the whole study's below
+    assert lines[2] == "trial 1: -1.250 (seed 6, 4 s) s/trial_0001"
     assert lines[4] == (
         "best: trial 1, -1.250. Repeat it: python -m qlearn train tabular --config "
         "s/best.json; the study: s/tune.md"
@@ -504,7 +513,10 @@ def test_trial_k_trains_its_own_folder_with_seed_study_seed_plus_k_and_scores_it
         pruning = run.watchers["pruning"]  # a greedy look every tenth of the 40 episodes
         assert (pruning.every, pruning.clock, pruning.budget) == (4, "episodes", 40)
         assert type(pruning.trial.study.pruner).__name__ == "MedianPruner"
-        assert (s / "logs" / f"trial_{k:04d}.log").read_text() == f"training {5 + k}\n"
+        assert (s / "logs" / f"trial_{k:04d}.log").read_text() == (
+            f"training {5 + k}\nwarned {5 + k}\n"
+        )
+        assert run.log_every >= 10**9  # no progress lines in a trial's log, whatever its budget
     study = optuna.load_study(study_name=name, storage=f"sqlite:///{s / 'study.db'}")
     assert study.user_attrs["env"] == "qlearn/RobotArm-v0"
     identity = study.user_attrs["identity"]
@@ -523,12 +535,13 @@ def test_trial_k_trains_its_own_folder_with_seed_study_seed_plus_k_and_scores_it
         assert (t.user_attrs["pid"], t.user_attrs["host"]) == (os.getpid(), socket.gethostname())
     assert study.get_trials()[0].user_attrs["recipe"] is True
     ((where, agent, space, fixed, wall),) = fake.reports
-    assert (where, agent, set(space), fixed["epsilon"], wall >= 0) == (
+    # the study's start to its end: 7 looks at the clock apart (a start and an end per trial)
+    assert (where, agent, set(space), fixed["epsilon"], wall) == (
         Path("s"),
         "tabular",
         {"alpha", "gamma"},
         "0.2",
-        True,
+        28.0,
     )
 
 
@@ -568,7 +581,7 @@ def test_a_failed_a_pruned_and_a_cut_trial_are_each_said_and_kept_apart(tmp_path
     assert code == 130
     lines = out.splitlines()
     assert lines[2] == "trial 1: failed: loss is nan"
-    assert lines[3].startswith("trial 2: pruned at episodes 8 (-2.50), ") and lines[3].endswith(
+    assert lines[3].startswith("trial 2: pruned at episodes 12 (-2.50), ") and lines[3].endswith(
         " s"
     )
     assert lines[4] == "trial 3: cut; it runs again when the study continues"
@@ -604,19 +617,30 @@ def test_the_pruner_scores_the_live_agent_greedily_on_its_own_seeds(tmp_path, ca
 
 
 @pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
-def test_a_dqn_trials_pruner_counts_env_steps(tmp_path, capsys):
+def test_a_dqn_trials_pruner_counts_env_steps_and_scores_the_agents_greedy_action(
+    tmp_path, capsys
+):
+    from qlearn.rollout import evaluate
+
     with pytest.MonkeyPatch().context() as m:
-        fake = FakeTraining(m, [0.0])
+        fake = FakeTraining(m, ["prune"])
         args = ["tune", "dqn", "--steps", "50", "--learning-starts", "10", "--trials", "1"]
-        assert in_process(*args, "--out", "s", cwd=tmp_path, capsys=capsys)[0] == 0
-    pruning = fake.started[0].watchers["pruning"]
+        code, out, _ = in_process(*args, "--out", "s", cwd=tmp_path, capsys=capsys)
+    assert code == 0 and out.splitlines()[1].startswith("trial 0: pruned at env steps 12 (-2.50)")
+    (run,) = fake.started
+    pruning = run.watchers["pruning"]
     assert (pruning.every, pruning.clock, pruning.budget) == (5, "env_steps", 50)
+    # a network agent is scored by its own greedy action (here always 0: push left)
+    env = agents.AGENTS["dqn"].make_env(run.config)
+    want = evaluate(lambda obs: 0, env, 10, seed=run.config.seed + 20_000).mean()
+    left = SimpleNamespace(greedy_action=lambda obs: 0)
+    assert pruning.evaluate(SimpleNamespace(agent=left)) == want
 
 
 @pytest.mark.slow  # a study of its own: about 1.5 s of CPU each
 def test_the_default_folder_and_study_are_named_for_the_agent_and_env(tmp_path, capsys):
     with pytest.MonkeyPatch().context() as m:
-        FakeTraining(m, [-1.0])
+        fake = FakeTraining(m, [-1.0])
         args = [
             "tune",
             "tabular",
@@ -628,6 +652,7 @@ def test_the_default_folder_and_study_are_named_for_the_agent_and_env(tmp_path, 
             "1",
         ]
         code, out, _ = in_process(*args, cwd=tmp_path, capsys=capsys)
+    assert fake.started[0].watchers["pruning"].every == 1  # 5 episodes: a look after each
     folder = "runs/tune-tabular-qlearn-RobotArm-v0"
     assert code == 0 and (tmp_path / folder / "study.db").is_file()
     assert out.startswith(f"study tabular-qlearn/RobotArm-v0 in sqlite:///{folder}/study.db: ")
@@ -699,3 +724,178 @@ def test_a_kill_of_tune_reaches_every_live_worker_and_ctrl_c_is_waited_out(monke
     assert tune._run_workers({}, 2, 2) == 130
     assert killed == [(1000, signal.SIGTERM), (1001, signal.SIGTERM)]
     assert signal.getsignal(signal.SIGTERM) is before and capsys.readouterr().out == ""
+
+
+# -- what tune -h says, and what its flags parse to ---------------------------------------------
+def help_of(*argv, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "1000")  # argparse wraps help to the terminal's width
+    with pytest.raises(SystemExit) as exit:
+        main([*argv, "-h"])
+    assert exit.value.code == 0
+    return " ".join(capsys.readouterr().out.split())
+
+
+def test_tune_says_what_a_study_writes_and_each_flag_and_its_default(capsys, monkeypatch):
+    top = help_of(capsys=capsys, monkeypatch=monkeypatch)
+    assert "tune search for better settings with Optuna (the [tune] extra)" in top
+    assert help_of("tune", capsys=capsys, monkeypatch=monkeypatch) == (
+        "usage: python -m qlearn tune [-h] AGENT ... Search for better settings with Optuna's "
+        "TPE sampler and a median pruner. Each trial trains an ordinary run folder "
+        "OUT/trial_NNNN (its output in OUT/logs/); the study is the database OUT/study.db, or "
+        "--storage URL, and the same command again continues it. A setting given as a flag "
+        "(--steps 50000, --double) is fixed for every trial. At the end: OUT/best.json (train "
+        "AGENT --config OUT/best.json repeats the best trial), OUT/tune.md and Optuna's "
+        "figures. positional arguments: AGENT tabular tune tabular dqn tune dqn options: -h, "
+        "--help show this help message and exit"
+    )
+    for agent in ("tabular", "dqn"):
+        out = help_of("tune", agent, capsys=capsys, monkeypatch=monkeypatch)
+        assert out.startswith(
+            f"usage: python -m qlearn tune {agent} [-h] [--trials TRIALS] [--jobs JOBS] "
+            "[--out OUT] [--storage STORAGE] [--study STUDY] [--seed SEED] [--no-prune] "
+            "[--threads N] "
+        )
+        for line in (
+            f"Other flags are fixed settings of every trial (as for train {agent}).",
+            "--trials TRIALS trials in all [default: 20]",
+            "--jobs JOBS worker processes [default: 1]",
+            f"--out OUT study folder [default: runs/tune-{agent}-ENV]",
+            "--storage STORAGE a database URL [default: sqlite:///OUT/study.db]",
+            "--study STUDY the study's name [default: AGENT-ENV]",
+            "--seed SEED the study's seed: trial k trains with seed SEED + k [default: 0]",
+            "--no-prune run every trial to the end",
+            "--threads N BLAS threads per worker",
+        ):
+            assert line in out, line
+
+
+def test_tunes_flags_parse_to_the_defaults_its_help_promises(capsys):
+    from qlearn.cli import commands, tune
+
+    for agent in ("tabular", "dqn"):
+        args = commands.build_parser().parse_args(["tune", agent])
+        assert (args.trials, args.jobs, args.out, args.storage, args.study) == (
+            20,
+            1,
+            None,
+            None,
+            None,
+        )
+        assert (args.study_seed, args.no_prune, args.threads, args.func) == (
+            0,
+            False,
+            None,
+            tune.cmd_tune,
+        )
+        assert not hasattr(args, "seed")  # each trial's seed comes from the study's
+    args = commands.build_parser().parse_args(["tune", "dqn", "--threads", "2", "--no-prune"])
+    assert (args.threads, args.no_prune) == (2, True)
+    with pytest.raises(SystemExit) as exit:
+        main(["tune"])
+    assert exit.value.code == 2
+    assert "the following arguments are required: AGENT" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit:
+        main([*TINY, "--zzz"])
+    assert exit.value.code == 2 and capsys.readouterr().err == (
+        "qlearn: error: unrecognized arguments: --zzz "
+        "(see: python -m qlearn tune tabular --help)\n"
+    )
+
+
+# -- the workers, their trials and their threads --------------------------------------------
+def test_a_trial_running_on_another_machine_is_counted_and_left_to_it(tmp_path, capsys):
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [-1.0, None, -3.0])
+        assert in_process(*TINY, "--trials", "1", cwd=tmp_path, capsys=capsys)[0] == 0
+        study = optuna.load_study(
+            study_name="tabular-qlearn/RobotArm-v0",
+            storage=f"sqlite:///{tmp_path / 's' / 'study.db'}",
+        )
+        elsewhere = study.ask()  # trial 1, taken by a worker on another machine
+        elsewhere.set_user_attr("host", "another-machine")
+        elsewhere.set_user_attr("pid", 1)
+        code, out, _ = in_process(*TINY, "--trials", "3", cwd=tmp_path, capsys=capsys)
+    assert code == 0 and out.splitlines()[0].endswith(
+        ": 1 of 3 trials done, 1 running elsewhere; 1 more on 1 worker(s)"
+    )
+    assert [run.config.seed for run in fake.started] == [0, 2]
+    assert out.splitlines()[1].startswith("trial 2: -3.000")
+
+
+def test_threads_reach_every_worker(tmp_path, capsys):
+    from qlearn.cli import commands
+    from qlearn.harness import threads
+
+    calls = []
+    with pytest.MonkeyPatch().context() as m:
+        FakeTraining(m, [-1.0])
+        m.setattr(commands, "limit_blas_threads", calls.append)  # this process's...
+        m.setattr(threads, "limit_blas_threads", calls.append)  # ...and its worker's
+        code, _, _ = in_process(
+            *TINY, "--trials", "1", "--threads", "3", cwd=tmp_path, capsys=capsys
+        )
+    assert code == 0 and calls == [3, 3]
+
+
+def test_one_job_is_worker_0_with_every_trial_left_in_this_process(monkeypatch):
+    from qlearn.cli import tune
+
+    calls = []
+    monkeypatch.setattr(tune, "work", lambda *args: calls.append(args) or 0)
+    monkeypatch.setattr(tune.multiprocessing, "get_context", None)  # no process is made
+    assert tune._run_workers({"plan": 1}, 3, 1) == 0
+    assert calls == [({"plan": 1}, 0, 3)]
+
+
+def plan_of(tmp_path, capsys, *flags):
+    """The plan a ``tune`` command hands its workers (``TINY`` and ``flags``)."""
+    from qlearn.cli import tune
+
+    plans = []
+    with pytest.MonkeyPatch().context() as m:
+        FakeTraining(m, [])
+        m.setattr(tune, "_run_workers", lambda plan, remaining, jobs: plans.append(plan) or 0)
+        assert in_process(*TINY, *flags, cwd=tmp_path, capsys=capsys)[0] == 0
+    return plans[0]
+
+
+def fresh(plan, folder, **changes):
+    """``plan`` on a new study of its own in ``folder``."""
+    (folder / "logs").mkdir(parents=True)
+    return plan | {"url": f"sqlite:///{folder / 'study.db'}", "out": str(folder)} | changes
+
+
+def test_a_worker_stops_at_its_quota_or_when_the_study_is_full(tmp_path, capsys):
+    from qlearn.cli import tune
+
+    plan = plan_of(tmp_path, capsys)
+    done = optuna.trial.TrialState
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [-1.0] * 12)
+        # full: 3 trials, and other machines have finished one and pruned one
+        full = fresh(plan, tmp_path / "full", trials=3)
+        study = optuna.create_study(study_name=plan["name"], storage=full["url"])
+        study.add_trial(optuna.trial.create_trial(state=done.COMPLETE, value=0.0))
+        study.add_trial(optuna.trial.create_trial(state=done.PRUNED))
+        assert tune.work(full, 0, 5) == 0 and len(fake.started) == 1
+        # its quota: 2 of a study of 10
+        assert tune.work(fresh(plan, tmp_path / "quota", trials=10), 0, 2) == 0
+        assert len(fake.started) == 3
+
+
+def test_each_worker_and_each_study_seed_draws_its_own_settings_and_the_same_again(
+    tmp_path, capsys
+):
+    from qlearn.cli import tune
+
+    plan = plan_of(tmp_path, capsys)
+    drawn = {}
+    with pytest.MonkeyPatch().context() as m:
+        fake = FakeTraining(m, [-1.0] * 8)
+        for i, (seed, worker) in enumerate([(0, 0), (0, 1), (7, 0), (0, 0)]):
+            assert tune.work(fresh(plan, tmp_path / str(i), seed=seed), worker, 1) == 0
+            config = fake.started[-1].config
+            drawn.setdefault((seed, worker), []).append((config.alpha, config.gamma))
+    assert drawn[0, 0][0] == drawn[0, 0][1]  # the same draw again
+    firsts = {key: draws[0] for key, draws in drawn.items()}
+    assert len(set(firsts.values())) == 3, firsts  # two workers, or two seeds, never alike

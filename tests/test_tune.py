@@ -865,6 +865,7 @@ def fresh(plan, folder, **changes):
     return plan | {"url": f"sqlite:///{folder / 'study.db'}", "out": str(folder)} | changes
 
 
+@pytest.mark.slow  # new databases of their own: about 1.5 s of CPU each
 def test_a_worker_stops_at_its_quota_or_when_the_study_is_full(tmp_path, capsys):
     from qlearn.cli import tune
 
@@ -883,6 +884,7 @@ def test_a_worker_stops_at_its_quota_or_when_the_study_is_full(tmp_path, capsys)
         assert len(fake.started) == 3
 
 
+@pytest.mark.slow  # new databases of their own: about 1.5 s of CPU each
 def test_each_worker_and_each_study_seed_draws_its_own_settings_and_the_same_again(
     tmp_path, capsys
 ):

@@ -7,8 +7,6 @@ import ast
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 RECORD = ROOT / "tests" / "MUTATIONS.md"
 TEXTBOOK_BAR, MACHINERY_BAR = 0.95, 0.90
@@ -75,12 +73,6 @@ def test_the_scan_finds_code_in_an_init_and_passes_over_one_that_only_re_exports
     assert "__init__" not in modules  # qlearn's own: the textbook's names, re-exported
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 33: cli/tune's mutants are not all judged (the row that says 'not "
-    "finished'); when the last is finished this passes, and strict xfail fails the suite "
-    "until the mark is removed",
-)
 def test_every_modules_mutants_have_all_been_run():
     unfinished = [module for module, row in record_rows().items() if not row[3]]
     assert unfinished == []

@@ -9,11 +9,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.error import DependencyNotInstalled
+from matplotlib.backends import backend_agg
 from matplotlib.colors import to_hex
 from PIL import Image, ImageSequence
 
 import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
-from qlearn.drawing import animation
 from qlearn.drawing.animation import (
     _base_id,
     action_names,
@@ -32,7 +32,7 @@ def _write(monkeypatch, tmp_path, frames, qs, **kwargs):
     were taken: the bars, the numbers on them, the env view's title and artists."""
     shots, figures = [], []
 
-    class Canvas(animation.FigureCanvasAgg):
+    class Canvas(backend_agg.FigureCanvasAgg):
         def __init__(self, figure):
             super().__init__(figure)
             figures.append(figure)
@@ -58,7 +58,7 @@ def _write(monkeypatch, tmp_path, frames, qs, **kwargs):
             )
             return super().buffer_rgba()
 
-    monkeypatch.setattr(animation, "FigureCanvasAgg", Canvas)
+    monkeypatch.setattr(backend_agg, "FigureCanvasAgg", Canvas)  # write_gif imports it
     path = tmp_path / "episode.gif"
     written = write_gif(path, frames, qs, **kwargs)
     with Image.open(path) as gif:

@@ -6,8 +6,10 @@ it is stood in for, so that each case is the parser and its plumbing alone, in t
 """
 
 import os
+import subprocess
 import sys
 
+import command_line
 import numpy as np
 import pytest
 
@@ -495,3 +497,13 @@ def test_evaluates_episodes_and_seed_are_numbers_not_the_words_typed():
     args = parsed("evaluate", "runs/x", "--episodes", "5", "--seed", "-3")
     assert (args.episodes, args.seed) == (5, -3)
     assert type(args.episodes) is int and type(args.seed) is int
+
+
+def test_the_commands_load_no_plotting_until_one_draws():
+    # `check`, `evaluate` and `--help` draw nothing, so they start without loading
+    # matplotlib: the functions that draw import it, not the command line's modules
+    code = "import sys, qlearn.cli.commands; print([m for m in sys.modules if 'matplotlib' in m])"
+    loaded = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=command_line.ENV
+    )
+    assert (loaded.returncode, loaded.stdout) == (0, "[]\n"), loaded.stderr

@@ -11,9 +11,6 @@ import io
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.patches import Patch, Rectangle
 from PIL import Image
 
 from qlearn.harness import checkpoint
@@ -90,6 +87,8 @@ class _CartPole:
     """CartPole's state ``(x, x_dot, theta, theta_dot)`` as a track, a cart and a pole."""
 
     def __init__(self, ax):
+        from matplotlib.patches import Rectangle
+
         ax.plot([-2.4, 2.4], [0, 0], color="gray", lw=2)  # the track
         self.cart = ax.add_patch(Rectangle((-0.25, -0.1), 0.5, 0.2, color="black"))
         (self.pole,) = ax.plot([0, 0], [0.1, 1.1], color="tab:orange", lw=6)
@@ -130,6 +129,11 @@ def write_gif(path, frames, qs, action_names=None, fps=30, title=None, legend=()
     written atomically (never a partial file). Returns the number of frames written."""
     if len(frames) == 0:
         raise ValueError("no frames to write")
+    # matplotlib loads here, not at import (plots.figure_and_axes says why)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
     fig = Figure(figsize=(7, 3.2), dpi=80, layout="constrained")
     canvas = FigureCanvasAgg(fig)
     ax_env, ax_q = fig.subplots(1, 2, width_ratios=[2, 1])

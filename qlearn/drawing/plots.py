@@ -16,7 +16,6 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from matplotlib.figure import Figure
 
 from qlearn.dynamic_programming import optimal_policy
 from qlearn.envs import make
@@ -37,6 +36,10 @@ def figure_and_axes(ax, **fig_kw):
     """``(figure, axes)``: those of ``ax`` if given, else a new display-free Figure's."""
     if ax is not None:
         return ax.figure, ax
+    # matplotlib loads here, not at import: the commands that draw nothing (check,
+    # evaluate, --help) start without it
+    from matplotlib.figure import Figure
+
     fig = Figure(**fig_kw)
     return fig, fig.subplots()
 

@@ -19,7 +19,6 @@ import zlib
 from importlib import resources
 
 import numpy as np
-from matplotlib import colormaps
 
 from qlearn import tabular
 from qlearn.dynamic_programming import value_iteration
@@ -115,6 +114,8 @@ def page_data(env, config, snapshots, final, returns, *, title, episode_seed, vi
         visits = np.concatenate([visits, final[3].reshape(1, -1, n_actions)])
     last_q = q[-1].reshape(*final[2].shape) if final is not None else q[-1]
     q_star, why = optimal_q(env, config["gamma"])
+    from matplotlib import colormaps  # here, not at import (plots.figure_and_axes says why)
+
     viridis = colormaps["viridis"](np.linspace(0, 1, COLOURS))[:, :3]
     return {
         "title": title,

@@ -1310,8 +1310,9 @@ def first_failure(checks, answer):
 
 
 def learners_projection(mistake=None):
-    """C51's projection written with arrays, with one of PROJECTION_MISTAKES (or none) or
-    ``"row 0"``, which adds 0.1 to row 0's first atom."""
+    """C51's projection written with arrays, with one of PROJECTION_MISTAKES (or none),
+    ``"row 0"``, which adds 0.1 to row 0's first atom, ``"clip at v_max only"`` (no clip at
+    v_min) or ``"a millionth more"`` (each entry 0.999 of the checks' tolerance over)."""
 
     def categorical_projection(reward, next_probs, terminated, gamma, support):
         n_rows, n_atoms = next_probs.shape
@@ -1321,7 +1322,8 @@ def learners_projection(mistake=None):
         tz = reward[:, None] + (g * alive)[:, None] * support[None, :]
         kept = (tz >= v_min) & (tz <= v_max) if mistake == "dropped" else np.ones(tz.shape, bool)
         spacing = 1.0 if mistake == "no_dz" else (v_max - v_min) / (n_atoms - 1)
-        b = (np.clip(tz, v_min, v_max) - v_min) / spacing
+        floor = -np.inf if mistake == "clip at v_max only" else v_min
+        b = (np.clip(tz, floor, v_max) - v_min) / spacing
         low = np.floor(b).astype(int)
         up = np.ceil(b).astype(int) if mistake == "ceil" else low + 1
         to_low, to_up = (b - low, up - b) if mistake == "swapped" else (up - b, b - low)
@@ -1331,7 +1333,7 @@ def learners_projection(mistake=None):
             np.add.at(m[i], low[i], p * to_low[i])
             np.add.at(m[i], np.minimum(up[i], n_atoms - 1), p * to_up[i])
         m[0, 0] += 0.1 if mistake == "row 0" else 0.0
-        return m
+        return m * (1 + 0.999e-6) + 0.999e-9 if mistake == "a millionth more" else m
 
     return categorical_projection
 
@@ -1359,7 +1361,7 @@ def test_each_projection_mistake_is_told_its_hint_by_the_first_check_it_fails():
 
 def learners_quantile_loss(mistake=None):
     """QR-DQN's loss (eq. 9-10) with arrays, with one of QUANTILE_MISTAKES (or none), or
-    ``"loss + 1"``, ``"dpred + 1"``."""
+    ``"loss + 1"``, ``"dpred + 1"``, ``"kappa 0 as Huber"`` (no plain |u| at kappa 0)."""
 
     def quantile_huber_loss(pred, target, kappa=1.0, weights=None):
         n_rows, n = pred.shape
@@ -1371,7 +1373,8 @@ def learners_quantile_loss(mistake=None):
         k = 0.0 if mistake == "no_kappa" else np.inf if mistake == "no_clip" else kappa
         with np.errstate(invalid="ignore"):
             huber = np.where(np.abs(u) <= k, 0.5 * u * u, k * (np.abs(u) - k / 2))
-        huber, slope = (np.abs(u), np.sign(u)) if k == 0 else (huber, np.clip(u, -k, k))
+        plain = k == 0 and mistake != "kappa 0 as Huber"  # Huber with kappa 0 is 0 everywhere
+        huber, slope = (np.abs(u), np.sign(u)) if plain else (huber, np.clip(u, -k, k))
         w = np.ones(n_rows) if weights is None or mistake == "no_weights" else weights
         w = w[:, None, None]
         scale = 1 / n_rows / (1 if mistake == "sum_j" else u.shape[2])
@@ -1431,6 +1434,8 @@ def learners_noisy(mistake):
                 getattr(self, name)[...] = value
             if mistake == "sigma anyway":
                 self.dW_sigma[...], self.db_sigma[...] = dw * self.eps_W, db * self.eps_b
+            if mistake == "b_sigma anyway":
+                self.db_sigma[...] = db * self.eps_b
             return {
                 "dx by W_mu": dy @ self.W_mu.T,
                 "dx by W_sigma": dy @ self.W_sigma.T,
@@ -1480,6 +1485,151 @@ def test_a_noisy_backward_that_ignores_mean_weights_is_told_sigma_took_no_part()
     assert message.startswith("grads for W_sigma: mine [[") and message.endswith(f"; {MODE}")
     message = told(check, learners_noisy("dx by noisy W"))
     assert message.startswith("dx, row ") and message.endswith(f"; {MODE}, and dx = dy @ W_mu.T")
+
+
+# --- rainbow.py, mutation pass h-rbx: what the checks feed, and the messages of the later cases
+
+
+def test_the_projection_checks_feed_what_their_comments_say():
+    from qlearn.bellman import categorical_projection
+    from qlearn.teaching.exercises import rainbow
+
+    fed = []
+
+    def recording(reward, next_probs, terminated, gamma, support):
+        fed.append([np.array(a, float) for a in (reward, next_probs, terminated, gamma, support)])
+        return categorical_projection(reward, next_probs, terminated, gamma, support)
+
+    for check in rainbow.CHECKS["categorical_projection"]:
+        check(recording)
+    z = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])  # dz = 0.5, not 1
+    assert len(fed) == 1 + 2 + 1 and all(np.array_equal(f[4], z) for f in fed)
+
+    def tz(reward, terminated, gamma):  # r + gamma (1 - terminated) z_j, one row a sample
+        return (
+            reward[:, None]
+            + (np.broadcast_to(gamma, reward.shape) * (1 - terminated))[:, None] * z
+        )
+
+    reward, probs, terminated, gamma, _ = fed[0]  # random atoms from seed 0, all inside
+    assert np.array_equal(probs, np.random.default_rng(0).dirichlet(np.ones(5), size=4))
+    assert reward.tolist() == [0.07, -0.21, 0.13, 0.3] and terminated.tolist() == [0, 0, 0, 1]
+    assert gamma.tolist() == [0.9, 0.7, 0.81, 0.9]
+    assert np.all(np.abs(tz(reward, terminated, gamma)) < 1)
+    for reward, probs, terminated, gamma, _ in fed[1:3]:  # atoms landing on support points
+        assert np.array_equal(
+            probs, [[0.1, 0.2, 0.3, 0.25, 0.15], [0.2] * 5, [0.4, 0, 0.1, 0.2, 0.3]]
+        )
+        assert reward.tolist() == [0.5, -0.5, 0.0] and terminated.tolist() == [0, 1, 0]
+        assert gamma.tolist() == [1.0, 0.9, 0.5]
+        b = (np.clip(tz(reward, terminated, gamma), -1, 1) + 1) / 0.5
+        assert (b == np.round(b)).sum(1).tolist() == [5, 5, 3]  # row 2: z_j / 2, 3 of 5 whole
+    reward, probs, terminated, gamma, _ = fed[3]  # beyond the support: above, below, some
+    assert np.array_equal(probs, [[0.1, 0.2, 0.3, 0.25, 0.15]] * 3) and gamma.tolist() == 0.9
+    assert reward.tolist() == [3.0, -2.5, 0.5] and terminated.tolist() == [0, 0, 0]
+    returns = tz(reward, terminated, gamma)
+    assert np.all(returns[0] > 1) and np.all(returns[1] < -1)
+    assert (np.abs(returns[2]) > 1).tolist() == [False] * 4 + [True]
+
+
+def test_a_projection_that_clips_only_at_v_max_is_told_the_row_below_the_support_differs():
+    from qlearn.teaching.exercises import rainbow
+
+    checks = rainbow.CHECKS["categorical_projection"]
+    for check in checks[:2]:  # no Tz_j below v_min there
+        check(learners_projection("clip at v_max only"))
+    # r = -2.5, gamma 0.9: every Tz_j is under -1, so all the row's mass goes to z_0 = -1
+    assert told(checks[2], learners_projection("clip at v_max only")) == (
+        "m for rewards beyond the support [-1, 1], row 1 of 3: mine [0.08, 0.2, 0.345, 0.255, "
+        "0.12] vs reference [1.0, 0.0, 0.0, 0.0, 0.0]; row 1 (r -2.5, terminated False) "
+        "differs; row 0 (r 3.0, terminated False), row 2 (r 0.5, terminated False) agree: "
+        "compare your loop of Algorithm 1 row by row"
+    )
+
+
+def test_a_projection_whose_rows_each_gain_a_millionth_of_mass_is_told_mass_is_preserved():
+    from qlearn.teaching.exercises import rainbow
+
+    # each entry 0.999 (1e-9 + 1e-6 m) over: inside the entries' tolerance, but each row's
+    # total 1 + 0.999 (5e-9 + 1e-6) = 1 + 1.004e-6, beyond the total's 1e-9 + 1e-6
+    checks = rainbow.CHECKS["categorical_projection"]
+    checks[0](learners_projection("a millionth more"))
+    assert told(checks[1], learners_projection("a millionth more")) == (
+        "each row's total mass: mine [1.000001, 1.000001, 1.000001] vs reference "
+        "[1.0, 1.0, 1.0]; mass is preserved"
+    )
+
+
+def test_the_dropped_mistake_keeps_atoms_landing_on_v_min_or_v_max_and_drops_those_beyond():
+    from qlearn.teaching.exercises.rainbow import SUPPORT, reference_projection
+
+    # gamma 1, r -0.5 and 0.5: Tz_j = z_j -+ 0.5, each on a support point, one beyond the
+    # support in each row (the first, then the last), one exactly on v_min, then on v_max
+    probs = np.array([[0.1, 0.2, 0.3, 0.25, 0.15]] * 2)
+    args = np.array([-0.5, 0.5]), probs, np.zeros(2, bool), 1.0, SUPPORT
+    assert np.allclose(
+        reference_projection(*args, mistake="dropped"),
+        [[0.2, 0.3, 0.25, 0.15, 0.0], [0.0, 0.1, 0.2, 0.3, 0.25]],
+    )
+    assert np.allclose(
+        reference_projection(*args), [[0.3, 0.3, 0.25, 0.15, 0.0], [0.0, 0.1, 0.2, 0.3, 0.4]]
+    )
+
+
+def test_a_quantile_loss_that_takes_kappa_0_as_huber_is_told_the_plain_quantile_loss():
+    from qlearn.teaching.exercises import rainbow
+
+    checks = rainbow.CHECKS["quantile_huber_loss"]
+    checks[0](learners_quantile_loss("kappa 0 as Huber"))
+    # Huber with kappa 0 is 0 everywhere; kappa 0 is |tau_i - 1{u < 0}| |u| averaged over
+    # samples and targets, summed over the quantiles tau_i = 1/8, 3/8, 5/8, 7/8
+    u = rainbow.TARGET[:, None, :] - rainbow.PRED[:, :, None]
+    tau = np.array([1, 3, 5, 7])[None, :, None] / 8
+    assert round(float((np.abs(tau - (u < 0)) * np.abs(u)).sum(1).mean()), 6) == 1.629167
+    assert told(checks[1], learners_quantile_loss("kappa 0 as Huber")) == (
+        "loss of 3 samples, N = 4, M = 5, kappa 0.0: mine 0.0 vs reference 1.629167; "
+        "(1/B) sum_b w_b sum_i (1/M) sum_j rho_i(u_bij)"
+    )
+
+
+def test_the_quantile_reference_gives_float_gradients_for_whole_number_quantiles():
+    from qlearn.teaching.exercises.rainbow import reference_quantile_loss
+
+    # tau = 1/4, 3/4; u = 1 - 0 = 1 weighs 1/4, u = 1 - 2 = -1 weighs 1 - 3/4; 0.5 u^2 each
+    loss, dpred = reference_quantile_loss(np.array([[0, 2]]), np.array([[1]]), 1.0, None)
+    assert loss == 0.25 and dpred.tolist() == [[-0.25, 0.25]]
+
+
+def test_the_noisy_checks_build_float64_layers_of_sigma0_2_from_seeds_0_and_1():
+    from qlearn.noisy import NoisyDense
+    from qlearn.teaching.exercises import rainbow
+
+    built = []
+
+    class Recording(NoisyDense):
+        def __init__(self, n_in, n_out, *, rng, sigma0=0.5, dtype=np.float32):
+            built.append((n_in, n_out, sigma0, np.dtype(dtype).name, seed_of(rng)))
+            super().__init__(n_in, n_out, rng=rng, sigma0=sigma0, dtype=dtype)
+
+        def forward(self, x):
+            built.append(np.shape(x))
+            return super().forward(x)
+
+    rainbow.noisy_backward_matches_finite_differences(Recording)
+    assert built[:2] == [(3, 2, 2.0, "float64", 0), (5, 3)]
+    built.clear()
+    rainbow.noisy_backward_in_mean_weights_mode(Recording)
+    assert built[:2] == [(3, 2, 2.0, "float64", 1), (5, 3)]
+
+
+def test_a_noisy_backward_giving_b_sigma_a_gradient_in_mean_weights_mode_is_told_no_part():
+    from qlearn.teaching.exercises import rainbow
+
+    rainbow.noisy_backward_matches_finite_differences(learners_noisy("b_sigma anyway"))
+    message = told(rainbow.noisy_backward_in_mean_weights_mode, learners_noisy("b_sigma anyway"))
+    assert message.startswith("grads for b_sigma: mine [") and message.endswith(
+        f"] vs reference [0.0, 0.0]; {MODE}"
+    )
 
 
 # --- targets.py: the Bellman targets and the tabular step ----------------------------------

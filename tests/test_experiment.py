@@ -606,3 +606,262 @@ def test_a_checkpoint_from_before_wall_seconds_was_kept_resumes_from_0_seconds(
     monkeypatch.setattr(experiment, "time", types.SimpleNamespace(perf_counter=lambda: 5.0))
     assert experiment.resume(cut) == 0  # a clock that stands still: no time passes in it
     assert json.loads((cut / "metrics.json").read_text())["wall_seconds"] == 0.0
+
+
+# -- cli/experiment's survivors, issue 33's twelfth pass (h-exx) -------------------------------
+ARM = SETTINGS["tabular"]
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The learning curves the run folder draws, as the keywords each was drawn with; each
+    saved as a stand-in file (the drawing is not what these tests are about, and costs)."""
+    calls = []
+
+    def plot(returns, **kwargs):
+        calls.append(kwargs)
+        return types.SimpleNamespace(savefig=lambda f, **_: f.write(b"png"))
+
+    monkeypatch.setattr(run_folder, "plot_learning_curve", plot)
+    return calls
+
+
+class KilledHere(Exception):
+    """Stands in for kill -9: raised from the stop poll of env step ``k``."""
+
+
+def killed_at(k):
+    class KillAt(StopAfter):
+        def __call__(self):
+            self.polls += 1
+            if self.polls == k:
+                raise KilledHere
+            return False
+
+    return KillAt
+
+
+def test_a_periodic_snapshot_is_the_checkpoint_a_resume_continues_from_with_the_wall_clock(
+    arm_runs, tmp_path, drawn
+):
+    config, out = arm_runs[1], tmp_path / "run"
+    clock = iter([1000.0])  # the first reading starts the run; every later one is 3 s on
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(experiment, "StopOnSignal", killed_at(40))
+        mp.setattr(
+            experiment, "time", types.SimpleNamespace(perf_counter=lambda: next(clock, 1003.0))
+        )
+        with pytest.raises(KilledHere):  # save_every=0: a snapshot after every env step
+            experiment.start("tabular", config, out, save_every=0.0)
+    assert sorted(p.name for p in out.iterdir()) == ["checkpoint.npz", "config.json"]
+    header = checkpoint.read_header(out / "checkpoint.npz")
+    assert (header["agent"], header["env"]) == ("tabular", "qlearn/RobotArm-v0")
+    assert header["config"] == to_dict(config)
+    assert header["resume"]["env_steps"] == 40  # the snapshot of the step it was killed at
+    assert header["wall_seconds"] == 3.0  # 0 s before this run, 1003 - 1000 in it
+    assert run_folder.status(out)[0] == "resume"
+    assert experiment.resume(out) == 0
+    done, resumed = folder_contents(arm_runs[0] / "done"), folder_contents(out)
+    assert sorted(resumed[0]) == sorted(done[0])
+    for name in done[0]:
+        np.testing.assert_array_equal(resumed[0][name], done[0][name], err_msg=name)
+    assert resumed[1:] == done[1:]
+
+
+def test_a_closed_stdout_stops_the_run_saved_at_its_first_progress_line(
+    tmp_path, monkeypatch, capsys, drawn
+):
+    class Closed(io.StringIO):  # a pipe whose reader went away
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self):
+            raise io.UnsupportedOperation("fileno")
+
+    from qlearn.cli import terminal
+
+    monkeypatch.setattr(terminal, "_stdout_gone", False)
+    monkeypatch.setattr("sys.stdout", Closed())
+    config = experiment.resolve_config("tabular", flags=ARM)
+    assert experiment.start("tabular", config, tmp_path / "run", log_every=5) == 130
+    arrays, header = load(tmp_path / "run" / "checkpoint.npz")
+    assert len(arrays["returns"]) == 5  # stopped at the step that ended episode 5, its line
+    assert header["resume"]["env_steps"] == int(arrays["lengths"].sum())
+    assert (
+        "qlearn: stdout was closed (the reader went away): stopping after this step and saving"
+        in capsys.readouterr().err.splitlines()
+    )
+
+
+class Episodes:
+    """A watcher that counts the episodes it saw end."""
+
+    def __init__(self):
+        self.seen = 0
+
+    def after_episode(self, run):
+        self.seen += 1
+
+
+def test_a_finished_run_writes_its_evaluations_last_look_snapshots_and_yardstick(
+    tmp_path, monkeypatch, capsys, drawn
+):
+    import os
+    import signal
+
+    evaluate = experiment.evaluate
+
+    def ctrl_c_then_evaluate(*args, **kwargs):  # Ctrl-C once training is over
+        if not sent:
+            sent.append(os.kill(os.getpid(), signal.SIGINT))
+        return evaluate(*args, **kwargs)
+
+    sent = []
+    monkeypatch.setattr(experiment, "evaluate", ctrl_c_then_evaluate)
+    config = experiment.resolve_config("tabular", flags=ARM | {"eval_every": 2})
+    out, counted = tmp_path / "run", Episodes()
+    code = experiment.start(
+        "tabular", config, out, watchers={"count": counted}, watch={"snapshot_every": 5}
+    )
+    said = capsys.readouterr().out.splitlines()
+    assert code == 0 and run_folder.status(out) == ("done", "")
+    assert "SIGINT: training is over: finishing its evaluation and saving, then done" in said
+    assert counted.seen == 25  # the watchers given are the run's
+    arrays, header = load(out / "checkpoint.npz")
+    assert int(arrays["watcher.snapshots.every"]) == 5  # and so is --snapshot-every
+    np.testing.assert_array_equal(arrays["watcher.snapshots.episodes"], [5, 10, 15, 20, 25])
+    rows = np.loadtxt(out / "evaluations.csv", delimiter=",", skiprows=1, ndmin=2)
+    ends = np.cumsum(arrays["lengths"])  # an evaluation at the end of every 2nd episode
+    np.testing.assert_array_equal(rows[:, 0], ends[1::2])
+    best = checkpoint.read_header(out / "best.npz")
+    assert (best["agent"], best["env"]) == ("tabular", "qlearn/RobotArm-v0")
+    assert "last_look" in best  # its best evaluation was not its last weights: both scored
+    assert [d["agent"] for d in drawn] == ["tabular"]
+    assert said[-1].startswith(
+        "this run trained 25 episodes; the qlearn/RobotArm-v0 recipe trains 500 and scored"
+    )
+
+
+@pytest.mark.parametrize("ending", ["interrupted", "diverged"])
+def test_a_stopped_or_diverged_run_keeps_its_evaluations_and_time_and_draws_the_optimum(
+    ending, tmp_path, monkeypatch, stop_after, drawn
+):
+    config = experiment.resolve_config("tabular", flags=ARM | {"eval_every": 2})
+    out, clock = tmp_path / "run", iter([1000.0])  # the run starts at 1000 s, then 1003 s
+    monkeypatch.setattr(
+        experiment, "time", types.SimpleNamespace(perf_counter=lambda: next(clock, 1003.0))
+    )
+    if ending == "interrupted":
+        stop_after(100)
+        assert experiment.start("tabular", config, out) == 130
+    else:
+        spec, made = agents.AGENTS["tabular"], []
+
+        def make_env(*args):  # the first env made trains; the evaluations' is as it was
+            made.append(spec.make_env(*args))
+            return InfiniteRewardAt(made[0], 100) if len(made) == 1 else made[-1]
+
+        monkeypatch.setitem(agents.AGENTS, "tabular", dataclasses.replace(spec, make_env=make_env))
+        with pytest.raises(ValueError, match="TD error became inf at env step 100"):
+            experiment.start("tabular", config, out)
+    returns = np.loadtxt(out / "returns.csv", delimiter=",", skiprows=1, ndmin=2)
+    ends = np.cumsum(returns[:, -1])  # the episodes done; an evaluation after every 2nd
+    assert len(ends) >= 4 and ends[-1] < 100
+    rows = np.loadtxt(out / "evaluations.csv", delimiter=",", skiprows=1, ndmin=2)
+    np.testing.assert_array_equal(rows[:, 0], ends[1::2])
+    best = checkpoint.read_header(out / "best.npz")
+    assert (best["agent"], best["env"]) == ("tabular", "qlearn/RobotArm-v0")
+    assert json.loads((out / "metrics.json").read_text())["wall_seconds"] == 3.0
+    ((curve,),) = [drawn]
+    assert curve["agent"] == "tabular"
+    assert [label.split(" (")[0] for _, label in curve["reference"]] == ["optimal policy"]
+
+
+@pytest.mark.parametrize("failing", ["the finished checkpoint's write", "metrics.json's rename"])
+def test_a_finish_that_fails_to_land_leaves_no_file_that_says_finished(
+    failing, tmp_path, monkeypatch, drawn
+):
+    import os
+
+    if failing == "the finished checkpoint's write":  # a full disk, as it is written
+        save_as_it_was = checkpoint.save
+
+        def save_unless_finished(*args, **kwargs):
+            if kwargs.get("finished"):
+                raise OSError(28, "No space left on device")
+            return save_as_it_was(*args, **kwargs)
+
+        monkeypatch.setattr(checkpoint, "save", save_unless_finished)
+    else:  # a crash between the renames
+        replace = os.replace
+
+        def replace_but_metrics(src, dst):
+            if os.path.basename(dst) == "metrics.json":
+                raise OSError(5, "Input/output error")
+            return replace(src, dst)
+
+        monkeypatch.setattr(os, "replace", replace_but_metrics)
+    config = experiment.resolve_config("tabular", flags=ARM | {"episodes": 4, "eval_every": 2})
+    out = tmp_path / "run"
+    with pytest.raises(OSError):
+        experiment.start("tabular", config, out)
+    landed = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    if failing == "the finished checkpoint's write":  # nothing of the finish landed
+        assert landed == ["config.json"]
+    else:  # the files before it in rename order did; the checkpoint, last, did not
+        assert landed == ["best.npz", "config.json", "evaluations.csv", "returns.csv"]
+    assert run_folder.status(out)[0] != "done"
+
+
+def test_a_new_run_refuses_a_folder_that_holds_one_and_an_overwrite_that_fails_puts_it_back(
+    tmp_path, capsys
+):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("the run that was here")
+    config = experiment.resolve_config(
+        "tabular", flags=ARM | {"algorithm": "sarsa", "epsilon": "1"}
+    )
+    with pytest.raises(run_folder.RunExistsError, match="already holds a run"):
+        experiment.start("tabular", config, out)  # without overwrite=True
+
+    class FailsAtOnce:  # the new run fails before its first checkpoint
+        def after_step(self, run):
+            raise RuntimeError("the machine ran out of memory")
+
+    capsys.readouterr()
+    with pytest.raises(RuntimeError, match="out of memory"):
+        experiment.start("tabular", config, out, overwrite=True, watchers={"x": FailsAtOnce()})
+    said = capsys.readouterr().out.splitlines()
+    assert said[1] == (
+        f"note: the run that was in {out} is moved to {out}.replaced until this one has its "
+        "first checkpoint; if this one is killed before that, bring it back with: "
+        f"rm -r {out} && mv {out}.replaced {out}"
+    )
+    assert said[2].startswith(
+        "note: sarsa learns the values of the policy it follows, and epsilon=1 still acts "
+        "at random at the last episode"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]
+    assert (out / "old.txt").read_text() == "the run that was here"
+
+
+def test_train_and_save_on_its_own_saves_every_60_seconds_as_the_commands_do(
+    tmp_path, monkeypatch
+):
+    told = []
+
+    class Told(Exception):
+        pass
+
+    def run(**kwargs):  # what the run is told, and no training
+        told.append(kwargs["save_every"])
+        raise Told
+
+    monkeypatch.setattr(experiment, "Run", run)
+    config = experiment.resolve_config("tabular", flags=ARM)
+    env = agent_kind("tabular").make_env(config)
+    with pytest.raises(Told):
+        experiment.train_and_save("tabular", config, env, tmp_path)
+    assert told == [60.0]

@@ -2438,8 +2438,14 @@ def test_each_sarsa_lambda_number_is_told_its_hint():
         (
             3,
             lambda q, z, d: d + 1,
-            "TD error with a' = 1: mine 2.0 vs reference 1.0; SARSA bootstraps from Q(S', A') "
+            "TD error with a' = 1: mine 2.8 vs reference 1.8; SARSA bootstraps from Q(S', A') "
             "of the next action taken",
+        ),
+        (
+            4,
+            lambda q, z, d: d + 1,
+            "TD error of a truncated step: mine 0.9 vs reference -0.1; a time limit keeps the "
+            "bootstrap: only terminated zeroes gamma Q(S', A')",
         ),
         (
             4,
@@ -2450,6 +2456,58 @@ def test_each_sarsa_lambda_number_is_told_its_hint():
     ]
     for at, change, told_ in cases:
         assert told(traces.sarsa_lambda_update_hand_worked, wrong(at, change)) == told_
+
+
+def learners_sarsa_lambda(bootstrap="next", masks=("terminated",), clears=None):
+    """A learner's SARSA(lambda), written with a loop over every entry of the table (no
+    broadcasting, no library code), with accumulating traces. ``bootstrap`` is the entry
+    it bootstraps from: ``"next"`` Q(S', A'), ``"max"`` max_a Q(S', a), ``"here"``
+    Q(S, A), ``"here, next action"`` Q(S, A'); ``masks`` the episode ends that drop the
+    bootstrap, ``clears`` those after which the traces are set to 0 (both ends if None)."""
+    clears = ("terminated", "truncated") if clears is None else clears
+
+    def sarsa_lambda_update(q, z, s, a, reward, s_next, a_next, terminated, truncated, *rest):
+        alpha, gamma, lam = rest
+        ends = {"terminated": terminated, "truncated": truncated}
+        entry = {
+            "next": q[s_next, a_next],
+            "max": max(q[s_next]),
+            "here": q[s, a],
+            "here, next action": q[s, a_next],
+        }[bootstrap]
+        masked = any(ends[end] for end in masks)
+        td_error = reward + (0.0 if masked else gamma * entry) - q[s, a]
+        z[s, a] += 1.0
+        for i in np.ndindex(q.shape):
+            q[i] += alpha * td_error * z[i]
+            z[i] *= gamma * lam
+        if any(ends[end] for end in clears):
+            z[...] = 0.0
+        return td_error
+
+    return sarsa_lambda_update
+
+
+def test_a_sarsa_lambda_bootstrapping_from_any_other_entry_is_told_the_td_error():
+    # Q = [[1, 3], [4, 2]], 0 -> 1 with r = 1, a' = 1, gamma = 0.9: 1 + 0.9 * Q(.) - Q(0, 0)
+    from qlearn.teaching.exercises import traces
+
+    for bootstrap, mine in (("max", 3.6), ("here", 0.9), ("here, next action", 2.7)):
+        assert told(traces.sarsa_lambda_update_hand_worked, learners_sarsa_lambda(bootstrap)) == (
+            f"TD error with a' = 1: mine {mine} vs reference 1.8; SARSA bootstraps from "
+            "Q(S', A') of the next action taken"
+        )
+
+
+def test_a_sarsa_lambda_whose_time_limit_drops_the_bootstrap_is_told_so():
+    # Q(0, 0) = 1.9 after the first step: 0 - 1.9 without the bootstrap, 0.9 * 2 - 1.9 with
+    from qlearn.teaching.exercises import traces
+
+    masked = learners_sarsa_lambda(masks=("terminated", "truncated"))
+    assert told(traces.sarsa_lambda_update_hand_worked, masked) == (
+        "TD error of a truncated step: mine -1.9 vs reference -0.1; a time limit keeps the "
+        "bootstrap: only terminated zeroes gamma Q(S', A')"
+    )
 
 
 # --- __init__.py: expect_close's message, which_mistake, where_it_differs -------------------

@@ -76,16 +76,24 @@ def sarsa_lambda_update_hand_worked(sarsa_lambda_update):
         "every entry moves by alpha * td_error * z: state 0 by 0.5 * 1 * 0.5",
     )
     expect_close(z, np.zeros((3, 1)), "z after a terminated step", "clear the traces (z = 0)")
-    # Q(s', a') of the next action, not the max: 2 actions, Q(1, .) = [4, 0], a' = 1
-    q, z = np.array([[0.0, 0.0], [4.0, 0.0]]), np.zeros((2, 2))
+    # Q(S', A') of the next action, not the max nor an entry of S: Q = [[1, 3], [4, 2]],
+    # 0 -> 1, a' = 1: 1 + 0.9 * 2 - 1 = 1.8 (the max: 3.6; Q(S, A): 0.9; Q(S, A'): 2.7)
+    q, z = np.array([[1.0, 3.0], [4.0, 2.0]]), np.zeros((2, 2))
     td_error = sarsa_lambda_update(q, z, 0, 0, 1.0, 1, 1, False, False, 0.5, 0.9, 0.5)
     expect_close(
         td_error,
-        1.0,
+        1.8,
         "TD error with a' = 1",
         "SARSA bootstraps from Q(S', A') of the next action taken",
     )
-    sarsa_lambda_update(q, z, 0, 0, 0.0, 1, 1, False, True, 0.5, 0.9, 0.5)
+    # a time limit still bootstraps: Q(0, 0) is 1 + 0.5 * 1.8 = 1.9 now, 0 + 0.9 * 2 - 1.9
+    td_error = sarsa_lambda_update(q, z, 0, 0, 0.0, 1, 1, False, True, 0.5, 0.9, 0.5)
+    expect_close(
+        td_error,
+        -0.1,
+        "TD error of a truncated step",
+        "a time limit keeps the bootstrap: only terminated zeroes gamma Q(S', A')",
+    )
     expect_close(z, np.zeros((2, 2)), "z after a truncated step", "clear the traces (z = 0)")
 
 

@@ -2488,6 +2488,12 @@ def learners_sarsa_lambda(bootstrap="next", masks=("terminated",), clears=None):
     return sarsa_lambda_update
 
 
+def test_the_sarsa_lambda_check_passes_a_learner_looping_over_every_entry():
+    from qlearn.teaching.exercises import traces
+
+    traces.sarsa_lambda_update_hand_worked(learners_sarsa_lambda())
+
+
 def test_a_sarsa_lambda_bootstrapping_from_any_other_entry_is_told_the_td_error():
     # Q = [[1, 3], [4, 2]], 0 -> 1 with r = 1, a' = 1, gamma = 0.9: 1 + 0.9 * Q(.) - Q(0, 0)
     from qlearn.teaching.exercises import traces
@@ -2507,6 +2513,23 @@ def test_a_sarsa_lambda_whose_time_limit_drops_the_bootstrap_is_told_so():
     assert told(traces.sarsa_lambda_update_hand_worked, masked) == (
         "TD error of a truncated step: mine -1.9 vs reference -0.1; a time limit keeps the "
         "bootstrap: only terminated zeroes gamma Q(S', A')"
+    )
+
+
+def test_a_sarsa_lambda_clearing_its_traces_at_one_end_only_is_told_at_the_other():
+    from qlearn.teaching.exercises import traces
+
+    # z = [0.5, 0 -> 1, 0] after the terminated step, decayed by 0.5 and kept
+    only_truncated = learners_sarsa_lambda(clears=("truncated",))
+    assert told(traces.sarsa_lambda_update_hand_worked, only_truncated) == (
+        "z after a terminated step: mine [[0.25], [0.5], [0.0]] vs reference [[0.0], [0.0], "
+        "[0.0]]; clear the traces (z = 0)"
+    )
+    # z(0, 0) = 0.45 after the first step of the second episode, then (0.45 + 1) * 0.45
+    only_terminated = learners_sarsa_lambda(clears=("terminated",))
+    assert told(traces.sarsa_lambda_update_hand_worked, only_terminated) == (
+        "z after a truncated step: mine [[0.6525, 0.0], [0.0, 0.0]] vs reference [[0.0, 0.0], "
+        "[0.0, 0.0]]; clear the traces (z = 0)"
     )
 
 

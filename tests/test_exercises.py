@@ -2644,6 +2644,64 @@ def test_a_big_answer_shows_its_first_row_or_six_entries_that_differ():
     )
 
 
+def test_a_long_answer_is_cut_from_13_entries_on():
+    from qlearn.teaching.exercises import expect_close
+
+    thirteen = np.arange(13.0)
+    assert told(expect_close, thirteen, np.where(thirteen == 7, 0, thirteen), "t") == (
+        "t, entries 7-12 of 13: mine [7.0, 8.0, 9.0, 10.0, 11.0, 12.0] vs reference [0.0, 8.0, "
+        "9.0, 10.0, 11.0, 12.0]"
+    )
+
+
+def test_where_it_differs_agrees_within_rtol_1e_6_and_atol_1e_9_and_not_beyond():
+    from qlearn.teaching.exercises import where_it_differs
+
+    # |mine - reference| <= 1e-9 + 1e-6 |reference|: 2e-6 of 1 and 2e-9 of 0 are beyond,
+    # 5e-7 of 1 and 5e-10 of 0 within; e is 1 off
+    mine, reference = [1 + 2e-6, 2e-9, 1 + 5e-7, 5e-10, 1.0], [1.0, 0.0, 1.0, 0.0, 0.0]
+    assert where_it_differs(mine, reference, list("abcde")) == "a, b, e differ; c, d agree"
+    assert where_it_differs(mine, reference, list("abcde"), rtol=1e-5, atol=1e-8) == (
+        "e differs; a, b, c, d agree"
+    )
+
+
+def test_expect_close_names_rows_and_mistakes_with_the_tolerances_it_is_given():
+    from qlearn.teaching.exercises import expect_close
+
+    # row 0 is 4e-7 off relative to 1: it agrees at rtol 1e-6 (not at 1e-9)
+    assert told(expect_close, [[1 + 4e-7], [2.0]], [[1.0], [1.0]], "v", rows=["r0", "r1"]) == (
+        "v: mine [[1.0], [2.0]] vs reference [[1.0], [1.0]]; r1 differs; r0 agrees"
+    )
+    # at atol 0.1, row 0's 0.05 from 0 agrees and a mistake 0.05 from the answer is it
+    loose = dict(atol=0.1, rtol=0.0)
+    assert told(expect_close, [0.05, 2.0], [0.0, 1.0], "v", rows=["r0", "r1"], **loose) == (
+        "v: mine [0.05, 2.0] vs reference [0.0, 1.0]; r1 differs; r0 agrees"
+    )
+    mistakes = [("off by 0.05", [0.0, 2.05])]
+    assert told(expect_close, [0.05, 2.0], [0.0, 1.0], "v", "h", mistakes=mistakes, **loose) == (
+        "v: mine [0.05, 2.0] vs reference [0.0, 1.0]; off by 0.05"
+    )
+
+
+def test_a_big_answer_shows_the_first_row_or_entry_beyond_the_tolerances():
+    from qlearn.teaching.exercises import expect_close
+
+    # 5e-9 from 0 is beyond atol 1e-9; 5e-7 relative to 1 is within rtol 1e-6
+    mine = np.zeros((3, 3))
+    mine[0, 0], mine[2, 1] = 5e-9, 1.0
+    assert told(expect_close, mine, np.zeros((3, 3)), "m").startswith("m, row 0 of 3: ")
+    mine = np.ones((3, 3))
+    mine[0, 0], mine[2, 1] = 1 + 5e-7, 2.0
+    assert told(expect_close, mine, np.ones((3, 3)), "m").startswith("m, row 2 of 3: ")
+    long = np.zeros(20)
+    long[2], long[9] = 5e-9, 1.0
+    assert told(expect_close, long, np.zeros(20), "l").startswith("l, entries 2-7 of 20: ")
+    long = np.ones(20)
+    long[2], long[9] = 1 + 5e-7, 2.0
+    assert told(expect_close, long, np.ones(20), "l").startswith("l, entries 9-14 of 20: ")
+
+
 def test_which_mistake_names_the_first_match_and_skips_what_is_no_array():
     from qlearn.teaching.exercises import which_mistake
 

@@ -2588,8 +2588,14 @@ def test_each_sarsa_lambda_number_is_told_its_hint():
         (
             3,
             lambda q, z, d: d + 1,
-            "TD error with a' = 1: mine 2.0 vs reference 1.0; SARSA bootstraps from Q(S', A') "
+            "TD error with a' = 1: mine 2.8 vs reference 1.8; SARSA bootstraps from Q(S', A') "
             "of the next action taken",
+        ),
+        (
+            4,
+            lambda q, z, d: d + 1,
+            "TD error of a truncated step: mine 0.9 vs reference -0.1; a time limit keeps the "
+            "bootstrap: only terminated zeroes gamma Q(S', A')",
         ),
         (
             4,
@@ -2600,6 +2606,81 @@ def test_each_sarsa_lambda_number_is_told_its_hint():
     ]
     for at, change, told_ in cases:
         assert told(traces.sarsa_lambda_update_hand_worked, wrong(at, change)) == told_
+
+
+def learners_sarsa_lambda(bootstrap="next", masks=("terminated",), clears=None):
+    """A learner's SARSA(lambda), written with a loop over every entry of the table (no
+    broadcasting, no library code), with accumulating traces. ``bootstrap`` is the entry
+    it bootstraps from: ``"next"`` Q(S', A'), ``"max"`` max_a Q(S', a), ``"here"``
+    Q(S, A), ``"here, next action"`` Q(S, A'); ``masks`` the episode ends that drop the
+    bootstrap, ``clears`` those after which the traces are set to 0 (both ends if None)."""
+    clears = ("terminated", "truncated") if clears is None else clears
+
+    def sarsa_lambda_update(q, z, s, a, reward, s_next, a_next, terminated, truncated, *rest):
+        alpha, gamma, lam = rest
+        ends = {"terminated": terminated, "truncated": truncated}
+        entry = {
+            "next": q[s_next, a_next],
+            "max": max(q[s_next]),
+            "here": q[s, a],
+            "here, next action": q[s, a_next],
+        }[bootstrap]
+        masked = any(ends[end] for end in masks)
+        td_error = reward + (0.0 if masked else gamma * entry) - q[s, a]
+        z[s, a] += 1.0
+        for i in np.ndindex(q.shape):
+            q[i] += alpha * td_error * z[i]
+            z[i] *= gamma * lam
+        if any(ends[end] for end in clears):
+            z[...] = 0.0
+        return td_error
+
+    return sarsa_lambda_update
+
+
+def test_the_sarsa_lambda_check_passes_a_learner_looping_over_every_entry():
+    from qlearn.teaching.exercises import traces
+
+    traces.sarsa_lambda_update_hand_worked(learners_sarsa_lambda())
+
+
+def test_a_sarsa_lambda_bootstrapping_from_any_other_entry_is_told_the_td_error():
+    # Q = [[1, 3], [4, 2]], 0 -> 1 with r = 1, a' = 1, gamma = 0.9: 1 + 0.9 * Q(.) - Q(0, 0)
+    from qlearn.teaching.exercises import traces
+
+    for bootstrap, mine in (("max", 3.6), ("here", 0.9), ("here, next action", 2.7)):
+        assert told(traces.sarsa_lambda_update_hand_worked, learners_sarsa_lambda(bootstrap)) == (
+            f"TD error with a' = 1: mine {mine} vs reference 1.8; SARSA bootstraps from "
+            "Q(S', A') of the next action taken"
+        )
+
+
+def test_a_sarsa_lambda_whose_time_limit_drops_the_bootstrap_is_told_so():
+    # Q(0, 0) = 1.9 after the first step: 0 - 1.9 without the bootstrap, 0.9 * 2 - 1.9 with
+    from qlearn.teaching.exercises import traces
+
+    masked = learners_sarsa_lambda(masks=("terminated", "truncated"))
+    assert told(traces.sarsa_lambda_update_hand_worked, masked) == (
+        "TD error of a truncated step: mine -1.9 vs reference -0.1; a time limit keeps the "
+        "bootstrap: only terminated zeroes gamma Q(S', A')"
+    )
+
+
+def test_a_sarsa_lambda_clearing_its_traces_at_one_end_only_is_told_at_the_other():
+    from qlearn.teaching.exercises import traces
+
+    # z = [0.5, 0 -> 1, 0] after the terminated step, decayed by 0.5 and kept
+    only_truncated = learners_sarsa_lambda(clears=("truncated",))
+    assert told(traces.sarsa_lambda_update_hand_worked, only_truncated) == (
+        "z after a terminated step: mine [[0.25], [0.5], [0.0]] vs reference [[0.0], [0.0], "
+        "[0.0]]; clear the traces (z = 0)"
+    )
+    # z(0, 0) = 0.45 after the first step of the second episode, then (0.45 + 1) * 0.45
+    only_terminated = learners_sarsa_lambda(clears=("terminated",))
+    assert told(traces.sarsa_lambda_update_hand_worked, only_terminated) == (
+        "z after a truncated step: mine [[0.6525, 0.0], [0.0, 0.0]] vs reference [[0.0, 0.0], "
+        "[0.0, 0.0]]; clear the traces (z = 0)"
+    )
 
 
 # --- __init__.py: expect_close's message, which_mistake, where_it_differs -------------------
@@ -2711,6 +2792,64 @@ def test_a_big_answer_shows_its_first_row_or_six_entries_that_differ():
     assert told(expect_close, twelve, twelve + 1, "t") == (
         f"t: mine {twelve.tolist()} vs reference {(twelve + 1).tolist()}"
     )
+
+
+def test_a_long_answer_is_cut_from_13_entries_on():
+    from qlearn.teaching.exercises import expect_close
+
+    thirteen = np.arange(13.0)
+    assert told(expect_close, thirteen, np.where(thirteen == 7, 0, thirteen), "t") == (
+        "t, entries 7-12 of 13: mine [7.0, 8.0, 9.0, 10.0, 11.0, 12.0] vs reference [0.0, 8.0, "
+        "9.0, 10.0, 11.0, 12.0]"
+    )
+
+
+def test_where_it_differs_agrees_within_rtol_1e_6_and_atol_1e_9_and_not_beyond():
+    from qlearn.teaching.exercises import where_it_differs
+
+    # |mine - reference| <= 1e-9 + 1e-6 |reference|: 2e-6 of 1 and 2e-9 of 0 are beyond,
+    # 5e-7 of 1 and 5e-10 of 0 within; e is 1 off
+    mine, reference = [1 + 2e-6, 2e-9, 1 + 5e-7, 5e-10, 1.0], [1.0, 0.0, 1.0, 0.0, 0.0]
+    assert where_it_differs(mine, reference, list("abcde")) == "a, b, e differ; c, d agree"
+    assert where_it_differs(mine, reference, list("abcde"), rtol=1e-5, atol=1e-8) == (
+        "e differs; a, b, c, d agree"
+    )
+
+
+def test_expect_close_names_rows_and_mistakes_with_the_tolerances_it_is_given():
+    from qlearn.teaching.exercises import expect_close
+
+    # row 0 is 4e-7 off relative to 1: it agrees at rtol 1e-6 (not at 1e-9)
+    assert told(expect_close, [[1 + 4e-7], [2.0]], [[1.0], [1.0]], "v", rows=["r0", "r1"]) == (
+        "v: mine [[1.0], [2.0]] vs reference [[1.0], [1.0]]; r1 differs; r0 agrees"
+    )
+    # at atol 0.1, row 0's 0.05 from 0 agrees and a mistake 0.05 from the answer is it
+    loose = dict(atol=0.1, rtol=0.0)
+    assert told(expect_close, [0.05, 2.0], [0.0, 1.0], "v", rows=["r0", "r1"], **loose) == (
+        "v: mine [0.05, 2.0] vs reference [0.0, 1.0]; r1 differs; r0 agrees"
+    )
+    mistakes = [("off by 0.05", [0.0, 2.05])]
+    assert told(expect_close, [0.05, 2.0], [0.0, 1.0], "v", "h", mistakes=mistakes, **loose) == (
+        "v: mine [0.05, 2.0] vs reference [0.0, 1.0]; off by 0.05"
+    )
+
+
+def test_a_big_answer_shows_the_first_row_or_entry_beyond_the_tolerances():
+    from qlearn.teaching.exercises import expect_close
+
+    # 5e-9 from 0 is beyond atol 1e-9; 5e-7 relative to 1 is within rtol 1e-6
+    mine = np.zeros((3, 3))
+    mine[0, 0], mine[2, 1] = 5e-9, 1.0
+    assert told(expect_close, mine, np.zeros((3, 3)), "m").startswith("m, row 0 of 3: ")
+    mine = np.ones((3, 3))
+    mine[0, 0], mine[2, 1] = 1 + 5e-7, 2.0
+    assert told(expect_close, mine, np.ones((3, 3)), "m").startswith("m, row 2 of 3: ")
+    long = np.zeros(20)
+    long[2], long[9] = 5e-9, 1.0
+    assert told(expect_close, long, np.zeros(20), "l").startswith("l, entries 2-7 of 20: ")
+    long = np.ones(20)
+    long[2], long[9] = 1 + 5e-7, 2.0
+    assert told(expect_close, long, np.ones(20), "l").startswith("l, entries 9-14 of 20: ")
 
 
 def test_which_mistake_names_the_first_match_and_skips_what_is_no_array():

@@ -74,9 +74,6 @@ class StopAt:
         return StopAt.k is not None and self.polls >= StopAt.k
 
 
-experiment.StopOnSignal = StopAt  # a stop at a chosen step stands in for Ctrl-C
-
-
 def quiet(call, *args, **kwargs):
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         return call(*args, **kwargs)
@@ -231,6 +228,9 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="a tenth of the cases")
     args = parser.parse_args()
+    # a stop at a chosen step stands in for Ctrl-C: set here, not at import, because
+    # pytest's doctest collection imports this file into every worker of the suite
+    experiment.StopOnSignal = StopAt
     rng = np.random.default_rng(args.seed)
     scale = 0.1 if args.quick else 1.0
     root = Path(tempfile.mkdtemp(prefix="qlearn-adversarial-"))

@@ -202,3 +202,40 @@ def test_every_path_a_readme_names_exists():
             if not (ROOT / path).exists() and not (doc.parent / path).exists():
                 missing.append(f"{doc.relative_to(ROOT)}: {path}")
     assert not missing, missing
+
+
+HELPERS_CHECK = """
+import importlib, sys
+sys.path.insert(0, "tests")
+import qlearn, qlearn.cli.commands
+def names():
+    return {(m, k): id(v) for m, mod in list(sys.modules.items()) if m.startswith("qlearn")
+            for k, v in list(vars(mod).items())}
+before = names()
+for helper in sys.argv[1:]:
+    importlib.import_module(helper)
+after = names()
+print(sorted(f"{m}.{k}" for (m, k), v in before.items() if after.get((m, k), v) != v))
+"""
+
+
+def test_importing_the_scripts_beside_the_tests_changes_nothing_in_qlearn():
+    # pytest's --doctest-modules imports every .py file under tests/ into each worker, so a
+    # script that stands something in at import would do it for the whole suite
+    import subprocess
+    import sys
+
+    helpers = sorted(
+        p.stem
+        for p in (ROOT / "tests").glob("*.py")
+        if not p.name.startswith(("test_", "conftest"))
+    )
+    assert "adversarial_runs" in helpers
+    done = subprocess.run(
+        [sys.executable, "-c", HELPERS_CHECK, *helpers],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin"},
+    )
+    assert (done.returncode, done.stdout) == (0, "[]\n"), done.stderr[-2000:]

@@ -508,7 +508,7 @@ def test_a_config_json_from_before_eval_every_existed_is_not_a_difference():
     assert experiment.settings_differ(older | {"gamma": 0.5}, "tabular", config) == ["gamma"]
 
 
-def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
+def test_a_run_new_resumed_or_trained_on_its_own_saves_every_60_seconds_unless_told(
     arm_runs, tmp_path, monkeypatch
 ):
     told = []
@@ -521,15 +521,18 @@ def test_a_run_new_or_resumed_saves_every_60_seconds_of_training_unless_told(
         raise Told
 
     monkeypatch.setattr(experiment, "Run", run)
+    config = experiment.resolve_config("tabular", flags=ARM)
+    env = agent_kind("tabular").make_env(config)
     for call in (
         lambda: experiment.start("tabular", arm_runs[1], tmp_path / "new"),
         lambda: experiment.resume(copy_of(arm_runs, "cut", tmp_path)),
         lambda: experiment.start("tabular", arm_runs[1], tmp_path / "often", save_every=5.0),
         lambda: experiment.resume(tmp_path / "cut", save_every=7.0),
+        lambda: experiment.train_and_save("tabular", config, env, tmp_path / "alone"),
     ):
         with pytest.raises(Told):
             call()
-    assert told == [60.0, 60.0, 5.0, 7.0]
+    assert told == [60.0, 60.0, 5.0, 7.0, 60.0]  # train_and_save's own default too
 
 
 def test_resume_checks_the_checkpoints_agent_and_arrays_naming_the_file(arm_runs, tmp_path):
@@ -845,23 +848,3 @@ def test_a_new_run_refuses_a_folder_that_holds_one_and_an_overwrite_that_fails_p
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
     assert sorted(p.name for p in out.iterdir()) == ["old.txt"]
     assert (out / "old.txt").read_text() == "the run that was here"
-
-
-def test_train_and_save_on_its_own_saves_every_60_seconds_as_the_commands_do(
-    tmp_path, monkeypatch
-):
-    told = []
-
-    class Told(Exception):
-        pass
-
-    def run(**kwargs):  # what the run is told, and no training
-        told.append(kwargs["save_every"])
-        raise Told
-
-    monkeypatch.setattr(experiment, "Run", run)
-    config = experiment.resolve_config("tabular", flags=ARM)
-    env = agent_kind("tabular").make_env(config)
-    with pytest.raises(Told):
-        experiment.train_and_save("tabular", config, env, tmp_path)
-    assert told == [60.0]

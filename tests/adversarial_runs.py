@@ -100,7 +100,9 @@ def make_run(root, agent, settings, stop=None):
 
 
 def same_run(a, b):
+    """The same arrays, header and returns.csv, but the wall clock (a resumed run's own)."""
     (x, hx), (y, hy) = checkpoint.load(a / "checkpoint.npz"), checkpoint.load(b / "checkpoint.npz")
+    hx, hy = ({k: v for k, v in h.items() if k != "wall_seconds"} for h in (hx, hy))
     if sorted(x) != sorted(y) or hx != hy:
         return False
     if (a / "returns.csv").read_text() != (b / "returns.csv").read_text():

@@ -120,3 +120,16 @@ def test_a_child_without_a_uid_of_its_own_holds_no_lock(lock_dir):
     assert uids.hold(None) is None
     uids.release(None)  # nothing to let go
     assert list(lock_dir.iterdir()) == []
+
+
+def test_a_second_kill_lets_go_of_nothing_the_child_no_longer_holds(lock_dir, monkeypatch):
+    monkeypatch.setattr(sandbox, "kill_uid", lambda uid: None)  # no process has this uid
+    monkeypatch.setattr(sandbox.subprocess, "Popen", _popen_without({}))
+    child = sandbox.Child(Quiet(), [], lock_dir, uid=64017)
+    child.kill()
+    after = uids.hold(64017)  # the next child of the uid (its file may reuse the number)
+    try:
+        child.kill()  # the first child again: it ended, and holds nothing now
+        assert is_held(lock_dir / "qlearn-grading-uid-64017.lock")
+    finally:
+        uids.release(after)

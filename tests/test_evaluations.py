@@ -9,6 +9,7 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
+from test_experiment import greedy_returns_by_hand  # first-argmax play, written out
 
 import qlearn  # noqa: F401  (registers qlearn/RobotArm-v0)
 from qlearn import dqn, linear, tabular
@@ -47,21 +48,6 @@ def arm():
 def stop_after(k):
     polls = []
     return lambda: polls.append(None) or len(polls) == k
-
-
-def greedy_returns_by_hand(q, env, episodes, seed):
-    """Greedy episodes of table q written out: the first reset seeded, the rest continued."""
-    returns = []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed if i == 0 else None)
-        total, done = 0.0, False
-        while not done:
-            obs, r, terminated, truncated, _ = env.step(
-                int(np.argmax(q[tuple(np.atleast_1d(obs))]))
-            )
-            total, done = total + r, terminated or truncated
-        returns.append(total)
-    return np.array(returns)
 
 
 def test_each_evaluation_is_the_greedy_return_of_the_table_trained_that_far():

@@ -170,18 +170,26 @@ def test_a_stopped_double_q_learning_run_acts_on_the_mean_of_its_two_tables(tmp_
         obs, *_ = env.step(int(np.argmax(q_values(obs))))
 
 
-def greedy_returns_by_hand(q, env, episodes, seed):
-    """Undiscounted returns of first-argmax play on ``q``, written out: the first reset
-    seeded, the later ones continuing the env's stream."""
+def returns_by_hand(policy, env, episodes, seed):
+    """Undiscounted returns of ``policy``, written out: the first reset seeded, the later
+    ones continuing the env's stream."""
     returns = []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed if i == 0 else None)
         g, done = 0.0, False
         while not done:
-            obs, r, terminated, truncated, _ = env.step(int(np.argmax(q[tuple(obs)])))
+            obs, r, terminated, truncated, _ = env.step(policy(obs))
             g, done = g + r, terminated or truncated
         returns.append(g)
     return np.array(returns)
+
+
+def greedy_returns_by_hand(q, env, episodes, seed):
+    """:func:`returns_by_hand` of first-argmax play on the table ``q`` (an integer
+    observation or a grid cell)."""
+    return returns_by_hand(
+        lambda obs: int(np.argmax(q[tuple(np.atleast_1d(obs))])), env, episodes, seed
+    )
 
 
 def test_the_evaluation_reports_the_mean_and_standard_deviation_of_the_greedy_returns(
@@ -426,19 +434,6 @@ def test_a_run_whose_td_error_overflows_stops_saved_and_replaces_the_run_it_over
     assert run_folder.status(out) == ("failed", why)
 
 
-def returns_by_hand(policy, env, episodes, seed):
-    """Undiscounted returns of ``policy``, the first reset seeded, the later ones not."""
-    returns = []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed if i == 0 else None)
-        g, done = 0.0, False
-        while not done:
-            obs, r, terminated, truncated, _ = env.step(policy(obs))
-            g, done = g + r, terminated or truncated
-        returns.append(g)
-    return np.array(returns)
-
-
 def test_the_optimum_is_evaluated_on_the_same_seed_and_the_gap_of_chance_is_two_errors(arm_runs):
     from qlearn.dynamic_programming import optimal_policy
     from qlearn.envs import make
@@ -447,7 +442,7 @@ def test_the_optimum_is_evaluated_on_the_same_seed_and_the_gap_of_chance_is_two_
     env = make(config.env, config.env_kwargs)
     seed, n = config.seed + saved_run.EVAL_SEED_OFFSET, config.eval_episodes
     q = load(root / "done" / "checkpoint.npz")[0]["q"]
-    greedy = returns_by_hand(lambda obs: int(np.argmax(q[tuple(obs)])), env, n, seed)
+    greedy = greedy_returns_by_hand(q, env, n, seed)
     best = returns_by_hand(optimal_policy(env), env, n, seed)
     metrics = json.loads((root / "done" / "metrics.json").read_text())
     assert metrics["eval_optimal_mean_return"] == pytest.approx(best.mean(), abs=1e-12)
